@@ -1,0 +1,1 @@
+# libdia.so: the C ABI over the runtime (include/dia.h).

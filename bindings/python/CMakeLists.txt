@@ -1,0 +1,1 @@
+# The ctypes module over libdia; its tests run from ctest.

@@ -1,0 +1,162 @@
+/*
+ * dia.h — the stable C ABI of the dia diffusion-policy runtime.
+ *
+ * A controller loads a checkpoint (.dia, FlatBuffers) into an immutable dia_policy,
+ * makes one dia_session per thread, and calls dia_policy_act() every control period.
+ *
+ * Thread rules
+ *   - dia_policy is immutable after load: any number of threads may use one policy
+ *     concurrently (create sessions, query info). Free it only after every session made
+ *     from it has been freed.
+ *   - dia_session holds scratch buffers and RNG state: one thread at a time per session.
+ *
+ * Real-time rules
+ *   After dia_session_create() returns, the act calls (dia_policy_act, dia_policy_act_chain,
+ *   dia_policy_act_batch, dia_session_reseed) perform no heap allocation, take no lock,
+ *   throw nothing, make no system call, and run a fixed amount of work for a given policy
+ *   and batch size.
+ *
+ * Errors
+ *   Every call that can fail returns a dia_status. dia_last_error_message() returns a
+ *   readable message for the calling thread's most recent failure (thread-local; valid until
+ *   that thread's next dia call). Nothing aborts the host process, for any input.
+ *
+ * Units and shapes
+ *   Observations and actions cross this boundary in raw (un-normalised) units; the policy
+ *   applies the checkpoint's min-max scaling in both directions (SPEC section 1).
+ *   Arrays are dense, row-major, float32, and every array is passed with its length in
+ *   floats, which must equal the documented size exactly.
+ *
+ * Determinism
+ *   The same checkpoint, seed, observations and call sequence give bit-identical actions,
+ *   on any thread and from any language. The noise stream is Philox4x32-10; its layout is
+ *   documented in docs/RNG.md.
+ */
+#ifndef DIA_H_
+#define DIA_H_
+
+#include <stddef.h>
+#include <stdint.h>
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#if defined(_WIN32)
+#define DIA_API __declspec(dllexport)
+#else
+#define DIA_API __attribute__((visibility("default")))
+#endif
+
+/* Version of this header. Compare with dia_version() at run time: a library whose major
+ * version differs from DIA_VERSION_MAJOR is not ABI compatible. */
+#define DIA_VERSION_MAJOR 0
+#define DIA_VERSION_MINOR 1
+#define DIA_VERSION_PATCH 0
+#define DIA_VERSION_ENCODE(maj, min, pat) (((maj) << 16) | ((min) << 8) | (pat))
+#define DIA_VERSION DIA_VERSION_ENCODE(DIA_VERSION_MAJOR, DIA_VERSION_MINOR, DIA_VERSION_PATCH)
+
+typedef enum dia_status {
+  DIA_OK = 0,
+  DIA_ERR_NULL_ARGUMENT = 1,  /* a required pointer was NULL */
+  DIA_ERR_SIZE_MISMATCH = 2,  /* an array length or a param struct size is wrong */
+  DIA_ERR_NON_FINITE = 3,     /* an observation holds NaN or Inf */
+  DIA_ERR_IO = 4,             /* a file could not be opened or read */
+  DIA_ERR_BAD_CHECKPOINT = 5, /* verification or semantic checks of a checkpoint failed */
+  DIA_ERR_UNSUPPORTED = 6,    /* a valid checkpoint uses a feature this library lacks */
+  DIA_ERR_OUT_OF_MEMORY = 7,  /* allocation failed (load or session creation only) */
+  DIA_ERR_INVALID_ARGUMENT = 8 /* an argument outside its documented range */
+} dia_status;
+
+typedef struct dia_policy dia_policy;   /* opaque, immutable, shared across threads */
+typedef struct dia_session dia_session; /* opaque, one per thread */
+
+/* Library version, encoded as DIA_VERSION_ENCODE(major, minor, patch). */
+DIA_API uint32_t dia_version(void);
+/* Library version as "major.minor.patch"; static storage. */
+DIA_API const char* dia_version_string(void);
+/* Readable name of a status code; static storage, never NULL. */
+DIA_API const char* dia_status_string(dia_status status);
+/* Message of the calling thread's most recent failed call ("" if none). Never NULL. */
+DIA_API const char* dia_last_error_message(void);
+
+/* ---- Policy ----------------------------------------------------------------------- */
+
+/* Loads and verifies a checkpoint file. On success *out_policy owns a new policy. */
+DIA_API dia_status dia_policy_load_file(const char* path, dia_policy** out_policy);
+/* Loads from memory; the bytes are copied, so the caller may free them afterwards. Bytes
+ * from an untrusted source are safe: they are verified before use. */
+DIA_API dia_status dia_policy_load_buffer(const void* data, size_t size, dia_policy** out_policy);
+/* Frees a policy (NULL is a no-op). */
+DIA_API void dia_policy_free(dia_policy* policy);
+
+typedef struct dia_policy_info {
+  size_t struct_size;          /* set to sizeof(dia_policy_info) before the call */
+  uint32_t schema_version;     /* checkpoint schema version of the loaded file */
+  int32_t obs_dim;             /* Do: raw observation width per history step */
+  int32_t action_dim;          /* Da */
+  int32_t horizon_steps;       /* Ta: chunk length returned by act */
+  int32_t act_steps;           /* how many of the chunk a controller should execute */
+  int32_t cond_steps;          /* To: observation history; act takes To*Do floats */
+  int32_t denoising_steps;     /* K */
+  int32_t ft_denoising_steps;  /* K_ft: steps run by the fine-tuned actor */
+  const char* task_name;       /* owned by the policy; valid while it lives */
+  const char* creator;         /* program that wrote the checkpoint, e.g. "dia 0.1.0" */
+} dia_policy_info;
+
+/* Fills *info (info->struct_size must be set; older, smaller structs are filled up to
+ * their size). */
+DIA_API dia_status dia_policy_get_info(const dia_policy* policy, dia_policy_info* info);
+
+/* ---- Session ---------------------------------------------------------------------- */
+
+typedef struct dia_session_params {
+  size_t struct_size;     /* sizeof(dia_session_params); set by dia_session_default_params */
+  uint64_t seed;          /* Philox key; default 0 */
+  int32_t deterministic;  /* nonzero: evaluation sampling (no noise at t = 0, std floor 1e-3);
+                             zero: exploring sampling as in fine-tuning rollouts (SPEC 3) */
+  int32_t max_batch;      /* largest n for dia_policy_act_batch; scratch is sized for it;
+                             default 1 */
+} dia_session_params;
+
+/* Defaults: seed 0, deterministic 1, max_batch 1. */
+DIA_API dia_session_params dia_session_default_params(void);
+
+/* Makes a session for a policy. All memory the act calls need is allocated here. */
+DIA_API dia_status dia_session_create(const dia_policy* policy, const dia_session_params* params,
+                                      dia_session** out_session);
+/* Frees a session (NULL is a no-op). */
+DIA_API void dia_session_free(dia_session* session);
+/* Restarts the noise stream at `seed` (the call counter returns to 0). */
+DIA_API dia_status dia_session_reseed(dia_session* session, uint64_t seed);
+
+/* ---- Acting ----------------------------------------------------------------------- */
+
+/* One chain: raw observation history obs[cond_steps * obs_dim] (oldest first) in, raw
+ * action chunk actions[horizon_steps * action_dim] (row = time step) out. Non-finite
+ * observations are rejected with DIA_ERR_NON_FINITE and the session's stream is left
+ * unchanged. */
+DIA_API dia_status dia_policy_act(dia_session* session, const float* obs, size_t obs_len,
+                                  float* actions, size_t actions_len);
+
+/* As dia_policy_act, and also writes the chain that fine-tuning and value probes need:
+ * chain[(ft_denoising_steps + 1) * horizon_steps * action_dim], normalised units; entry 0
+ * is the input of the first fine-tuned step, entry j+1 the output of fine-tuned step j
+ * (sampling order), so the last entry is the normalised action before
+ * final_action_clip_value. */
+DIA_API dia_status dia_policy_act_chain(dia_session* session, const float* obs, size_t obs_len,
+                                        float* actions, size_t actions_len, float* chain,
+                                        size_t chain_len);
+
+/* n chains at once (1 <= n <= max_batch): obs[n * cond_steps * obs_dim],
+ * actions[n * horizon_steps * action_dim], chain NULL or
+ * chain[n * (ft_denoising_steps + 1) * horizon_steps * action_dim], sample-major. Sample i
+ * of a batch consumes the noise that the i-th of n consecutive dia_policy_act calls would. */
+DIA_API dia_status dia_policy_act_batch(dia_session* session, size_t n, const float* obs,
+                                        size_t obs_len, float* actions, size_t actions_len,
+                                        float* chain, size_t chain_len);
+
+#ifdef __cplusplus
+}
+#endif
+#endif /* DIA_H_ */

@@ -1,0 +1,1 @@
+# MuJoCo tasks, one folder per task, and the environment interface.

@@ -1,0 +1,22 @@
+#!/usr/bin/env bash
+# Installs what dia needs from Debian 12's packages, and nothing that is already there.
+# Runs as root (the development and CI machines); with sudo otherwise.
+set -euo pipefail
+pkgs=(
+  build-essential cmake ninja-build pkg-config
+  libeigen3-dev libflatbuffers-dev flatbuffers-compiler      # runtime
+  libgtest-dev libbenchmark-dev                              # tests, bench
+  libmujoco-dev libhdf5-dev libyaml-cpp-dev libcli11-dev     # trainer, tasks
+  gnuplot-nox                                                # path and learning-curve plots
+  python3 python3-numpy                                      # the ctypes binding and its tests
+)
+missing=()
+for p in "${pkgs[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if [ ${#missing[@]} -gt 0 ]; then
+  SUDO=""; [ "$(id -u)" -eq 0 ] || SUDO="sudo"
+  echo "dia: installing ${missing[*]}"
+  $SUDO apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"
+fi

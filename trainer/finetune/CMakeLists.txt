@@ -1,0 +1,1 @@
+# RL fine-tuning: DPPO and DIA.
