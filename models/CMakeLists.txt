@@ -1,1 +1,42 @@
-# MuJoCo tasks, one folder per task, and the environment interface.
+# MuJoCo tasks, one folder per task, and the environment interface (env.h). Depends on
+# MuJoCo and the standard library only: the trainer depends on models, never the reverse.
+
+# Debian 12's mujocoTargets.cmake lists /usr/include/libqhull_r/ among the include
+# directories although nothing of MuJoCo's public headers needs it and libqhull-dev is not
+# a dependency; CMake refuses a non-existent path. Keep only the paths that exist.
+get_target_property(_dia_mj_inc mujoco::mujoco INTERFACE_INCLUDE_DIRECTORIES)
+set(_dia_mj_inc_ok "")
+foreach(_d IN LISTS _dia_mj_inc)
+  if(EXISTS "${_d}")
+    list(APPEND _dia_mj_inc_ok "${_d}")
+  endif()
+endforeach()
+set_target_properties(mujoco::mujoco PROPERTIES INTERFACE_INCLUDE_DIRECTORIES "${_dia_mj_inc_ok}")
+
+# Embeds models/<task>/scene.xml as a string constant (see embed_text.cmake).
+function(dia_embed_scene out_var task symbol)
+  set(in ${CMAKE_CURRENT_SOURCE_DIR}/${task}/scene.xml)
+  set(out ${CMAKE_CURRENT_BINARY_DIR}/${task}_scene_xml.cpp)
+  add_custom_command(OUTPUT ${out}
+    COMMAND ${CMAKE_COMMAND} -DIN=${in} -DOUT=${out} -DSYMBOL=${symbol}
+            -P ${CMAKE_CURRENT_SOURCE_DIR}/embed_text.cmake
+    DEPENDS ${in} ${CMAKE_CURRENT_SOURCE_DIR}/embed_text.cmake
+    COMMENT "Embedding ${task}/scene.xml")
+  set(${out_var} ${out} PARENT_SCOPE)
+endfunction()
+
+dia_embed_scene(avoid_xml avoid kAvoidSceneXml)
+dia_embed_scene(lift_xml lift kLiftSceneXml)
+
+add_library(dia_models STATIC
+  env.h env.cpp
+  mujoco_util.h mujoco_util.cpp
+  demos.h rng.h
+  avoid/avoid_env.h avoid/avoid_env.cpp
+  avoid/avoid_demos.h avoid/avoid_demos.cpp
+  lift/lift_env.h lift/lift_env.cpp
+  lift/lift_demos.h lift/lift_demos.cpp
+  ${avoid_xml} ${lift_xml}
+)
+target_include_directories(dia_models PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(dia_models PUBLIC mujoco::mujoco Threads::Threads PRIVATE dia_warnings)

@@ -4,6 +4,12 @@ add_subdirectory(checkpoint)
 
 add_library(dia_runtime STATIC
   ddpm.cpp
+  kernels.cpp
+  policy.cpp
 )
+# Position independent so libdia.so (bindings/c) can link it; hidden visibility so the
+# shared library exports only the dia_ C symbols.
+set_target_properties(dia_runtime PROPERTIES POSITION_INDEPENDENT_CODE ON
+                      CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON)
 target_include_directories(dia_runtime PUBLIC ${PROJECT_SOURCE_DIR} ${PROJECT_SOURCE_DIR}/include)
 target_link_libraries(dia_runtime PUBLIC dia_checkpoint Eigen3::Eigen PRIVATE dia_warnings)

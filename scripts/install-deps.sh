@@ -8,7 +8,7 @@ pkgs=(
   libgtest-dev libbenchmark-dev                              # tests, bench
   libmujoco-dev libhdf5-dev libyaml-cpp-dev libcli11-dev     # trainer, tasks
   gnuplot-nox                                                # path and learning-curve plots
-  python3 python3-numpy                                      # the ctypes binding and its tests
+  python3 python3-numpy python3-flatbuffers                  # the ctypes binding; reading .dia from the schema alone
 )
 missing=()
 for p in "${pkgs[@]}"; do

@@ -1,11 +1,21 @@
-# The trainer: layers with backward passes, optimisers, datasets, BC; finetune/ holds DPPO
-# and DIA; cli/ the dia program.
+# The trainer: layers with backward passes (nn/), optimisers (optim/), YAML configs
+# (config/), HDF5 demonstration datasets (dataset/), BC pre-training (bc/); finetune/
+# holds DPPO and DIA; cli/ the dia program.
 add_library(dia_trainer STATIC
-  dataset/robomimic_hdf5.h
+  nn/layers.h
+  nn/networks.h
+  nn/ddpm_mean.h
+  optim/adamw.cpp
+  optim/scheduler.cpp
+  config/config.cpp
+  dataset/robomimic_hdf5.cpp
+  dataset/sequence.cpp
+  bc/bc.cpp
 )
-set_target_properties(dia_trainer PROPERTIES LINKER_LANGUAGE CXX)
 target_include_directories(dia_trainer PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(dia_trainer PUBLIC dia_runtime PRIVATE dia_warnings)
+target_include_directories(dia_trainer SYSTEM PUBLIC ${HDF5_INCLUDE_DIRS})
+target_link_libraries(dia_trainer PUBLIC dia_runtime yaml-cpp ${HDF5_C_LIBRARIES} PRIVATE dia_warnings)
+target_compile_definitions(dia_trainer PRIVATE DIA_VERSION_STRING="${PROJECT_VERSION}")
 
 add_subdirectory(finetune)
 add_subdirectory(cli)

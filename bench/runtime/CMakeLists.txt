@@ -1,1 +1,6 @@
-# bench/runtime
+# bench/runtime: sampler latency (batch 1, p50/p99) and batch-50 throughput for the
+# paper's four configurations, with the GEMV streaming bound and SGEMM throughput measured
+# in the same run (docs/RUNTIME.md has the figures and the command).
+add_executable(dia_bench_runtime bench_runtime.cpp)
+target_link_libraries(dia_bench_runtime PRIVATE dia_runtime dia_random_model benchmark::benchmark
+                      Eigen3::Eigen dia_warnings)

@@ -1,1 +1,17 @@
-# tests/finetune
+# tests/finetune: the estimators, the PPO math and (with the trainer) the DPPO/DIA loop.
+add_executable(test_finetune_math
+  test_advantages.cpp
+  test_ppo_math.cpp
+  test_logprob.cpp
+  test_reward_scaler.cpp
+)
+target_link_libraries(test_finetune_math PRIVATE dia_finetune_math GTest::gtest_main dia_warnings)
+gtest_discover_tests(test_finetune_math TEST_PREFIX "finetune." DISCOVERY_TIMEOUT 60)
+
+if(TARGET dia_finetune)
+  add_executable(test_finetune_loop test_finetune_loop.cpp)
+  target_link_libraries(test_finetune_loop PRIVATE dia_finetune GTest::gtest_main dia_warnings)
+  target_compile_definitions(test_finetune_loop PRIVATE DIA_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  gtest_discover_tests(test_finetune_loop TEST_PREFIX "finetune." DISCOVERY_TIMEOUT 60
+                       PROPERTIES TIMEOUT 600)
+endif()

@@ -1,1 +1,50 @@
-# runtime suites
+# runtime suites: kernels and sampler parity, determinism, the C ABI (bad input, C99 use,
+# exported symbols) and the allocation-free act paths. All run again in the ASan+UBSan
+# tree (scripts/test.sh).
+
+find_package(Threads REQUIRED)
+
+# Writes a random Avoid-shaped checkpoint for the C test program (ctest fixture).
+add_executable(dia_test_runtime_make_checkpoint test_runtime_make_checkpoint.cpp)
+target_link_libraries(dia_test_runtime_make_checkpoint PRIVATE dia_random_model dia_checkpoint dia_warnings)
+set(DIA_TEST_CKPT ${CMAKE_CURRENT_BINARY_DIR}/runtime_test_random.dia)
+add_test(NAME runtime_make_checkpoint COMMAND dia_test_runtime_make_checkpoint ${DIA_TEST_CKPT})
+set_tests_properties(runtime_make_checkpoint PROPERTIES FIXTURES_SETUP runtime_ckpt)
+
+# C++ suites on the runtime API.
+add_executable(dia_runtime_tests test_runtime_parity.cpp test_runtime_determinism.cpp)
+target_link_libraries(dia_runtime_tests PRIVATE dia_runtime dia_random_model GTest::gtest_main
+                      Threads::Threads dia_warnings)
+gtest_discover_tests(dia_runtime_tests TEST_PREFIX "runtime." DISCOVERY_TIMEOUT 60)
+
+# The C ABI through the real libdia.so: bad input, info, versions, load from file/buffer.
+add_executable(dia_runtime_c_abi_tests test_runtime_c_abi.cpp)
+target_link_libraries(dia_runtime_c_abi_tests PRIVATE dia_shared dia_random_model GTest::gtest_main
+                      dia_warnings)
+target_include_directories(dia_runtime_c_abi_tests PRIVATE ${PROJECT_SOURCE_DIR}/include)
+gtest_discover_tests(dia_runtime_c_abi_tests TEST_PREFIX "runtime.c_abi." DISCOVERY_TIMEOUT 60)
+
+# Zero allocations on the act paths: the ABI linked statically so the counting hooks see
+# every allocation the runtime makes (its own binary, no interposition questions).
+add_executable(dia_runtime_noalloc_tests test_runtime_noalloc.cpp $<TARGET_OBJECTS:dia_c_abi>)
+target_link_libraries(dia_runtime_noalloc_tests PRIVATE dia_runtime dia_random_model GTest::gtest
+                      dia_warnings)
+target_include_directories(dia_runtime_noalloc_tests PRIVATE ${PROJECT_SOURCE_DIR}/include)
+add_test(NAME runtime.noalloc COMMAND dia_runtime_noalloc_tests)
+
+# include/dia.h as strict C99, used by a C program linked to libdia.so.
+add_executable(dia_test_c_api test_c_api.c)
+set_source_files_properties(test_c_api.c PROPERTIES COMPILE_OPTIONS "-std=c99;-Wall;-Wextra;-Werror;-pedantic")
+target_include_directories(dia_test_c_api PRIVATE ${PROJECT_SOURCE_DIR}/include)
+target_link_libraries(dia_test_c_api PRIVATE dia_shared m)
+if(DIA_SANITIZE)
+  target_link_options(dia_test_c_api PRIVATE -fsanitize=address,undefined)
+endif()
+add_test(NAME runtime.c_api_c99 COMMAND dia_test_c_api ${DIA_TEST_CKPT})
+set_tests_properties(runtime.c_api_c99 PROPERTIES FIXTURES_REQUIRED runtime_ckpt)
+
+# dia.h also compiles as C++ (the c_abi tests include it from C++); and libdia.so exports
+# nothing but dia_ symbols.
+add_test(NAME runtime.exports_only_dia_symbols
+  COMMAND sh -c "syms=$(nm -D --defined-only \"$1\" | awk '$2 != \"A\" { sub(/@.*/, \"\", $3); print $3 }'); echo \"$syms\" | grep -v '^dia_' | grep . && exit 1; echo \"$syms\" | grep -qx dia_policy_act"
+          sh $<TARGET_FILE:dia_shared>)

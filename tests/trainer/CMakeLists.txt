@@ -1,1 +1,16 @@
-# tests/trainer
+# tests/trainer: gradient checks and networks (test_nn), optimisers and schedules
+# (test_optim), configs (test_config), HDF5 datasets and chunking (test_dataset), BC
+# pre-training, trainer/runtime parity and multimodality (test_bc).
+add_executable(test_trainer
+  test_nn.cpp
+  test_optim.cpp
+  test_config.cpp
+  test_dataset.cpp
+)
+target_link_libraries(test_trainer PRIVATE dia_trainer GTest::gtest_main dia_warnings)
+gtest_discover_tests(test_trainer TEST_PREFIX "trainer." DISCOVERY_TIMEOUT 60)
+
+add_executable(test_bc test_bc.cpp)
+target_link_libraries(test_bc PRIVATE dia_trainer GTest::gtest_main dia_warnings)
+target_compile_definitions(test_bc PRIVATE DIA_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+gtest_discover_tests(test_bc TEST_PREFIX "trainer." DISCOVERY_TIMEOUT 60)

@@ -1,14 +1,118 @@
-// Placeholder registration until this subcommand's issue lands: it is listed in --help
-// and fails with a clear message rather than being absent.
+// `dia demos`: scripted demonstrations of a task (models/) written as a robomimic HDF5
+// dataset (trainer/dataset/). The observation goes to one obs key, "state", holding the
+// task's whole observation vector in the env's order, so the order of columns can never
+// depend on how keys sort.
+#include <algorithm>
+#include <cstdio>
+#include <map>
 #include <stdexcept>
+#include <string>
+#include <vector>
 
+#include "models/avoid/avoid_demos.h"
+#include "models/avoid/avoid_env.h"
+#include "models/lift/lift_demos.h"
 #include "trainer/cli/commands.h"
+#include "trainer/dataset/robomimic_hdf5.h"
 
 namespace dia::cli {
+namespace {
+
+struct DemosArgs {
+  std::string task;
+  std::string variant;
+  std::string out;
+  int episodes = 0;  // 0 = the task's default
+  unsigned long long seed = 0;
+};
+
+data::DemoSet to_demo_set(const std::string& task, const std::string& env_args,
+                          const std::vector<models::Demo>& demos) {
+  data::DemoSet set;
+  set.env_name = task;
+  set.env_args = env_args;
+  set.action_dim = demos.empty() ? 0 : demos.front().action_dim;
+  set.episodes.reserve(demos.size());
+  for (const models::Demo& d : demos) {
+    data::DemoEpisode ep;
+    ep.num_samples = d.num_steps;
+    ep.obs["state"] = d.obs;
+    ep.obs_width["state"] = d.obs_dim;
+    ep.actions = d.actions;
+    ep.rewards = d.rewards;
+    ep.dones.assign(static_cast<std::size_t>(d.num_steps), 0);
+    if (d.num_steps > 0) ep.dones.back() = 1;  // robomimic: done on the last sample
+    set.episodes.push_back(std::move(ep));
+  }
+  return set;
+}
+
+void print_summary(const std::string& task, const std::vector<models::Demo>& demos,
+                   const std::string& out) {
+  std::vector<int> lengths;
+  std::map<std::string, int> labels;
+  std::map<std::string, std::vector<int>> label_lengths;
+  int successes = 0;
+  long long steps = 0;
+  for (const auto& d : demos) {
+    lengths.push_back(d.num_steps);
+    labels[d.label]++;
+    label_lengths[d.label].push_back(d.num_steps);
+    successes += d.success ? 1 : 0;
+    steps += d.num_steps;
+  }
+  std::sort(lengths.begin(), lengths.end());
+  std::printf("dia demos: %s -> %s\n", task.c_str(), out.c_str());
+  std::printf("  episodes %zu, steps %lld, length min %d / median %d / max %d\n", demos.size(),
+              steps, lengths.front(), lengths[lengths.size() / 2], lengths.back());
+  std::printf("  success %d / %zu (%.1f%%)\n", successes, demos.size(),
+              100.0 * successes / static_cast<double>(demos.size()));
+  std::printf("  %s:\n", task == "avoid" ? "routes (modes row 1-2-3)" : "profiles");
+  for (auto& [label, n] : labels) {
+    auto& l = label_lengths[label];
+    std::sort(l.begin(), l.end());
+    std::printf("    %-14s %4d episodes, median length %d\n", label.c_str(), n, l[l.size() / 2]);
+  }
+}
+
+void run_demos(const DemosArgs& a) {
+  std::vector<models::Demo> demos;
+  std::string env_args;
+  if (a.task == "avoid") {
+    if (a.variant.empty()) throw std::invalid_argument("--task avoid needs --variant m1|m2|m3");
+    const auto v = models::avoid::variant_by_name(a.variant);
+    const int n = a.episodes > 0 ? a.episodes : 100;
+    demos = models::avoid::make_demos(a.variant, n, a.seed);
+    env_args = "{\"env_name\": \"avoid\", \"variant\": \"" + v.name + "\", \"final_modes\": [" +
+               std::to_string(v.final_modes[0]) + ", " + std::to_string(v.final_modes[1]) +
+               "], \"obs_dim\": 4, \"action_dim\": 2, \"max_episode_steps\": 100, "
+               "\"obs_keys\": [\"state\"], \"seed\": " + std::to_string(a.seed) + "}";
+  } else if (a.task == "lift") {
+    if (!a.variant.empty()) throw std::invalid_argument("--variant applies to --task avoid only");
+    const int n = a.episodes > 0 ? a.episodes : 300;
+    demos = models::lift::make_demos(n, a.seed);
+    env_args = "{\"env_name\": \"lift\", \"obs_dim\": 19, \"action_dim\": 7, "
+               "\"max_episode_steps\": 300, \"control_freq\": 20, \"obs_keys\": [\"state\"], "
+               "\"seed\": " + std::to_string(a.seed) + "}";
+  } else {
+    throw std::invalid_argument("unknown --task '" + a.task + "' (avoid or lift)");
+  }
+  data::write_robomimic_hdf5(a.out, to_demo_set(a.task, env_args, demos));
+  print_summary(a.task, demos, a.out);
+}
+
+}  // namespace
 
 void add_demos_command(CLI::App& app) {
-  auto* cmd = app.add_subcommand("demos", "(not built yet)");
-  cmd->callback([] { throw std::runtime_error("'dia demos' is not implemented yet"); });
+  auto args = std::make_shared<DemosArgs>();
+  auto* cmd = app.add_subcommand("demos", "Generate scripted demonstrations as a robomimic HDF5 dataset");
+  cmd->add_option("--task", args->task, "avoid or lift")->required();
+  cmd->add_option("--variant", args->variant, "Avoid demonstration set: m1, m2 or m3");
+  cmd->add_option("--out", args->out, "output .hdf5 file")->required();
+  cmd->add_option("--episodes", args->episodes, "number of demonstrations (avoid 100, lift 300)")
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--seed", args->seed, "seed of the demonstrators (default 0)");
+  cmd->callback([args] { run_demos(*args); });
 }
 
 }  // namespace dia::cli

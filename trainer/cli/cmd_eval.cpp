@@ -1,14 +1,69 @@
-// Placeholder registration until this subcommand's issue lands: it is listed in --help
-// and fails with a clear message rather than being absent.
+// `dia eval --checkpoint F --task T --episodes N [--deterministic]`: return, success rate
+// and time to first success of a checkpoint (trainer/finetune/evaluate.h); --paths-png
+// draws the Avoid end-effector paths.
+#include <cmath>
+#include <cstdio>
+#include <memory>
 #include <stdexcept>
+#include <string>
 
+#include "runtime/checkpoint/checkpoint.h"
 #include "trainer/cli/commands.h"
+#include "trainer/finetune/evaluate.h"
 
 namespace dia::cli {
 
 void add_eval_command(CLI::App& app) {
-  auto* cmd = app.add_subcommand("eval", "(not built yet)");
-  cmd->callback([] { throw std::runtime_error("'dia eval' is not implemented yet"); });
+  struct Args {
+    std::string checkpoint, task = "avoid", paths_png, json;
+    int episodes = 50, threads = 2;
+    unsigned long long seed = 0;
+    bool deterministic = false;
+  };
+  auto a = std::make_shared<Args>();
+  auto* cmd = app.add_subcommand("eval", "Evaluate a checkpoint: return, success rate, time to first success");
+  cmd->add_option("--checkpoint", a->checkpoint, ".dia file")->required()->check(CLI::ExistingFile);
+  cmd->add_option("--task", a->task, "avoid or lift");
+  cmd->add_option("--episodes", a->episodes, "episodes (default 50)")->check(CLI::PositiveNumber);
+  cmd->add_option("--seed", a->seed, "sampler and reset seed (default 0)");
+  cmd->add_option("--threads", a->threads, "env threads (default 2)")->check(CLI::PositiveNumber);
+  cmd->add_flag("--deterministic", a->deterministic, "deterministic sampling (SPEC 3), else exploring");
+  cmd->add_option("--paths-png", a->paths_png, "Avoid: draw the end-effector paths to this PNG");
+  cmd->add_option("--json", a->json, "also write the summary as JSON to this file");
+  cmd->callback([a] {
+    PolicyModel m;
+    std::string err;
+    if (!checkpoint::read_file(a->checkpoint, &m, &err)) throw std::runtime_error(err);
+    finetune::EvalOptions o;
+    o.task = a->task;
+    o.episodes = a->episodes;
+    o.n_envs = std::min(a->episodes, 50);
+    o.n_threads = a->threads;
+    o.seed = a->seed;
+    o.deterministic = a->deterministic;
+    o.record_paths = !a->paths_png.empty();
+    const auto r = finetune::evaluate_policy(m, o);
+    std::printf("episodes %d | return %.3f +- %.3f | success rate %.3f | time to first success %s\n", r.episodes,
+                r.mean_return, r.sd_return, r.success_rate,
+                std::isnan(r.mean_time_to_first_success)
+                    ? "n/a"
+                    : (std::to_string(r.mean_time_to_first_success) + " env steps").c_str());
+    if (!a->json.empty()) {
+      FILE* f = std::fopen(a->json.c_str(), "w");
+      if (!f) throw std::runtime_error("cannot write " + a->json);
+      std::fprintf(f, "{\"episodes\": %d, \"mean_return\": %.9g, \"sd_return\": %.9g, \"success_rate\": %.9g, "
+                      "\"mean_time_to_first_success\": %s}\n",
+                   r.episodes, r.mean_return, r.sd_return, r.success_rate,
+                   std::isnan(r.mean_time_to_first_success) ? "null"
+                                                            : std::to_string(r.mean_time_to_first_success).c_str());
+      std::fclose(f);
+    }
+    if (!a->paths_png.empty()) {
+      if (a->task != "avoid") throw std::invalid_argument("--paths-png applies to --task avoid");
+      if (!finetune::plot_avoid_paths(r.paths, a->paths_png, a->checkpoint, &err)) throw std::runtime_error(err);
+      std::fprintf(stderr, "dia eval: paths -> %s\n", a->paths_png.c_str());
+    }
+  });
 }
 
 }  // namespace dia::cli

@@ -1,14 +1,50 @@
-// Placeholder registration until this subcommand's issue lands: it is listed in --help
-// and fails with a clear message rather than being absent.
+// `dia finetune --config FILE [key=value ...]` and `dia finetune --resume RUN_DIR`: DPPO or
+// DIA fine-tuning (trainer/finetune/finetune.h). Progress on stderr, the run directory on
+// stdout.
+#include <cstdio>
+#include <memory>
 #include <stdexcept>
+#include <string>
+#include <vector>
 
 #include "trainer/cli/commands.h"
+#include "trainer/finetune/finetune.h"
 
 namespace dia::cli {
 
 void add_finetune_command(CLI::App& app) {
-  auto* cmd = app.add_subcommand("finetune", "(not built yet)");
-  cmd->callback([] { throw std::runtime_error("'dia finetune' is not implemented yet"); });
+  struct Args {
+    std::string config, resume;
+    std::vector<std::string> overrides;
+    bool quiet = false, no_plot = false;
+  };
+  auto a = std::make_shared<Args>();
+  auto* cmd = app.add_subcommand("finetune", "RL fine-tuning of a pre-trained policy: DPPO or DIA");
+  cmd->add_option("--config,-c", a->config, "YAML config, e.g. configs/avoid_m1/ft_dia.yaml")
+      ->check(CLI::ExistingFile);
+  cmd->add_option("--resume", a->resume, "continue the run in this directory exactly")
+      ->check(CLI::ExistingDirectory);
+  cmd->add_option("overrides", a->overrides, "key.sub=value overrides, e.g. dia.alpha=0.25 seed=43");
+  cmd->add_flag("--quiet,-q", a->quiet, "no progress bar");
+  cmd->add_flag("--no-plot", a->no_plot, "skip the learning-curve PNG");
+  cmd->callback([a] {
+    finetune::FinetuneOptions o;
+    o.progress = !a->quiet;
+    o.plot = !a->no_plot;
+    if (!a->resume.empty()) {
+      if (!a->config.empty() || !a->overrides.empty())
+        throw std::invalid_argument("--resume takes no --config or overrides (the run keeps its own)");
+      auto ft = finetune::Finetuner::resume(a->resume);
+      if (o.progress)
+        std::fprintf(stderr, "dia finetune: resuming %s at iteration %d\n", a->resume.c_str(), ft->next_iteration());
+      ft->run(o);
+      std::printf("%s\n", a->resume.c_str());
+      return;
+    }
+    if (a->config.empty()) throw std::invalid_argument("dia finetune needs --config FILE or --resume RUN_DIR");
+    const std::string dir = finetune::run_finetune_from_config(a->config, a->overrides, o);
+    std::printf("%s\n", dir.c_str());
+  });
 }
 
 }  // namespace dia::cli

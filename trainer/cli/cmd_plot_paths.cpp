@@ -1,14 +1,245 @@
-// Placeholder registration until this subcommand's issue lands: it is listed in --help
-// and fails with a clear message rather than being absent.
-#include <stdexcept>
+// `dia plot-paths`: end-effector paths over the Avoid arena (TASKS.md "Plots"), drawn by
+// gnuplot (pngcairo) from a data file, either from a dataset's demonstrations or from
+// rollouts of a checkpoint in the Avoid env (runtime Policy/Session + models::VecEnv).
+// Paths are coloured by the mode they latched in row 3 (5..8), the route that matters for
+// the fine-tuning reward.
+#include <unistd.h>
 
+#include <array>
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <map>
+#include <memory>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "models/avoid/avoid_env.h"
+#include "models/env.h"
+#include "runtime/checkpoint/checkpoint.h"
+#include "runtime/policy.h"
 #include "trainer/cli/commands.h"
+#include "trainer/dataset/robomimic_hdf5.h"
 
 namespace dia::cli {
+namespace {
+
+struct PlotArgs {
+  std::string dataset, checkpoint, out, title;
+  std::string obs_key = "state";
+  int episodes = 50;
+  int max_paths = 0;  // 0 = all
+  unsigned long long seed = 0;
+  bool deterministic = false;
+  int threads = 2;
+};
+
+struct EefPath {
+  std::vector<std::array<float, 2>> xy;
+  bool collided = false;
+};
+
+// Row 3's mode as the env latches it: x at the first point within +-0.03 of y = 0.26.
+int row3_mode(const EefPath& p) {
+  for (const auto& q : p.xy) {
+    if (std::abs(q[1] - models::avoid::kRowY[2]) <= models::avoid::kRowWindow) {
+      return models::avoid::mode_of(2, q[0]);
+    }
+  }
+  return -1;
+}
+
+std::vector<EefPath> paths_from_dataset(const PlotArgs& a) {
+  const data::DemoSet set = data::read_robomimic_hdf5(a.dataset, {a.obs_key});
+  std::vector<EefPath> out;
+  for (const auto& ep : set.episodes) {
+    const int w = ep.obs_width.at(a.obs_key);
+    if (w != models::avoid::kObsDim) {
+      throw std::runtime_error(a.dataset + ": obs key '" + a.obs_key + "' has width " +
+                               std::to_string(w) + "; an Avoid dataset has 4 (desired x, y, actual x, y)");
+    }
+    const auto& o = ep.obs.at(a.obs_key);
+    EefPath p;
+    for (int t = 0; t < ep.num_samples; ++t) p.xy.push_back({o[t * w + 2], o[t * w + 3]});
+    out.push_back(std::move(p));
+  }
+  return out;
+}
+
+// One Avoid episode per env: DPPO's evaluation loop (chunks of act_steps, observation
+// history of cond_steps padded with the first observation).
+std::vector<EefPath> paths_from_checkpoint(const PlotArgs& a) {
+  PolicyModel model;
+  std::string err;
+  if (!checkpoint::read_file(a.checkpoint, &model, &err)) throw std::runtime_error(err);
+  auto policy = Policy::create(std::move(model), &err);
+  if (!policy) throw std::runtime_error(a.checkpoint + ": " + err);
+  const int n = a.episodes, To = policy->cond_steps(), Do = policy->obs_dim();
+  const int Ta = policy->horizon_steps(), Da = policy->action_dim(), act = policy->act_steps();
+  models::VecEnv venv("avoid", n, a.threads);
+  if (Do != venv.obs_dim() || Da != venv.action_dim()) {
+    throw std::runtime_error(a.checkpoint + ": policy has obs_dim " + std::to_string(Do) +
+                             ", action_dim " + std::to_string(Da) + "; Avoid needs 4 and 2");
+  }
+  SessionOptions so;
+  so.seed = a.seed;
+  so.deterministic = a.deterministic;
+  so.max_batch = n;
+  Session session(*policy, so);
+  std::vector<float> obs = venv.reset_all(a.seed);
+  std::vector<float> hist(static_cast<std::size_t>(n) * To * Do);  // oldest first
+  auto push_obs = [&](int i, const float* o, bool fresh) {
+    float* h = hist.data() + static_cast<std::size_t>(i) * To * Do;
+    if (fresh) {
+      for (int k = 0; k < To; ++k) std::copy(o, o + Do, h + k * Do);
+    } else {
+      std::copy(h + Do, h + To * Do, h);
+      std::copy(o, o + Do, h + (To - 1) * Do);
+    }
+  };
+  std::vector<EefPath> paths(static_cast<std::size_t>(n));
+  for (int i = 0; i < n; ++i) {
+    push_obs(i, obs.data() + i * Do, true);
+    paths[i].xy.push_back({obs[i * Do + 2], obs[i * Do + 3]});
+  }
+  std::vector<float> chunk(static_cast<std::size_t>(n) * Ta * Da), exec(static_cast<std::size_t>(n) * act * Da);
+  models::ChunkResults r;
+  std::vector<bool> finished(static_cast<std::size_t>(n), false);
+  const int n_chunks = (venv.max_episode_steps() + act - 1) / act;
+  for (int c = 0; c < n_chunks; ++c) {
+    const char* msg = nullptr;
+    if (session.act_batch(n, hist.data(), chunk.data(), nullptr, &msg) != Status::kOk) {
+      throw std::runtime_error(std::string("policy act failed: ") + (msg ? msg : "?"));
+    }
+    for (int i = 0; i < n; ++i) {
+      std::copy(chunk.begin() + i * Ta * Da, chunk.begin() + i * Ta * Da + act * Da, exec.begin() + i * act * Da);
+    }
+    venv.step_chunks(exec.data(), exec.size(), act, r);
+    for (int i = 0; i < n; ++i) {
+      if (finished[i]) continue;
+      for (const auto& info : r.infos[i]) {
+        paths[i].xy.push_back({info.eef_x, info.eef_y});
+        paths[i].collided = paths[i].collided || info.collided;
+      }
+      push_obs(i, r.obs.data() + i * Do, r.done[i]);
+      if (r.done[i]) finished[i] = true;
+    }
+  }
+  return paths;
+}
+
+void plot(const std::vector<EefPath>& all, const PlotArgs& a, const std::string& source) {
+  if (a.out.find('\'') != std::string::npos) throw std::invalid_argument("--out must not contain a quote");
+  std::vector<EefPath> paths = all;
+  if (a.max_paths > 0 && static_cast<int>(paths.size()) > a.max_paths) paths.resize(a.max_paths);
+  // Group by row-3 mode (-1: never reached row 3); collided paths get their own group.
+  std::map<int, std::vector<const EefPath*>> groups;
+  int collided = 0, reached = 0;
+  for (const auto& p : paths) {
+    const int g = p.collided ? 100 : row3_mode(p);
+    groups[g].push_back(&p);
+    collided += p.collided;
+    for (const auto& q : p.xy) {
+      if (q[1] > models::avoid::kGoalY) {
+        ++reached;
+        break;
+      }
+    }
+  }
+  char dat[] = "/tmp/dia_paths_XXXXXX";
+  const int fd = mkstemp(dat);
+  if (fd < 0) throw std::runtime_error("cannot create a temporary data file");
+  close(fd);
+  const std::string gp = std::string(dat) + ".gp";
+  {
+    std::ofstream f(dat);
+    // gnuplot: data sets separated by two blank lines (plot ... index k), paths within a
+    // set by one blank line (separate line segments).
+    for (auto& [g, ps] : groups) {
+      for (const EefPath* p : ps) {
+        for (const auto& q : p->xy) f << q[0] << ' ' << q[1] << '\n';
+        f << '\n';
+      }
+      f << "\n";
+    }
+  }
+  const std::map<int, std::pair<const char*, const char*>> style = {
+      {-1, {"#999999", "no row 3"}}, {5, {"#1f77b4", "mode 5"}}, {6, {"#ff7f0e", "mode 6"}},
+      {7, {"#2ca02c", "mode 7"}},   {8, {"#9467bd", "mode 8"}}, {100, {"#d62728", "collided"}}};
+  {
+    std::ofstream f(gp);
+    f << "set terminal pngcairo size 700,900 enhanced font 'Sans,11'\n"
+      << "set output '" << a.out << "'\n"
+      << "set size ratio -1\nset xrange [0.2:0.8]\nset yrange [-0.3:0.5]\n"
+      << "set xlabel 'x (m)'\nset ylabel 'y (m)'\nset grid lc rgb '#dddddd'\n"
+      << "set key outside bottom center horizontal\n";
+    std::string title = a.title.empty() ? source : a.title;
+    // A double-quoted gnuplot string (so \n breaks the line); drop characters that
+    // would end it or act as enhanced-text markup.
+    for (char& ch : title) {
+      if (ch == '"' || ch == '\\' || ch == '_' || ch == '^' || ch == '@' || ch == '{' || ch == '}') ch = ' ';
+    }
+    f << "set title \"" << title << "\\n" << paths.size() << " paths, " << reached
+      << " past y = 0.4, " << collided << " collided\"\n";
+    int obj = 1;
+    for (const auto& o : models::avoid::kObstacles) {
+      f << "set object " << obj++ << " circle at " << o.x << "," << o.y << " size " << o.r
+        << " fc rgb '#555555' fs solid 0.9 border lc rgb '#222222' front\n";
+    }
+    f << "set label 2 'start' at 0.535,-0.285 front\n";
+    f << "plot ";
+    int idx = 0;
+    for (auto& [g, ps] : groups) {
+      const auto& st = style.at(g);
+      f << (idx ? ", " : "") << "'" << dat << "' index " << idx << " with lines lw 1.2 lc rgb '"
+        << st.first << "' title '" << st.second << " (" << ps.size() << ")'";
+      ++idx;
+    }
+    // The goal line as a plotted function, so the key names it.
+    f << ", 0.4 with lines dt 2 lw 2 lc rgb 'black' title 'goal y = 0.4'";
+    f << ", '-' with points pt 7 ps 1.2 lc rgb 'black' notitle\n"
+      << models::avoid::kStartX << ' ' << models::avoid::kStartY << "\ne\n";
+  }
+  const std::string cmd = "gnuplot '" + gp + "'";
+  const int rc = std::system(cmd.c_str());
+  std::remove(dat);
+  std::remove(gp.c_str());
+  if (rc != 0) throw std::runtime_error("gnuplot failed (exit " + std::to_string(rc) + "); is gnuplot-nox installed?");
+  std::printf("dia plot-paths: %zu paths (%d past y = 0.4, %d collided) -> %s\n", paths.size(),
+              reached, collided, a.out.c_str());
+  for (auto& [g, ps] : groups) std::printf("  %-10s %zu\n", style.at(g).second, ps.size());
+}
+
+void run_plot(const PlotArgs& a) {
+  if (a.dataset.empty() == a.checkpoint.empty()) {
+    throw std::invalid_argument("give exactly one of --dataset FILE or --checkpoint FILE");
+  }
+  if (!a.dataset.empty()) {
+    plot(paths_from_dataset(a), a, a.dataset);
+  } else {
+    if (a.episodes < 1) throw std::invalid_argument("--episodes must be >= 1");
+    plot(paths_from_checkpoint(a), a,
+         a.checkpoint + (a.deterministic ? " (deterministic)" : " (exploring)"));
+  }
+}
+
+}  // namespace
 
 void add_plot_paths_command(CLI::App& app) {
-  auto* cmd = app.add_subcommand("plot-paths", "(not built yet)");
-  cmd->callback([] { throw std::runtime_error("'dia plot-paths' is not implemented yet"); });
+  auto args = std::make_shared<PlotArgs>();
+  auto* cmd = app.add_subcommand("plot-paths", "Draw Avoid end-effector paths to a PNG (gnuplot)");
+  cmd->add_option("--dataset", args->dataset, "robomimic HDF5 dataset of Avoid demonstrations");
+  cmd->add_option("--checkpoint", args->checkpoint, ".dia policy to roll out in Avoid");
+  cmd->add_option("--out", args->out, "output .png")->required();
+  cmd->add_option("--obs-key", args->obs_key, "dataset obs key holding the 4-D observation (default state)");
+  cmd->add_option("--episodes", args->episodes, "checkpoint rollouts (one episode per env, default 50)");
+  cmd->add_option("--seed", args->seed, "rollout seed (sampler noise and env seeds)");
+  cmd->add_flag("--deterministic", args->deterministic, "evaluation sampling (default: exploring, as fine-tuning)");
+  cmd->add_option("--threads", args->threads, "threads stepping the envs (default 2)")->check(CLI::PositiveNumber);
+  cmd->add_option("--max-paths", args->max_paths, "draw at most this many paths (0 = all)");
+  cmd->add_option("--title", args->title, "plot title (default: the source file)");
+  cmd->callback([args] { run_plot(*args); });
 }
 
 }  // namespace dia::cli

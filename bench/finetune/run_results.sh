@@ -1,0 +1,63 @@
+#!/usr/bin/env bash
+# Generates docs/RESULTS.md: Avoid M1, BC vs DPPO vs DIA with the paper's fine-tuning
+# configuration (configs/avoid_m1/ft_{dppo,dia}.yaml: 50 envs, 51 iterations, K 20, K_ft 10),
+# SEEDS seeds each. Final return and success (deterministic eval, 50 episodes), learning curves,
+# end-effector path plots, and DIA's per-iteration wall time against DPPO's, measured in
+# the same invocation on the same machine.
+#
+# Usage: bench/finetune/run_results.sh [BUILD_DIR]
+# Environment (defaults = the paper's configuration):
+#   SEEDS="42 43 44"  ITERS=51  BC_EPOCHS=100  OUT=runs/results  LABEL=""  EXTRA=""
+# A reduced run (fewer iterations/seeds, or EXTRA overrides) must set LABEL, which is
+# printed at the top of RESULTS.md, e.g. LABEL="REDUCED: 1 seed, 12 iterations".
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+BUILD=${1:-build}
+DIA="$BUILD/bin/dia"
+SEEDS=${SEEDS:-"42 43 44"}
+ITERS=${ITERS:-51}
+BC_EPOCHS=${BC_EPOCHS:-100}
+OUT=${OUT:-runs/results}
+LABEL=${LABEL:-}
+EXTRA=${EXTRA:-}
+mkdir -p "$OUT"
+
+# 1. Demonstrations and the BC policy (one, shared by every method and seed, as in the paper).
+if [ ! -f "$OUT/bc/checkpoint/final.dia" ]; then
+  "$DIA" demos --task avoid --variant m1 --out "$OUT/avoid_m1.hdf5" --episodes 100 --seed 0
+  # DPPO pre-trains 15000 epochs at batch 16; on a CPU we train BC_EPOCHS at batch 128.
+  "$DIA" pretrain --config configs/avoid_m1/pretrain.yaml -q train_dataset_path="$OUT/avoid_m1.hdf5" \
+    logdir="$OUT/bc" train.n_epochs="$BC_EPOCHS" train.batch_size=128 train.learning_rate=1e-3 \
+    train.lr_scheduler.first_cycle_steps="$BC_EPOCHS" train.lr_scheduler.warmup_steps=5 \
+    train.lr_scheduler.min_lr=1e-4 train.epoch_start_ema=10 train.update_ema_freq=1 ema.decay=0.9 \
+    train.save_model_freq=0
+fi
+BC="$OUT/bc/checkpoint/final.dia"
+
+# 2. Fine-tuning runs, DPPO and DIA alternating per seed so both see the same machine load.
+for seed in $SEEDS; do
+  for method in dppo dia; do
+    run="$OUT/${method}_s$seed"
+    if [ ! -f "$run/final_eval.json" ]; then
+      rm -rf "$run"
+      # shellcheck disable=SC2086
+      "$DIA" finetune --config "configs/avoid_m1/ft_$method.yaml" -q base_policy_path="$BC" logdir="$run" \
+        seed="$seed" train.n_train_itr="$ITERS" train.val_freq="$ITERS" train.save_model_freq="$ITERS" $EXTRA
+    fi
+  done
+done
+
+# 3. Evaluations and path plots (deterministic, 50 episodes, seed 0 for every policy).
+"$DIA" eval --checkpoint "$BC" --task avoid --episodes 50 --deterministic --json "$OUT/bc_eval.json" \
+  --paths-png "$OUT/paths_bc.png" > /dev/null
+for seed in $SEEDS; do
+  for method in dppo dia; do
+    run="$OUT/${method}_s$seed"
+    "$DIA" eval --checkpoint "$run/checkpoint/policy_$ITERS.dia" --task avoid --episodes 50 --deterministic \
+      --json "$run/eval.json" --paths-png "$run/paths.png" > /dev/null
+  done
+done
+
+# 4. RESULTS.md
+python3 bench/finetune/make_results.py "$OUT" "$ITERS" "$LABEL" $SEEDS > docs/RESULTS.md
+echo "wrote docs/RESULTS.md"

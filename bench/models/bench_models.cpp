@@ -1,0 +1,92 @@
+// Env throughput of the MuJoCo tasks. Per core: one env stepped on the calling thread.
+// VecEnv: 50 envs (DPPO's Avoid n_envs) in chunks of 4 (act_steps), 1 vs 2 threads; the
+// speed-up is the ratio of the two, printed after the table. Items = env steps.
+//
+//   build/bin/dia_bench_models [--benchmark_min_time=2]
+#include <benchmark/benchmark.h>
+
+#include <cstdio>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "models/env.h"
+#include "models/rng.h"
+
+using namespace dia::models;
+
+namespace {
+
+// Actions like a policy's: small random Avoid deltas, moderate Lift commands.
+std::vector<float> random_actions(const std::string& task, int n, uint64_t seed) {
+  Rng rng(seed);
+  const bool avoid = task == "avoid";
+  const int da = avoid ? 2 : 7;
+  std::vector<float> a(static_cast<std::size_t>(n) * da);
+  for (auto& v : a) v = static_cast<float>(avoid ? rng.uniform(-0.01, 0.014) : rng.uniform(-0.5, 0.5));
+  return a;
+}
+
+void BM_EnvStep(benchmark::State& state, const std::string& task) {
+  auto env = make_env(task);
+  env->reset(0);
+  const int da = env->action_dim();
+  const auto actions = random_actions(task, 1000, 1);
+  std::size_t k = 0;
+  uint64_t episode = 0;
+  for (auto _ : state) {
+    if (env->done()) env->reset(++episode);
+    benchmark::DoNotOptimize(env->step(actions.data() + (k % 1000) * da, da));
+    ++k;
+  }
+  state.SetItemsProcessed(static_cast<int64_t>(state.iterations()));
+}
+
+void BM_VecEnvChunks(benchmark::State& state, const std::string& task) {
+  const int n_envs = 50, act_steps = 4;
+  VecEnv venv(task, n_envs, static_cast<int>(state.range(0)));
+  venv.reset_all(0);
+  const auto actions = random_actions(task, n_envs * act_steps, 2);
+  ChunkResults r;
+  for (auto _ : state) {
+    venv.step_chunks(actions.data(), actions.size(), act_steps, r);
+    benchmark::DoNotOptimize(r.reward.data());
+  }
+  state.SetItemsProcessed(static_cast<int64_t>(state.iterations()) * n_envs * act_steps);
+}
+
+// Keeps each run's items/s so main() can print the thread speed-ups.
+class RatioReporter : public benchmark::ConsoleReporter {
+ public:
+  void ReportRuns(const std::vector<Run>& runs) override {
+    ConsoleReporter::ReportRuns(runs);
+    for (const Run& r : runs) {
+      const auto it = r.counters.find("items_per_second");
+      if (it != r.counters.end()) rate[r.benchmark_name()] = it->second.value;
+    }
+  }
+  std::map<std::string, double> rate;
+};
+
+}  // namespace
+
+BENCHMARK_CAPTURE(BM_EnvStep, avoid, std::string("avoid"));
+BENCHMARK_CAPTURE(BM_EnvStep, lift, std::string("lift"));
+BENCHMARK_CAPTURE(BM_VecEnvChunks, avoid, std::string("avoid"))->Arg(1)->Arg(2)->UseRealTime();
+BENCHMARK_CAPTURE(BM_VecEnvChunks, lift, std::string("lift"))->Arg(1)->Arg(2)->UseRealTime();
+
+int main(int argc, char** argv) {
+  benchmark::Initialize(&argc, argv);
+  RatioReporter rep;
+  benchmark::RunSpecifiedBenchmarks(&rep);
+  for (const char* task : {"avoid", "lift"}) {
+    const std::string base = std::string("BM_VecEnvChunks/") + task;
+    const auto one = rep.rate.find(base + "/1/real_time"), two = rep.rate.find(base + "/2/real_time");
+    if (one != rep.rate.end() && two != rep.rate.end()) {
+      std::printf("%s VecEnv(50 envs) speed-up 1 -> 2 threads: %.2fx (%.0f -> %.0f env steps/s)\n",
+                  task, two->second / one->second, one->second, two->second);
+    }
+  }
+  benchmark::Shutdown();
+  return 0;
+}

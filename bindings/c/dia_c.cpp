@@ -1,0 +1,273 @@
+// The C ABI (include/dia.h) over dia::Policy / dia::Session (runtime/policy.h).
+//
+// Every entry point checks its arguments, catches every exception (nothing may unwind into
+// C), and reports failures through a status plus a thread-local message. The act entry
+// points only touch the message buffer on failure, so a successful act makes no call that
+// could allocate (a first thread-local access of a dlopen'ed library may allocate).
+#include <cerrno>
+#include <cstdarg>
+#include <cstddef>
+#include <cstdio>
+#include <cstring>
+#include <memory>
+#include <new>
+#include <string>
+#include <vector>
+
+#include "dia.h"
+#include "runtime/checkpoint/checkpoint.h"
+#include "runtime/policy.h"
+
+struct dia_policy {
+  std::unique_ptr<dia::Policy> policy;
+};
+
+struct dia_session {
+  std::unique_ptr<dia::Session> session;
+  const dia_policy* owner = nullptr;
+};
+
+namespace {
+
+constexpr size_t kMessageSize = 1024;
+thread_local char t_message[kMessageSize] = "";
+
+dia_status set_error(dia_status status, const char* fmt, ...) __attribute__((format(printf, 2, 3)));
+dia_status set_error(dia_status status, const char* fmt, ...) {
+  va_list ap;
+  va_start(ap, fmt);
+  std::vsnprintf(t_message, kMessageSize, fmt, ap);
+  va_end(ap);
+  return status;
+}
+
+dia_status to_c(dia::Status s) { return static_cast<dia_status>(static_cast<int>(s)); }
+
+dia_status finish_load(dia::PolicyModel&& model, dia_policy** out_policy) {
+  std::string error;
+  dia::Status st = dia::Status::kOk;
+  std::unique_ptr<dia::Policy> p = dia::Policy::create(std::move(model), &error, &st);
+  if (!p) return set_error(to_c(st), "%s", error.c_str());
+  auto* handle = new dia_policy;
+  handle->policy = std::move(p);
+  *out_policy = handle;
+  return DIA_OK;
+}
+
+dia_status load_bytes(const void* data, size_t size, dia_policy** out_policy) {
+  dia::PolicyModel model;
+  std::string error;
+  if (!dia::checkpoint::parse(data, size, &model, &error))
+    return set_error(DIA_ERR_BAD_CHECKPOINT, "invalid checkpoint: %s", error.c_str());
+  return finish_load(std::move(model), out_policy);
+}
+
+// Length checks shared by the act variants; n already range-checked.
+dia_status check_act(const dia_session* s, size_t n, const float* obs, size_t obs_len,
+                     const float* actions, size_t actions_len, const float* chain,
+                     size_t chain_len, bool chain_required) {
+  const dia::Policy& p = s->session->policy();
+  if (!obs || !actions) return set_error(DIA_ERR_NULL_ARGUMENT, "obs or actions is NULL");
+  if (chain_required && !chain) return set_error(DIA_ERR_NULL_ARGUMENT, "chain is NULL");
+  const size_t obs_size = n * static_cast<size_t>(p.obs_size());
+  const size_t act_size = n * static_cast<size_t>(p.action_size());
+  const size_t chain_size = n * static_cast<size_t>(p.chain_size());
+  if (obs_len != obs_size)
+    return set_error(DIA_ERR_SIZE_MISMATCH, "obs_len is %zu, expected %zu (n * cond_steps * obs_dim)",
+                     obs_len, obs_size);
+  if (actions_len != act_size)
+    return set_error(DIA_ERR_SIZE_MISMATCH,
+                     "actions_len is %zu, expected %zu (n * horizon_steps * action_dim)", actions_len,
+                     act_size);
+  if (chain && chain_len != chain_size)
+    return set_error(DIA_ERR_SIZE_MISMATCH,
+                     "chain_len is %zu, expected %zu (n * (ft_denoising_steps + 1) * horizon_steps * "
+                     "action_dim)",
+                     chain_len, chain_size);
+  return DIA_OK;
+}
+
+dia_status run_act(dia_session* session, size_t n, const float* obs, size_t obs_len, float* actions,
+                   size_t actions_len, float* chain, size_t chain_len, bool chain_required) {
+  if (!session) return set_error(DIA_ERR_NULL_ARGUMENT, "session is NULL");
+  const int max_batch = session->session->options().max_batch;
+  if (n < 1 || n > static_cast<size_t>(max_batch))
+    return set_error(DIA_ERR_INVALID_ARGUMENT, "n is %zu, must be in [1, max_batch = %d]", n, max_batch);
+  const dia_status c = check_act(session, n, obs, obs_len, actions, actions_len, chain, chain_len, chain_required);
+  if (c != DIA_OK) return c;
+  const char* msg = nullptr;
+  const dia::Status st = session->session->act_batch(n, obs, actions, chain, &msg);
+  if (st != dia::Status::kOk) return set_error(to_c(st), "%s", msg ? msg : "act failed");
+  return DIA_OK;
+}
+
+}  // namespace
+
+extern "C" {
+
+uint32_t dia_version(void) {
+  return DIA_VERSION_ENCODE(DIA_VERSION_MAJOR, DIA_VERSION_MINOR, DIA_VERSION_PATCH);
+}
+
+const char* dia_version_string(void) {
+#define DIA_STR2(x) #x
+#define DIA_STR(x) DIA_STR2(x)
+  return DIA_STR(DIA_VERSION_MAJOR) "." DIA_STR(DIA_VERSION_MINOR) "." DIA_STR(DIA_VERSION_PATCH);
+#undef DIA_STR
+#undef DIA_STR2
+}
+
+const char* dia_status_string(dia_status status) {
+  switch (status) {
+    case DIA_OK: return "DIA_OK";
+    case DIA_ERR_NULL_ARGUMENT: return "DIA_ERR_NULL_ARGUMENT";
+    case DIA_ERR_SIZE_MISMATCH: return "DIA_ERR_SIZE_MISMATCH";
+    case DIA_ERR_NON_FINITE: return "DIA_ERR_NON_FINITE";
+    case DIA_ERR_IO: return "DIA_ERR_IO";
+    case DIA_ERR_BAD_CHECKPOINT: return "DIA_ERR_BAD_CHECKPOINT";
+    case DIA_ERR_UNSUPPORTED: return "DIA_ERR_UNSUPPORTED";
+    case DIA_ERR_OUT_OF_MEMORY: return "DIA_ERR_OUT_OF_MEMORY";
+    case DIA_ERR_INVALID_ARGUMENT: return "DIA_ERR_INVALID_ARGUMENT";
+  }
+  return "DIA_ERR_UNKNOWN_STATUS";
+}
+
+const char* dia_last_error_message(void) { return t_message; }
+
+dia_status dia_policy_load_file(const char* path, dia_policy** out_policy) {
+  if (!path || !out_policy) return set_error(DIA_ERR_NULL_ARGUMENT, "path or out_policy is NULL");
+  *out_policy = nullptr;
+  try {
+    // Read the bytes here so I/O failures get DIA_ERR_IO and parse() sees only bytes.
+    std::FILE* f = std::fopen(path, "rb");
+    if (!f) return set_error(DIA_ERR_IO, "cannot open '%s': %s", path, std::strerror(errno));
+    std::vector<unsigned char> bytes;
+    unsigned char buf[1 << 16];
+    size_t got;
+    while ((got = std::fread(buf, 1, sizeof buf, f)) > 0) bytes.insert(bytes.end(), buf, buf + got);
+    const bool read_error = std::ferror(f) != 0;
+    std::fclose(f);
+    if (read_error) return set_error(DIA_ERR_IO, "error reading '%s'", path);
+    const dia_status st = load_bytes(bytes.data(), bytes.size(), out_policy);
+    if (st != DIA_OK) {
+      std::string m = t_message;
+      return set_error(st, "%s: %s", path, m.c_str());
+    }
+    return DIA_OK;
+  } catch (const std::bad_alloc&) {
+    return set_error(DIA_ERR_OUT_OF_MEMORY, "out of memory loading '%s'", path);
+  } catch (const std::exception& e) {
+    return set_error(DIA_ERR_BAD_CHECKPOINT, "loading '%s': %s", path, e.what());
+  } catch (...) {
+    return set_error(DIA_ERR_BAD_CHECKPOINT, "loading '%s': unknown error", path);
+  }
+}
+
+dia_status dia_policy_load_buffer(const void* data, size_t size, dia_policy** out_policy) {
+  if (!out_policy) return set_error(DIA_ERR_NULL_ARGUMENT, "out_policy is NULL");
+  *out_policy = nullptr;
+  if (!data && size > 0) return set_error(DIA_ERR_NULL_ARGUMENT, "data is NULL");
+  try {
+    return load_bytes(data, size, out_policy);
+  } catch (const std::bad_alloc&) {
+    return set_error(DIA_ERR_OUT_OF_MEMORY, "out of memory loading a checkpoint buffer");
+  } catch (const std::exception& e) {
+    return set_error(DIA_ERR_BAD_CHECKPOINT, "loading a checkpoint buffer: %s", e.what());
+  } catch (...) {
+    return set_error(DIA_ERR_BAD_CHECKPOINT, "loading a checkpoint buffer: unknown error");
+  }
+}
+
+void dia_policy_free(dia_policy* policy) { delete policy; }
+
+dia_status dia_policy_get_info(const dia_policy* policy, dia_policy_info* info) {
+  if (!policy || !info) return set_error(DIA_ERR_NULL_ARGUMENT, "policy or info is NULL");
+  // Older, smaller structs are filled up to their size; at least the first field after
+  // struct_size must be present, and a struct larger than this library knows is refused.
+  const size_t min_size = offsetof(dia_policy_info, schema_version) + sizeof(uint32_t);
+  if (info->struct_size < min_size || info->struct_size > sizeof(dia_policy_info))
+    return set_error(DIA_ERR_SIZE_MISMATCH, "info->struct_size is %zu, expected %zu", info->struct_size,
+                     sizeof(dia_policy_info));
+  const dia::Policy& p = *policy->policy;
+  const dia::PolicyModel& m = p.model();
+  dia_policy_info full;
+  std::memset(&full, 0, sizeof full);
+  full.struct_size = info->struct_size;
+  full.schema_version = m.schema_version;
+  full.obs_dim = p.obs_dim();
+  full.action_dim = p.action_dim();
+  full.horizon_steps = p.horizon_steps();
+  full.act_steps = p.act_steps();
+  full.cond_steps = p.cond_steps();
+  full.denoising_steps = p.denoising_steps();
+  full.ft_denoising_steps = p.ft_denoising_steps();
+  full.task_name = m.metadata.task_name.c_str();
+  full.creator = m.metadata.creator.c_str();
+  std::memcpy(info, &full, info->struct_size);
+  return DIA_OK;
+}
+
+dia_session_params dia_session_default_params(void) {
+  dia_session_params p;
+  std::memset(&p, 0, sizeof p);
+  p.struct_size = sizeof(dia_session_params);
+  p.seed = 0;
+  p.deterministic = 1;
+  p.max_batch = 1;
+  return p;
+}
+
+dia_status dia_session_create(const dia_policy* policy, const dia_session_params* params,
+                              dia_session** out_session) {
+  if (!policy || !params || !out_session)
+    return set_error(DIA_ERR_NULL_ARGUMENT, "policy, params or out_session is NULL");
+  *out_session = nullptr;
+  if (params->struct_size != sizeof(dia_session_params))
+    return set_error(DIA_ERR_SIZE_MISMATCH,
+                     "params->struct_size is %zu, expected %zu (use dia_session_default_params())",
+                     params->struct_size, sizeof(dia_session_params));
+  if (params->max_batch < 1 || params->max_batch > 65536)
+    return set_error(DIA_ERR_INVALID_ARGUMENT, "max_batch is %d, must be in [1, 65536]", params->max_batch);
+  try {
+    dia::SessionOptions o;
+    o.seed = params->seed;
+    o.deterministic = params->deterministic != 0;
+    o.max_batch = params->max_batch;
+    auto s = std::make_unique<dia_session>();
+    s->session = std::make_unique<dia::Session>(*policy->policy, o);
+    s->owner = policy;
+    *out_session = s.release();
+    return DIA_OK;
+  } catch (const std::bad_alloc&) {
+    return set_error(DIA_ERR_OUT_OF_MEMORY, "out of memory creating a session (max_batch %d)", params->max_batch);
+  } catch (const std::exception& e) {
+    return set_error(DIA_ERR_INVALID_ARGUMENT, "creating a session: %s", e.what());
+  } catch (...) {
+    return set_error(DIA_ERR_INVALID_ARGUMENT, "creating a session: unknown error");
+  }
+}
+
+void dia_session_free(dia_session* session) { delete session; }
+
+dia_status dia_session_reseed(dia_session* session, uint64_t seed) {
+  if (!session) return set_error(DIA_ERR_NULL_ARGUMENT, "session is NULL");
+  session->session->reseed(seed);
+  return DIA_OK;
+}
+
+dia_status dia_policy_act(dia_session* session, const float* obs, size_t obs_len, float* actions,
+                          size_t actions_len) {
+  return run_act(session, 1, obs, obs_len, actions, actions_len, nullptr, 0, false);
+}
+
+dia_status dia_policy_act_chain(dia_session* session, const float* obs, size_t obs_len, float* actions,
+                                size_t actions_len, float* chain, size_t chain_len) {
+  return run_act(session, 1, obs, obs_len, actions, actions_len, chain, chain_len, true);
+}
+
+dia_status dia_policy_act_batch(dia_session* session, size_t n, const float* obs, size_t obs_len,
+                                float* actions, size_t actions_len, float* chain, size_t chain_len) {
+  return run_act(session, n, obs, obs_len, actions, actions_len, chain, chain_len, false);
+}
+
+}  // extern "C"

@@ -1,0 +1,48 @@
+# Behaviour-cloning pre-training for Avoid M2: `dia pretrain --config configs/avoid_m2/pretrain.yaml`.
+# Values are DPPO's cfg/d3il/pretrain/avoid_m2/pre_diffusion_mlp.yaml and the paper's table
+# "Training hyperparameters" (actor [512]^3, time embedding 16, K 20, Ta 4), under DPPO's key
+# names. Demonstrations: `dia demos --task avoid --variant m2 --out data/avoid_m2.hdf5` (docs/DATASETS.md).
+# DPPO's 15000 epochs take hours on a CPU; for a quick policy override, e.g.
+#   dia pretrain --config configs/avoid_m2/pretrain.yaml train.n_epochs=500 train.lr_scheduler.first_cycle_steps=500
+name: avoid_m2_pre_diffusion_mlp_ta4_td20
+logdir: runs/avoid_m2/pretrain
+train_dataset_path: data/avoid_m2.hdf5
+
+seed: 42
+env: avoid
+mode: d57_r12 # M2: desired modes 5 and 7, required modes 1 and 2
+obs_dim: 4
+action_dim: 2
+transition_dim: 2
+denoising_steps: 20
+horizon_steps: 4
+act_steps: 4
+cond_steps: 1
+
+train:
+  n_epochs: 15000
+  batch_size: 16
+  learning_rate: 1e-4
+  weight_decay: 1e-6
+  lr_scheduler:
+    first_cycle_steps: 15000
+    warmup_steps: 100
+    min_lr: 1e-5
+  epoch_start_ema: 20
+  update_ema_freq: 10
+  save_model_freq: 1000
+
+model:
+  predict_epsilon: true
+  denoised_clip_value: 1.0
+  network:
+    time_dim: 16
+    mlp_dims: [512, 512, 512]
+    activation_type: ReLU
+    residual_style: true
+
+ema:
+  decay: 0.995
+
+train_dataset:
+  obs_keys: [state]

@@ -1,0 +1,76 @@
+// Avoid: D3IL's "avoiding" task as DPPO fine-tunes it (TASKS.md; docs in models/README.md).
+#pragma once
+
+#include <array>
+
+#include "models/env.h"
+#include "models/mujoco_util.h"
+
+namespace dia::models {
+
+namespace avoid {
+constexpr int kObsDim = 4;     // desired x, y, then actual x, y
+constexpr int kActionDim = 2;  // delta added to the desired position
+constexpr int kMaxEpisodeSteps = 100;  // 25 chunks of 4
+constexpr int kSubsteps = 35;          // 1 ms MuJoCo steps per 35 ms env step
+constexpr double kStartX = 0.525, kStartY = -0.28;
+constexpr double kRodRadius = 0.01;
+struct Obstacle {
+  double x, y, r;
+};
+constexpr std::array<Obstacle, 6> kObstacles{{{0.5, -0.1, 0.03},
+                                              {0.425, 0.08, 0.025},
+                                              {0.575, 0.08, 0.025},
+                                              {0.35, 0.26, 0.025},
+                                              {0.5, 0.26, 0.025},
+                                              {0.65, 0.26, 0.025}}};
+constexpr std::array<double, 3> kRowY{{-0.1, 0.08, 0.26}};
+constexpr double kRowWindow = 0.03;  // |y - row y| <= this latches the row's mode
+constexpr double kGoalY = 0.4;
+constexpr double kXMin = 0.2, kXMax = 0.8;  // outside: -0.1 per step
+constexpr double kPenalty = -0.1;
+constexpr double kSuccessThreshold = 2.0;  // best_reward_threshold_for_success
+
+// The mode a row latches when the rod is at x (TASKS.md): row 0 -> 0/1, row 1 -> 2/3/4,
+// row 2 -> 5..8. Boundary values go to the upper mode.
+int mode_of(int row, double x);
+// The per-step reward from the latched state (TASKS.md order of precedence).
+double reward_of(bool collided, double x, double y, int row3_mode);
+}  // namespace avoid
+
+class AvoidEnv final : public Env {
+ public:
+  explicit AvoidEnv(const EnvOptions& options = {});
+  const std::string& name() const override { return name_; }
+  int obs_dim() const override { return avoid::kObsDim; }
+  int action_dim() const override { return avoid::kActionDim; }
+  int max_episode_steps() const override { return max_steps_; }
+  double best_reward_threshold_for_success() const override { return avoid::kSuccessThreshold; }
+  std::vector<float> reset(uint64_t seed) override;
+  StepResult step(const float* action, std::size_t action_size) override;
+  std::vector<float> observation() const override;
+  bool done() const override { return done_; }
+
+  // For tests and the demonstrator: the rod's actual position, the desired position and
+  // whether a rod-obstacle contact exists now.
+  double actual_x() const { return data_->qpos[0]; }
+  double actual_y() const { return data_->qpos[1]; }
+  double desired_x() const { return desired_[0]; }
+  double desired_y() const { return desired_[1]; }
+  bool contact_now() const;
+  const StepInfo& last_info() const { return info_; }
+
+ private:
+  void latch_modes();
+  std::string name_ = "avoid";
+  ModelPtr model_;
+  DataPtr data_;
+  int max_steps_;
+  int rod_geom_ = -1;
+  std::array<int, 6> obstacle_geom_{};
+  std::array<double, 2> desired_{};
+  StepInfo info_;
+  bool started_ = false, done_ = false;
+};
+
+}  // namespace dia::models

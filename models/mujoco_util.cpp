@@ -1,0 +1,52 @@
+#include "models/mujoco_util.h"
+
+#include <cstring>
+#include <mutex>
+#include <stdexcept>
+
+namespace dia::models {
+
+ModelPtr compile_mjcf(const std::string& name, const char* xml) {
+  // MuJoCo 2.2 does not document its XML compiler as re-entrant; two tasks' first envs may
+  // be built on different threads, so compile one scene at a time.
+  static std::mutex compile_mutex;
+  std::lock_guard<std::mutex> lock(compile_mutex);
+  // mjVFS holds 2000 file names of 1000 bytes: too large for the stack.
+  auto vfs = std::make_unique<mjVFS>();
+  mj_defaultVFS(vfs.get());
+  const std::string file = name + ".xml";
+  const int size = static_cast<int>(std::strlen(xml));
+  if (mj_makeEmptyFileVFS(vfs.get(), file.c_str(), size) != 0) {
+    throw std::runtime_error("cannot create the in-memory file for scene '" + name + "'");
+  }
+  const int idx = mj_findFileVFS(vfs.get(), file.c_str());
+  std::memcpy(vfs->filedata[idx], xml, static_cast<std::size_t>(size));
+  char err[1024] = {0};
+  mjModel* m = mj_loadXML(file.c_str(), vfs.get(), err, sizeof(err));
+  mj_deleteVFS(vfs.get());
+  if (!m) throw std::runtime_error("MuJoCo cannot compile scene '" + name + "': " + err);
+  return ModelPtr(m, [](const mjModel* p) { mj_deleteModel(const_cast<mjModel*>(p)); });
+}
+
+DataPtr make_data(const mjModel* m) {
+  mjData* d = mj_makeData(m);
+  if (!d) throw std::runtime_error("mj_makeData failed (out of memory?)");
+  return DataPtr(d);
+}
+
+int require_id(const mjModel* m, int type, const char* name) {
+  const int id = mj_name2id(m, type, name);
+  if (id < 0) throw std::runtime_error(std::string("scene lacks element '") + name + "'");
+  return id;
+}
+
+void check_sim_warnings(const std::string& task, const mjData* d) {
+  for (int w : {mjWARN_BADQPOS, mjWARN_BADQVEL, mjWARN_BADQACC, mjWARN_BADCTRL}) {
+    if (d->warning[w].number > 0) {
+      throw std::runtime_error(task + ": the simulation became unstable (MuJoCo warning " +
+                               std::to_string(w) + ")");
+    }
+  }
+}
+
+}  // namespace dia::models

@@ -1,0 +1,32 @@
+// Small MuJoCo helpers shared by the tasks: compile an embedded MJCF string once per
+// process, own mjData, and turn MuJoCo's silent instability warnings into exceptions.
+#pragma once
+
+#include <mujoco/mujoco.h>
+
+#include <memory>
+#include <string>
+
+namespace dia::models {
+
+using ModelPtr = std::shared_ptr<const mjModel>;
+
+// Compiles `xml` (an MJCF document) through an in-memory VFS. Throws std::runtime_error
+// with MuJoCo's message naming `name` on a compile error.
+ModelPtr compile_mjcf(const std::string& name, const char* xml);
+
+struct DataDeleter {
+  void operator()(mjData* d) const { mj_deleteData(d); }
+};
+using DataPtr = std::unique_ptr<mjData, DataDeleter>;
+DataPtr make_data(const mjModel* m);
+
+// Id of a named element; throws std::runtime_error if the scene lacks it (a scene/code
+// mismatch is a programming error that must not silently index -1).
+int require_id(const mjModel* m, int type, const char* name);
+
+// MuJoCo reports NaN/Inf state as warnings and resets the data itself; a task must not
+// continue from that silently. Throws std::runtime_error naming the task.
+void check_sim_warnings(const std::string& task, const mjData* d);
+
+}  // namespace dia::models

@@ -1,0 +1,98 @@
+// Reading, verifying and writing .dia checkpoints (FlatBuffers, schema
+// runtime/checkpoint/dia_checkpoint.fbs; format described in docs/CHECKPOINT.md).
+//
+// The same code serves the runtime (which loads untrusted bytes and must never crash) and
+// the trainer (which writes checkpoints and may want to check a model before it writes):
+// parse() = FlatBuffers Verifier + CRC-32 + decode + validate(); serialize() refuses a
+// model that validate() rejects, so nothing this library writes can fail to load.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "runtime/model.h"
+
+namespace dia::checkpoint {
+
+// Written into every file; parse() accepts files whose version is in [1, kSchemaVersion]
+// (fields are only ever appended, so an older file is a valid newer one with defaults).
+constexpr uint32_t kSchemaVersion = 1;
+// The FlatBuffers file_identifier, at bytes 4..7 of every .dia file.
+constexpr char kFileIdentifier[] = "DIA1";
+constexpr char kFileExtension[] = "dia";
+
+// Bounds of the semantic checks (docs/CHECKPOINT.md). They exist so that a corrupt or
+// hostile file cannot make the loader or a session allocate absurd amounts of memory.
+struct Limits {
+  static constexpr int32_t kMaxObsDim = 4096;                     // Do
+  static constexpr int32_t kMaxActionDim = 1024;                  // Da
+  static constexpr int32_t kMaxHorizonSteps = 1024;               // Ta
+  static constexpr int32_t kMaxCondSteps = 64;                    // To
+  static constexpr int32_t kMaxChunkFloats = 65536;               // Ta*Da
+  static constexpr int32_t kMaxObsFloats = 65536;                 // To*Do
+  static constexpr int32_t kMaxDenoisingSteps = 10000;            // K
+  static constexpr int32_t kMaxTimeDim = 4096;                    // time_dim (even, >= 4)
+  static constexpr int32_t kMaxHiddenWidth = 16384;               // every hidden layer width
+  static constexpr int32_t kMaxLayers = 256;                      // Linear layers per MLP
+  static constexpr int32_t kMaxQHeads = 64;                       // Q ensemble size
+  static constexpr uint64_t kMaxTotalFloats = uint64_t{1} << 28;  // all weights, 1 GiB
+  static constexpr size_t kMaxTextBytes = size_t{1} << 24;        // each metadata string
+};
+
+// The bytes of a .dia file for `model` (schema_version field = kSchemaVersion, whatever
+// model.schema_version says). Throws std::invalid_argument with validate()'s message if
+// the model is not valid, std::bad_alloc if memory runs out.
+std::vector<uint8_t> serialize(const PolicyModel& model);
+
+// Verifies (identifier; FlatBuffers Verifier: bounds, alignment, depth; the CRC-32 of the
+// whole buffer), decodes into *out and runs validate(). Returns false with a message naming
+// the problem in *error (error may be NULL). Never throws and never crashes, for any bytes
+// (NULL data or size 0 give false). Decoding never allocates more than 4x the buffer's
+// floats, even for files whose tables share vectors. Any alignment of `data` is accepted
+// (a misaligned buffer is copied). On failure *out is unspecified but valid.
+bool parse(const void* data, size_t size, PolicyModel* out, std::string* error) noexcept;
+
+// The same as parse(), with the kind of failure, so the C ABI can map it to a dia_status:
+// kUnsupported for a valid file of a newer schema_version or with an enum value this
+// library does not know, kOutOfMemory when allocation fails, kIoError from read_file only.
+enum class LoadStatus : int { kOk = 0, kIoError, kBadCheckpoint, kUnsupported, kOutOfMemory };
+LoadStatus parse_with_status(const void* data, size_t size, PolicyModel* out,
+                             std::string* error) noexcept;
+LoadStatus read_file_with_status(const std::string& path, PolicyModel* out,
+                                 std::string* error) noexcept;
+
+// Reads the whole file and parse()s it. The message names the path on I/O failure.
+bool read_file(const std::string& path, PolicyModel* out, std::string* error) noexcept;
+
+// Writes serialize(model) to `path` atomically: a temporary file in the same directory,
+// fsync, rename over `path`, fsync of the directory. Either the old file or the complete
+// new one is at `path` afterwards, even after a crash. Throws std::invalid_argument (bad
+// model) or std::runtime_error naming the path (I/O failure; the temporary is removed).
+void write_file_atomic(const std::string& path, const PolicyModel& model);
+
+// The semantic checks (shapes agree, values finite, sizes within Limits) on an in-memory
+// model; the message names the first failing field, e.g.
+// "actor_finetuned.mlp.layers[2].weight: expected 262144 floats, got 100". Used by parse()
+// and serialize(); the trainer may call it before writing. error may be NULL.
+bool validate(const PolicyModel& model, std::string* error);
+
+// Exact equality of every field, schema_version included (floats compared bitwise, so NaN
+// == NaN of the same bits and 0.0 != -0.0), for round-trip tests and resume checks. On
+// mismatch, *where (may be NULL) names the first differing field.
+bool models_equal(const PolicyModel& a, const PolicyModel& b, std::string* where = nullptr);
+
+namespace detail {
+// For tests and tools only. serialize() without validate(), so tests can produce files that
+// are well-formed FlatBuffers but semantically wrong (the loader must reject them).
+std::vector<uint8_t> serialize_unchecked(const PolicyModel& model);
+// Recomputes Checkpoint.checksum of a buffer that passes the FlatBuffers Verifier (after a
+// test mutated it, so the mutation reaches the decoder and the semantic checks). Returns
+// false, changing nothing, if the buffer does not verify.
+bool reseal(uint8_t* data, size_t size);
+// CRC-32 (IEEE, reflected, as zlib.crc32); `crc` continues a previous call's result.
+uint32_t crc32(const void* data, size_t size, uint32_t crc = 0);
+}  // namespace detail
+
+}  // namespace dia::checkpoint

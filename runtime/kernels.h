@@ -1,0 +1,86 @@
+// Inference kernels of the runtime: prepacked Linear layers and the activations.
+//
+// Why hand kernels rather than Eigen's GEMV/GEMM: dia.h promises that sample i of a batch
+// equals the i-th of n sequential calls, bit for bit. Eigen's matrix-vector and
+// matrix-matrix products reduce in different orders (and GEMM's blocking depends on the
+// shape), so batch and single results would differ in the last bits. Here every output
+// element is   acc = init;  for k = 0..in-1: acc = fma(W[r][k], x[k], acc)   - one fixed
+// sequential order, whatever the batch size, the tile a column falls into, or the SIMD
+// width (AVX2 and AVX-512 builds give identical bits). bench/runtime measures these
+// kernels against Eigen's GEMV (streaming bound) and GEMM (SGEMM throughput).
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+
+#include "runtime/model.h"
+
+namespace dia::kernels {
+
+// SIMD width of this build in floats (16 with AVX-512, 8 with AVX2, 1 otherwise), and the
+// panel height: weights are packed in panels of kPanel output rows.
+int simd_lanes();
+constexpr int kAlignment = 64;
+#if defined(__AVX512F__)
+constexpr int kLanes = 16;
+#elif defined(__AVX2__) && defined(__FMA__)
+constexpr int kLanes = 8;
+#else
+constexpr int kLanes = 1;
+#endif
+constexpr int kPanel = 2 * kLanes;
+
+inline size_t round_up(size_t v, size_t m) { return (v + m - 1) / m * m; }
+
+// 64-byte aligned float array, zero-initialised. Allocation only at construction.
+class AlignedFloats {
+ public:
+  AlignedFloats() = default;
+  explicit AlignedFloats(size_t n);
+  float* data() { return data_.get(); }
+  const float* data() const { return data_.get(); }
+  size_t size() const { return size_; }
+  float& operator[](size_t i) { return data_[i]; }
+  float operator[](size_t i) const { return data_[i]; }
+
+ private:
+  struct Free {
+    void operator()(float* p) const;
+  };
+  std::unique_ptr<float[], Free> data_;
+  size_t size_ = 0;
+};
+
+// A Linear layer's weight columns [col_begin, col_begin + in) packed into panels: panel p
+// holds rows p*kPanel .. p*kPanel+kPanel-1 as [in][kPanel] contiguous floats (rows past
+// `out` are zero), so a kernel streams each panel front to back. The bias is padded with
+// zeros to out_pad.
+struct PackedLinear {
+  int in = 0;
+  int out = 0;
+  int out_pad = 0;  // round_up(out, kPanel)
+  AlignedFloats panels;
+  AlignedFloats bias;  // out_pad (zeros if packed without bias)
+};
+PackedLinear pack_linear(const LinearWeights& w, int col_begin, int cols, bool with_bias);
+
+// Y[j][0..out_pad) = init_shared + init_sample[j] + sum_k W[.][k] X[j][k] for j < n, in
+// the fixed order described above (init terms: NULL = 0; init = init_sample + init_shared
+// in that order, then the FMAs). X[j] is x + j*ldx (W.in floats), Y[j] is y + j*ldy,
+// init_sample[j] is init_sample + j*ldi. y may alias init_sample (same ld) but not x.
+void linear(const PackedLinear& w, size_t n, const float* x, size_t ldx, float* y, size_t ldy,
+            const float* init_shared, const float* init_sample, size_t ldi);
+
+// In place over `count` floats (count a multiple of kLanes, data aligned): Mish
+// x tanh(softplus(x)) or ReLU max(x, 0) (SPEC 2). Mish uses tanh(log(1+e)) =
+// e(e+2)/(e(e+2)+2), e = exp(min(x, 20)), with a polynomial exp written for every SIMD
+// width with the same operations, so results are identical across builds and positions.
+void activate(Activation act, float* data, size_t count);
+// dst = act(src), same rules.
+void activate_copy(Activation act, const float* src, float* dst, size_t count);
+
+// The scalar Mish of the kernels above (same formula and polynomial), for tests.
+float mish_kernel_scalar(float x);
+
+}  // namespace dia::kernels

@@ -1,0 +1,524 @@
+#include "runtime/policy.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <new>
+#include <stdexcept>
+#include <vector>
+
+#include "runtime/checkpoint/checkpoint.h"
+#include "runtime/kernels.h"
+#include "runtime/rng.h"
+
+namespace dia {
+
+using kernels::AlignedFloats;
+using kernels::PackedLinear;
+using kernels::round_up;
+
+namespace {
+// docs/RNG.md: the runtime's Philox stream words are s0 = draw index, s1 = kNoiseTag | group.
+constexpr uint32_t kNoiseTag = 0x52540000u;  // "RT" in the high half: the runtime's stream
+constexpr int kMaxBatch = 1 << 16;
+constexpr float kObsClip = 10.0f;                 // SPEC 1
+constexpr float kDeterministicStdFloor = 1e-3f;  // SPEC 3
+}  // namespace
+
+void runtime_noise(uint64_t seed, uint64_t call, uint32_t draw, size_t count, float* out) {
+  float w[4];
+  for (size_t g = 0; g * 4 < count; ++g) {
+    philox_normal4(seed, call, draw, kNoiseTag | static_cast<uint32_t>(g), w);
+    const size_t m = std::min<size_t>(4, count - g * 4);
+    for (size_t l = 0; l < m; ++l) out[g * 4 + l] = w[l];
+  }
+}
+
+namespace detail {
+
+// One actor, prepacked. The first layer's weight W = [Wx | Wt | Wo] (input order of SPEC 2)
+// is split: Wx is applied every step, Wo once per chain (obs contribution), and
+// b + Wt temb(t) is precomputed for every t (tb).
+struct ActorPacked {
+  Activation activation = Activation::kMish;
+  bool residual = true;
+  int num_layers = 0;
+  PackedLinear first_x, first_obs;
+  std::vector<PackedLinear> rest;  // layers 1 .. L-1
+  AlignedFloats tb;                // K x h1_pad
+  int h1_pad = 0;
+};
+
+struct PolicyImpl {
+  PolicyModel model;
+  StepCoefficients coef;
+  ActorPacked actor[2];
+  int A = 0, O = 0;            // Ta*Da, To*Do
+  int A_pad = 0, O_pad = 0;    // padded strides of x/eps and obs buffers
+  int H = 0;                   // stride of hidden buffers: max out_pad over every layer
+  int K = 0, K_ft = 0;
+  std::vector<float> std_explore, std_deterministic;  // s per t (SPEC 3)
+};
+
+namespace {
+
+double mish_d(double x) { return x * std::tanh(std::log1p(std::exp(x))); }
+
+// SPEC 2: emb(t) = [sin(t f), cos(t f)], f_i = exp(-i ln(10000)/(half-1)), then
+// Linear(d,2d) -> Mish -> Linear(2d,d). In double, once per t at load.
+std::vector<double> time_embedding(const DiffusionMlpWeights& a, int t) {
+  const int d = a.time_dim, half = d / 2;
+  std::vector<double> e(static_cast<size_t>(d));
+  for (int i = 0; i < half; ++i) {
+    const double f = std::exp(-static_cast<double>(i) * std::log(10000.0) / (half - 1));
+    e[static_cast<size_t>(i)] = std::sin(t * f);
+    e[static_cast<size_t>(i + half)] = std::cos(t * f);
+  }
+  auto lin = [](const LinearWeights& w, const std::vector<double>& x) {
+    std::vector<double> y(static_cast<size_t>(w.out));
+    for (int r = 0; r < w.out; ++r) {
+      double acc = w.bias[static_cast<size_t>(r)];
+      for (int c = 0; c < w.in; ++c)
+        acc += static_cast<double>(w.weight[static_cast<size_t>(r) * w.in + c]) * x[static_cast<size_t>(c)];
+      y[static_cast<size_t>(r)] = acc;
+    }
+    return y;
+  };
+  std::vector<double> h = lin(a.time_fc1, e);
+  for (double& v : h) v = mish_d(v);
+  return lin(a.time_fc2, h);
+}
+
+// Structural checks the kernels rely on (on top of checkpoint::validate).
+bool check_actor(const DiffusionMlpWeights& a, int A, int O, const char* name, std::string* msg) {
+  auto fail = [&](const std::string& what) {
+    if (msg) *msg = std::string(name) + ": " + what;
+    return false;
+  };
+  const int d = a.time_dim;
+  if (d < 4 || d % 2 != 0) return fail("time_dim must be even and >= 4");
+  if (a.time_fc1.in != d || a.time_fc1.out != 2 * d || a.time_fc2.in != 2 * d || a.time_fc2.out != d)
+    return fail("time embedding MLP shapes do not match time_dim");
+  const auto& L = a.mlp.layers;
+  if (L.empty()) return fail("MLP has no layers");
+  if (L.front().in != A + d + O) return fail("first layer input width != Ta*Da + time_dim + To*Do");
+  if (L.back().out != A) return fail("last layer output width != Ta*Da");
+  for (size_t i = 1; i < L.size(); ++i)
+    if (L[i].in != L[i - 1].out) return fail("layer widths do not chain");
+  for (const auto& l : L)
+    if (l.weight.size() != static_cast<size_t>(l.in) * l.out || l.bias.size() != static_cast<size_t>(l.out))
+      return fail("layer weight/bias sizes do not match their shape");
+  if (a.mlp.residual_style) {
+    if (L.size() < 2 || (L.size() - 2) % 2 != 0)
+      return fail("residual MLP needs Linear(in,h), pairs of h x h blocks, Linear(h,out)");
+    const int h = L.front().out;
+    for (size_t i = 1; i + 1 < L.size(); ++i)
+      if (L[i].in != h || L[i].out != h) return fail("residual blocks must be h x h");
+  }
+  return true;
+}
+
+void pack_actor(const DiffusionMlpWeights& a, int A, int O, int K, ActorPacked& out) {
+  const auto& L = a.mlp.layers;
+  out.activation = a.mlp.activation;
+  out.residual = a.mlp.residual_style;
+  out.num_layers = static_cast<int>(L.size());
+  const int d = a.time_dim;
+  out.first_x = kernels::pack_linear(L[0], 0, A, /*with_bias=*/false);
+  out.first_obs = kernels::pack_linear(L[0], A + d, O, /*with_bias=*/false);
+  out.rest.clear();
+  for (size_t i = 1; i < L.size(); ++i) out.rest.push_back(kernels::pack_linear(L[i], 0, L[i].in, true));
+  out.h1_pad = out.first_x.out_pad;
+  out.tb = AlignedFloats(static_cast<size_t>(K) * out.h1_pad);
+  const LinearWeights& w = L[0];
+  for (int t = 0; t < K; ++t) {
+    const std::vector<double> e = time_embedding(a, t);
+    for (int r = 0; r < w.out; ++r) {
+      double acc = w.bias[static_cast<size_t>(r)];
+      for (int c = 0; c < d; ++c)
+        acc += static_cast<double>(w.weight[static_cast<size_t>(r) * w.in + A + c]) * e[static_cast<size_t>(c)];
+      out.tb[static_cast<size_t>(t) * out.h1_pad + r] = static_cast<float>(acc);
+    }
+  }
+}
+
+}  // namespace
+
+struct SessionImpl {
+  const Policy* policy = nullptr;
+  const PolicyImpl* P = nullptr;
+  SessionOptions options;
+  uint64_t seed = 0;
+  uint64_t counter = 0;
+  size_t max_batch = 1;
+  const float* s_mode = nullptr;  // sampling std per t of this session's mode
+  AlignedFloats obs_n, obsc[2], x, eps, h, u, v, z;
+  AlignedFloats act_n;  // n * A: normalised actions before un-normalisation
+
+  // eps[j] = actor(x[j], t, obs) for j < n; obsc[a] must hold the obs contribution.
+  void forward(int a, size_t n, int t) {
+    const ActorPacked& ac = P->actor[a];
+    const size_t H = static_cast<size_t>(P->H), Ap = static_cast<size_t>(P->A_pad);
+    kernels::linear(ac.first_x, n, x.data(), Ap, h.data(), H,
+                    ac.tb.data() + static_cast<size_t>(t) * ac.h1_pad, obsc[a].data(), H);
+    if (ac.num_layers == 1) {
+      for (size_t j = 0; j < n; ++j) std::memcpy(eps.data() + j * Ap, h.data() + j * H, sizeof(float) * P->A);
+      return;
+    }
+    const size_t nb = n * H;
+    const size_t L = ac.rest.size();  // rest[L-1] is the output layer
+    if (ac.residual) {
+      // SPEC 2 / DPPO ResidualMLP: no activation after the first Linear; each block is
+      // y = x + L2(act(L1(act(x)))); the output Linear reads the last block's sum.
+      for (size_t b = 0; b + 1 < L; b += 2) {
+        kernels::activate_copy(ac.activation, h.data(), u.data(), nb);
+        kernels::linear(ac.rest[b], n, u.data(), H, v.data(), H, ac.rest[b].bias.data(), nullptr, 0);
+        kernels::activate(ac.activation, v.data(), nb);
+        kernels::linear(ac.rest[b + 1], n, v.data(), H, h.data(), H, ac.rest[b + 1].bias.data(), h.data(), H);
+      }
+      kernels::linear(ac.rest[L - 1], n, h.data(), H, eps.data(), Ap, ac.rest[L - 1].bias.data(), nullptr, 0);
+    } else {
+      // DPPO MLP: Linear + act per hidden width, then the output Linear (identity).
+      float* cur = h.data();
+      float* nxt = u.data();
+      kernels::activate(ac.activation, cur, nb);
+      for (size_t i = 0; i + 1 < L; ++i) {
+        kernels::linear(ac.rest[i], n, cur, H, nxt, H, ac.rest[i].bias.data(), nullptr, 0);
+        kernels::activate(ac.activation, nxt, nb);
+        std::swap(cur, nxt);
+      }
+      kernels::linear(ac.rest[L - 1], n, cur, H, eps.data(), Ap, ac.rest[L - 1].bias.data(), nullptr, 0);
+    }
+  }
+
+  void obs_contribution(int a, size_t n) {
+    kernels::linear(P->actor[a].first_obs, n, obs_n.data(), static_cast<size_t>(P->O_pad),
+                    obsc[a].data(), static_cast<size_t>(P->H), nullptr, nullptr, 0);
+  }
+
+  // SPEC 3 step on x[j] with eps[j], noise z already clipped, scale s.
+  void step_sample(size_t j, int t, float s, const float* zc, float* mu_out) {
+    const StepCoefficients& c = P->coef;
+    const float c1 = c.x0_from_xt[static_cast<size_t>(t)], c2 = c.x0_from_eps[static_cast<size_t>(t)];
+    const float c3 = c.mu_from_x0[static_cast<size_t>(t)], c4 = c.mu_from_xt[static_cast<size_t>(t)];
+    const float dclip = P->model.ddpm.denoised_clip_value;
+    float* xj = x.data() + j * static_cast<size_t>(P->A_pad);
+    const float* ej = eps.data() + j * static_cast<size_t>(P->A_pad);
+    for (int e = 0; e < P->A; ++e) {
+      float x0 = c1 * xj[e] - c2 * ej[e];
+      x0 = std::min(std::max(x0, -dclip), dclip);
+      const float mu = c3 * x0 + c4 * xj[e];
+      if (mu_out) mu_out[e] = mu;
+      xj[e] = mu + s * zc[e];
+    }
+  }
+
+  void draw_clipped(uint64_t call, uint32_t draw, float* out) {
+    runtime_noise(seed, call, draw, static_cast<size_t>(P->A), out);
+    const float rc = P->model.ddpm.randn_clip_value;
+    for (int e = 0; e < P->A; ++e) out[e] = std::min(std::max(out[e], -rc), rc);
+  }
+
+  // The sampler (SPEC 3) on obs_n[0..n), noise of calls counter .. counter+n-1.
+  void sample(size_t n, float* actions_n, float* chain) {
+    const int K = P->K, K_ft = P->K_ft, A = P->A;
+    const size_t Ap = static_cast<size_t>(P->A_pad);
+    if (K > K_ft) obs_contribution(static_cast<int>(ActorId::kPretrained), n);
+    if (K_ft > 0) obs_contribution(static_cast<int>(ActorId::kFinetuned), n);
+    for (size_t j = 0; j < n; ++j) draw_clipped(counter + j, 0, x.data() + j * Ap);
+    const size_t clen = static_cast<size_t>(K_ft + 1) * A;
+    auto record = [&](int entry) {
+      for (size_t j = 0; j < n; ++j)
+        std::memcpy(chain + j * clen + static_cast<size_t>(entry) * A, x.data() + j * Ap, sizeof(float) * A);
+    };
+    for (int k = 0; k < K; ++k) {
+      const int t = K - 1 - k;
+      const int a = t < K_ft ? static_cast<int>(ActorId::kFinetuned) : static_cast<int>(ActorId::kPretrained);
+      if (chain && t == K_ft - 1) record(0);
+      forward(a, n, t);
+      const float s = s_mode[t];
+      for (size_t j = 0; j < n; ++j) {
+        if (s != 0.0f) {
+          draw_clipped(counter + j, static_cast<uint32_t>(1 + k), z.data());
+        } else {
+          std::memset(z.data(), 0, sizeof(float) * A);  // deterministic t = 0: no noise
+        }
+        step_sample(j, t, s, z.data(), nullptr);
+      }
+      if (chain && t < K_ft) record(K_ft - t);
+    }
+    // K_ft = 0: the chain's single entry is its last latent (dia.h: the last entry is the
+    // normalised action before final_action_clip_value).
+    if (chain && K_ft == 0) record(0);
+    const auto& fc = P->model.ddpm.final_action_clip_value;
+    for (size_t j = 0; j < n; ++j) {
+      const float* xj = x.data() + j * Ap;
+      float* out = actions_n + j * static_cast<size_t>(A);
+      for (int e = 0; e < A; ++e) out[e] = fc ? std::min(std::max(xj[e], -*fc), *fc) : xj[e];
+    }
+  }
+};
+
+}  // namespace detail
+
+// ---- Policy ------------------------------------------------------------------------
+
+Policy::Policy() = default;
+Policy::~Policy() = default;
+
+std::unique_ptr<Policy> Policy::create(PolicyModel model, std::string* error) {
+  return create(std::move(model), error, nullptr);
+}
+
+std::unique_ptr<Policy> Policy::create(PolicyModel model, std::string* error, Status* status) {
+  auto fail = [&](Status s, const std::string& m) -> std::unique_ptr<Policy> {
+    if (status) *status = s;
+    if (error) *error = m;
+    return nullptr;
+  };
+  try {
+    std::string msg;
+    if (!checkpoint::validate(model, &msg)) return fail(Status::kBadCheckpoint, msg);
+    const Dimensions& dm = model.dims;
+    const int A = dm.horizon_steps * dm.action_dim;
+    const int O = dm.cond_steps * dm.obs_dim;
+    if (A <= 0 || O <= 0) return fail(Status::kBadCheckpoint, "dimensions must be positive");
+    if (!detail::check_actor(model.actor_pretrained, A, O, "actor_pretrained", &msg) ||
+        !detail::check_actor(model.actor_finetuned, A, O, "actor_finetuned", &msg))
+      return fail(Status::kBadCheckpoint, msg);
+    const DdpmConstants& dd = model.ddpm;
+    const int K = dd.denoising_steps;
+    if (K < 1 || dd.ft_denoising_steps < 0 || dd.ft_denoising_steps > K ||
+        dd.betas.size() != static_cast<size_t>(K) || dd.alphas_cumprod.size() != static_cast<size_t>(K) ||
+        dd.alphas_cumprod_prev.size() != static_cast<size_t>(K))
+      return fail(Status::kBadCheckpoint, "DDPM arrays do not match denoising_steps");
+    if (model.normalization.obs_min.size() != static_cast<size_t>(dm.obs_dim) ||
+        model.normalization.obs_max.size() != static_cast<size_t>(dm.obs_dim) ||
+        model.normalization.action_min.size() != static_cast<size_t>(dm.action_dim) ||
+        model.normalization.action_max.size() != static_cast<size_t>(dm.action_dim))
+      return fail(Status::kBadCheckpoint, "normalisation sizes do not match the dimensions");
+
+    std::unique_ptr<Policy> p(new Policy());
+    p->impl_ = std::make_unique<detail::PolicyImpl>();
+    detail::PolicyImpl& I = *p->impl_;
+    I.model = std::move(model);
+    I.A = A;
+    I.O = O;
+    I.K = K;
+    I.K_ft = I.model.ddpm.ft_denoising_steps;
+    I.A_pad = static_cast<int>(round_up(static_cast<size_t>(A), kernels::kPanel));
+    I.O_pad = static_cast<int>(round_up(static_cast<size_t>(O), kernels::kLanes));
+    I.coef = step_coefficients(I.model.ddpm);
+    detail::pack_actor(I.model.actor_pretrained, A, O, K, I.actor[0]);
+    detail::pack_actor(I.model.actor_finetuned, A, O, K, I.actor[1]);
+    int H = 0;
+    for (const auto& ac : I.actor) {
+      H = std::max(H, ac.h1_pad);
+      for (const auto& l : ac.rest) H = std::max(H, l.out_pad);
+    }
+    I.H = H;
+    I.std_explore.resize(static_cast<size_t>(K));
+    I.std_deterministic.resize(static_cast<size_t>(K));
+    for (int t = 0; t < K; ++t) {
+      const float st = I.coef.std[static_cast<size_t>(t)];
+      I.std_explore[static_cast<size_t>(t)] = std::max(st, I.model.ddpm.min_sampling_denoising_std);
+      I.std_deterministic[static_cast<size_t>(t)] = t == 0 ? 0.0f : std::max(st, kDeterministicStdFloor);
+    }
+    if (status) *status = Status::kOk;
+    return p;
+  } catch (const std::bad_alloc&) {
+    return fail(Status::kOutOfMemory, "out of memory while building the policy");
+  } catch (const std::exception& e) {
+    return fail(Status::kBadCheckpoint, e.what());
+  } catch (...) {
+    return fail(Status::kBadCheckpoint, "unknown error while building the policy");
+  }
+}
+
+const PolicyModel& Policy::model() const { return impl_->model; }
+const StepCoefficients& Policy::coefficients() const { return impl_->coef; }
+int Policy::obs_dim() const { return impl_->model.dims.obs_dim; }
+int Policy::action_dim() const { return impl_->model.dims.action_dim; }
+int Policy::horizon_steps() const { return impl_->model.dims.horizon_steps; }
+int Policy::act_steps() const { return impl_->model.dims.act_steps; }
+int Policy::cond_steps() const { return impl_->model.dims.cond_steps; }
+int Policy::denoising_steps() const { return impl_->K; }
+int Policy::ft_denoising_steps() const { return impl_->K_ft; }
+int Policy::obs_size() const { return impl_->O; }
+int Policy::action_size() const { return impl_->A; }
+int Policy::chain_size() const { return (impl_->K_ft + 1) * impl_->A; }
+
+namespace {
+inline float to_unit(float x, float mn, float mx) {
+  const float range = mx - mn;
+  return range == 0.0f ? 0.0f : 2.0f * (x - mn) / range - 1.0f;  // SPEC 1
+}
+}  // namespace
+
+void Policy::normalize_obs(size_t n, const float* raw, float* out) const {
+  const Normalization& nm = impl_->model.normalization;
+  const size_t Do = static_cast<size_t>(obs_dim());
+  const size_t rows = n * static_cast<size_t>(cond_steps());
+  for (size_t r = 0; r < rows; ++r)
+    for (size_t d = 0; d < Do; ++d) {
+      const float v = to_unit(raw[r * Do + d], nm.obs_min[d], nm.obs_max[d]);
+      out[r * Do + d] = std::min(std::max(v, -kObsClip), kObsClip);
+    }
+}
+
+void Policy::normalize_action(size_t n, const float* raw, float* out) const {
+  const Normalization& nm = impl_->model.normalization;
+  const size_t Da = static_cast<size_t>(action_dim());
+  const size_t rows = n * static_cast<size_t>(horizon_steps());
+  for (size_t r = 0; r < rows; ++r)
+    for (size_t d = 0; d < Da; ++d) out[r * Da + d] = to_unit(raw[r * Da + d], nm.action_min[d], nm.action_max[d]);
+}
+
+void Policy::unnormalize_action(size_t n, const float* xn, float* raw) const {
+  const Normalization& nm = impl_->model.normalization;
+  const size_t Da = static_cast<size_t>(action_dim());
+  const size_t rows = n * static_cast<size_t>(horizon_steps());
+  for (size_t r = 0; r < rows; ++r)
+    for (size_t d = 0; d < Da; ++d) {
+      const float mn = nm.action_min[d], mx = nm.action_max[d];
+      raw[r * Da + d] = (xn[r * Da + d] + 1.0f) * 0.5f * (mx - mn) + mn;
+    }
+}
+
+// ---- Session -----------------------------------------------------------------------
+
+Session::Session(const Policy& policy, const SessionOptions& options)
+    : impl_(std::make_unique<detail::SessionImpl>()) {
+  if (options.max_batch < 1 || options.max_batch > kMaxBatch)
+    throw std::invalid_argument("max_batch must be in [1, 65536]");
+  detail::SessionImpl& S = *impl_;
+  const detail::PolicyImpl& P = policy.impl();
+  S.policy = &policy;
+  S.P = &P;
+  S.options = options;
+  S.seed = options.seed;
+  S.max_batch = static_cast<size_t>(options.max_batch);
+  S.s_mode = options.deterministic ? P.std_deterministic.data() : P.std_explore.data();
+  const size_t mb = S.max_batch, H = static_cast<size_t>(P.H);
+  S.obs_n = AlignedFloats(mb * static_cast<size_t>(P.O_pad));
+  S.obsc[0] = AlignedFloats(mb * H);
+  S.obsc[1] = AlignedFloats(mb * H);
+  S.x = AlignedFloats(mb * static_cast<size_t>(P.A_pad));
+  S.eps = AlignedFloats(mb * static_cast<size_t>(P.A_pad));
+  S.h = AlignedFloats(mb * H);
+  S.u = AlignedFloats(mb * H);
+  S.v = AlignedFloats(mb * H);
+  S.z = AlignedFloats(round_up(static_cast<size_t>(P.A), 4));
+  S.act_n = AlignedFloats(mb * static_cast<size_t>(P.A));
+}
+
+Session::~Session() = default;
+
+const Policy& Session::policy() const { return *impl_->policy; }
+const SessionOptions& Session::options() const { return impl_->options; }
+void Session::reseed(uint64_t seed) {
+  impl_->seed = seed;
+  impl_->counter = 0;
+}
+uint64_t Session::seed() const { return impl_->seed; }
+uint64_t Session::counter() const { return impl_->counter; }
+void Session::set_counter(uint64_t c) { impl_->counter = c; }
+float Session::sampling_std(int t) const {
+  return (t >= 0 && t < impl_->P->K) ? impl_->s_mode[t] : 0.0f;
+}
+
+namespace {
+inline Status fail(Status s, const char* m, const char** message) {
+  if (message) *message = m;
+  return s;
+}
+// Fixed work: every value is checked (no early exit), so the time does not depend on data.
+inline bool all_finite(const float* p, size_t count) {
+  bool ok = true;
+  for (size_t i = 0; i < count; ++i) ok &= std::isfinite(p[i]);
+  return ok;
+}
+}  // namespace
+
+Status Session::act_batch(size_t n, const float* obs_raw, float* actions_raw, float* chain,
+                          const char** message) {
+  detail::SessionImpl& S = *impl_;
+  if (!obs_raw || !actions_raw) return fail(Status::kNullArgument, "obs or actions is NULL", message);
+  if (n < 1 || n > S.max_batch)
+    return fail(Status::kInvalidArgument, "batch size n must be in [1, max_batch]", message);
+  const size_t O = static_cast<size_t>(S.P->O);
+  if (!all_finite(obs_raw, n * O))
+    return fail(Status::kNonFinite, "observation holds NaN or Inf", message);
+  for (size_t j = 0; j < n; ++j)
+    S.policy->normalize_obs(1, obs_raw + j * O, S.obs_n.data() + j * static_cast<size_t>(S.P->O_pad));
+  float* an = S.act_n.data();
+  S.sample(n, an, chain);
+  S.policy->unnormalize_action(n, an, actions_raw);
+  S.counter += n;
+  return Status::kOk;
+}
+
+Status Session::act_batch_normalized(size_t n, const float* obs_normalized, float* actions_normalized,
+                                     float* chain, const char** message) {
+  detail::SessionImpl& S = *impl_;
+  if (!obs_normalized || !actions_normalized)
+    return fail(Status::kNullArgument, "obs or actions is NULL", message);
+  if (n < 1 || n > S.max_batch)
+    return fail(Status::kInvalidArgument, "batch size n must be in [1, max_batch]", message);
+  const size_t O = static_cast<size_t>(S.P->O);
+  if (!all_finite(obs_normalized, n * O))
+    return fail(Status::kNonFinite, "observation holds NaN or Inf", message);
+  for (size_t j = 0; j < n; ++j)
+    std::memcpy(S.obs_n.data() + j * static_cast<size_t>(S.P->O_pad), obs_normalized + j * O, sizeof(float) * O);
+  S.sample(n, actions_normalized, chain);
+  S.counter += n;
+  return Status::kOk;
+}
+
+Status Session::predict_noise(ActorId actor, size_t n, const float* x_normalized, int t,
+                              const float* obs_normalized, float* eps_out, const char** message) {
+  detail::SessionImpl& S = *impl_;
+  const detail::PolicyImpl& P = *S.P;
+  if (!x_normalized || !obs_normalized || !eps_out)
+    return fail(Status::kNullArgument, "a required pointer is NULL", message);
+  if (n < 1 || n > S.max_batch)
+    return fail(Status::kInvalidArgument, "batch size n must be in [1, max_batch]", message);
+  if (t < 0 || t >= P.K) return fail(Status::kInvalidArgument, "t must be in [0, K)", message);
+  const int a = static_cast<int>(actor);
+  if (a != 0 && a != 1) return fail(Status::kInvalidArgument, "unknown actor", message);
+  const size_t O = static_cast<size_t>(P.O), A = static_cast<size_t>(P.A);
+  const size_t Ap = static_cast<size_t>(P.A_pad);
+  for (size_t j = 0; j < n; ++j) {
+    std::memcpy(S.obs_n.data() + j * static_cast<size_t>(P.O_pad), obs_normalized + j * O, sizeof(float) * O);
+    std::memcpy(S.x.data() + j * Ap, x_normalized + j * A, sizeof(float) * A);
+  }
+  S.obs_contribution(a, n);
+  S.forward(a, n, t);
+  for (size_t j = 0; j < n; ++j) std::memcpy(eps_out + j * A, S.eps.data() + j * Ap, sizeof(float) * A);
+  return Status::kOk;
+}
+
+Status Session::denoise_step(ActorId actor, size_t n, const float* x_t, int t, const float* obs_normalized,
+                             const float* noise, float* x_next, float* mu_out, float* std_out,
+                             bool exploring, const char** message) {
+  detail::SessionImpl& S = *impl_;
+  const detail::PolicyImpl& P = *S.P;
+  if (!noise || !x_next) return fail(Status::kNullArgument, "a required pointer is NULL", message);
+  // predict_noise leaves x_t in S.x and eps in S.eps.
+  const size_t A = static_cast<size_t>(P.A), Ap = static_cast<size_t>(P.A_pad);
+  float* eps_tmp = S.act_n.data();  // predict_noise's output copy (unused afterwards)
+  const Status st = predict_noise(actor, n, x_t, t, obs_normalized, eps_tmp, message);
+  if (st != Status::kOk) return st;
+  const float s = exploring ? P.std_explore[static_cast<size_t>(t)] : P.std_deterministic[static_cast<size_t>(t)];
+  const float rc = P.model.ddpm.randn_clip_value;
+  for (size_t j = 0; j < n; ++j) {
+    float* zc = S.z.data();
+    for (size_t e = 0; e < A; ++e) zc[e] = std::min(std::max(noise[j * A + e], -rc), rc);
+    S.step_sample(j, t, s, zc, mu_out ? mu_out + j * A : nullptr);
+    std::memcpy(x_next + j * A, S.x.data() + j * Ap, sizeof(float) * A);
+  }
+  if (std_out) *std_out = s;
+  return Status::kOk;
+}
+
+}  // namespace dia

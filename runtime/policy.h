@@ -1,0 +1,172 @@
+// The C++ inference API of dia: an immutable Policy built from a PolicyModel, and a
+// per-thread Session that runs the DDPM sampler (SPEC 2, 3). The C ABI (include/dia.h,
+// bindings/c) is a thin wrapper over these classes, and the trainer uses them directly for
+// its fine-tuning rollouts, so there is exactly one sampler in the project.
+//
+// Real-time contract (ARCHITECTURE.md): every Session method except the constructor
+// performs no heap allocation, takes no lock, throws nothing, makes no system call and runs
+// a fixed amount of work for a given policy and n. Bad arguments give a Status and a
+// static message and leave the session unchanged.
+//
+// Determinism: a sample's result depends only on (policy, seed, call counter, obs), never
+// on n, the thread or the other samples of a batch: the kernels reduce every output
+// element in the same fixed order whatever the batch size (docs/RUNTIME.md), and the noise
+// stream is counter-based (docs/RNG.md).
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <string>
+
+#include "runtime/ddpm.h"
+#include "runtime/model.h"
+
+namespace dia {
+
+// Mirrors dia_status (include/dia.h) value for value.
+enum class Status : int {
+  kOk = 0,
+  kNullArgument = 1,
+  kSizeMismatch = 2,
+  kNonFinite = 3,
+  kIo = 4,
+  kBadCheckpoint = 5,
+  kUnsupported = 6,
+  kOutOfMemory = 7,
+  kInvalidArgument = 8,
+};
+
+// Which copy of the actor evaluates a step: SPEC 3, steps with t < K_ft use the fine-tuned
+// actor, the others the pre-trained one.
+enum class ActorId : int { kPretrained = 0, kFinetuned = 1 };
+
+namespace detail {
+struct PolicyImpl;
+struct SessionImpl;
+}  // namespace detail
+
+class Policy {
+ public:
+  // Validates `model` (dia::checkpoint::validate plus the runtime's own limits), prepacks
+  // the weights, precomputes the time embeddings of every t for both actors and the step
+  // coefficients. Returns nullptr with a message in *error (may be NULL) on failure; never
+  // throws (std::bad_alloc is reported as an error too, see create_status).
+  static std::unique_ptr<Policy> create(PolicyModel model, std::string* error);
+  // As create(), also giving the status (kBadCheckpoint, kUnsupported, kOutOfMemory).
+  static std::unique_ptr<Policy> create(PolicyModel model, std::string* error, Status* status);
+  ~Policy();
+  Policy(const Policy&) = delete;
+  Policy& operator=(const Policy&) = delete;
+
+  const PolicyModel& model() const;
+  const StepCoefficients& coefficients() const;
+
+  int obs_dim() const;             // Do
+  int action_dim() const;          // Da
+  int horizon_steps() const;       // Ta
+  int act_steps() const;
+  int cond_steps() const;          // To
+  int denoising_steps() const;     // K
+  int ft_denoising_steps() const;  // K_ft
+  int obs_size() const;            // To*Do: floats of one observation history
+  int action_size() const;         // Ta*Da: floats of one action chunk
+  int chain_size() const;          // (K_ft+1)*Ta*Da: floats of one recorded chain
+
+  // The actor that runs DDPM time index t (SPEC 3).
+  ActorId actor_for_t(int t) const { return t < ft_denoising_steps() ? ActorId::kFinetuned : ActorId::kPretrained; }
+
+  // Normalisation (SPEC 1), n samples of contiguous rows each. x_n = 2(x-min)/(max-min)-1
+  // per dimension, 0 where max == min; observations are then clipped to [-10, 10].
+  // unnormalize_action is the exact inverse map x = (x_n+1)/2 (max-min) + min (no clip).
+  // Allocation-free; the pointers must not be NULL.
+  void normalize_obs(size_t n, const float* obs_raw, float* obs_normalized) const;
+  void normalize_action(size_t n, const float* action_raw, float* action_normalized) const;
+  void unnormalize_action(size_t n, const float* action_normalized, float* action_raw) const;
+
+  const detail::PolicyImpl& impl() const { return *impl_; }
+
+ private:
+  Policy();
+  std::unique_ptr<detail::PolicyImpl> impl_;
+};
+
+struct SessionOptions {
+  uint64_t seed = 0;          // Philox key (docs/RNG.md)
+  bool deterministic = true;  // true: evaluation sampling; false: exploring (SPEC 3)
+  int max_batch = 1;          // largest n any method of the session accepts (>= 1)
+};
+
+class Session {
+ public:
+  // Allocates every buffer the methods below need (sized for options.max_batch). Throws
+  // std::bad_alloc if memory runs out and std::invalid_argument if max_batch < 1 or is
+  // absurdly large; the C ABI turns both into statuses. `policy` must outlive the session.
+  Session(const Policy& policy, const SessionOptions& options);
+  ~Session();
+  Session(const Session&) = delete;
+  Session& operator=(const Session&) = delete;
+
+  const Policy& policy() const;
+  const SessionOptions& options() const;
+
+  // n chains (1 <= n <= max_batch). obs_raw[n * obs_size] raw units, actions_raw[n *
+  // action_size] raw units out, chain NULL or chain[n * chain_size] normalised (entry 0 =
+  // input of the first fine-tuned step, entry j+1 = output of fine-tuned step j, before
+  // final_action_clip_value), all sample-major. Sample i consumes the noise of call
+  // counter()+i; on success counter() advances by n. Errors (kNullArgument,
+  // kInvalidArgument for n out of range, kNonFinite for NaN/Inf in obs) leave the counter
+  // unchanged and the outputs untouched; *message (may be NULL) gets a static string.
+  Status act_batch(size_t n, const float* obs_raw, float* actions_raw, float* chain,
+                   const char** message = nullptr);
+  // n = 1 convenience.
+  Status act(const float* obs_raw, float* actions_raw, float* chain = nullptr,
+             const char** message = nullptr) {
+    return act_batch(1, obs_raw, actions_raw, chain, message);
+  }
+  // As act_batch but in normalised units on both sides, for a trainer that already keeps
+  // normalised observations: obs_normalized is used as given (not clipped), and
+  // actions_normalized is the final latent after final_action_clip_value.
+  Status act_batch_normalized(size_t n, const float* obs_normalized, float* actions_normalized,
+                              float* chain, const char** message = nullptr);
+
+  // Restarts the noise stream at `seed`; the counter returns to 0.
+  void reseed(uint64_t seed);
+  uint64_t seed() const;
+  // The index of the next act call's noise (docs/RNG.md). A trainer saves counter() and
+  // restores it with set_counter() to resume the stream exactly.
+  uint64_t counter() const;
+  void set_counter(uint64_t counter);
+
+  // ---- Direct network access (tests, trainer parity checks) --------------------------
+  // eps = actor(x_t, t, obs) for n samples (1 <= n <= max_batch, 0 <= t < K).
+  // x_normalized[n * action_size], obs_normalized[n * obs_size], eps_out[n * action_size].
+  Status predict_noise(ActorId actor, size_t n, const float* x_normalized, int t,
+                       const float* obs_normalized, float* eps_out,
+                       const char** message = nullptr);
+  // One DDPM step from x_t at time t with the given standard-normal noise
+  // noise[n * action_size] (clipped here to +-randn_clip_value, as the sampler does):
+  // eps = actor(...), x0 = clip(x0_from_xt x_t - x0_from_eps eps, +-denoised_clip_value),
+  // mu = mu_from_x0 x0 + mu_from_xt x_t, x_next = mu + s z. s is the exploring
+  // (max(std_t, min_sampling_denoising_std)) or deterministic (0 at t = 0, else
+  // max(std_t, 1e-3)) scale. mu_out[n * action_size] and std_out[1] (s) may be NULL.
+  // Does not touch the counter. The actor is the given one, not actor_for_t(t).
+  Status denoise_step(ActorId actor, size_t n, const float* x_t, int t,
+                      const float* obs_normalized, const float* noise, float* x_next,
+                      float* mu_out, float* std_out, bool exploring,
+                      const char** message = nullptr);
+
+  // The scale s of step t in this session's mode (see denoise_step).
+  float sampling_std(int t) const;
+
+ private:
+  std::unique_ptr<detail::SessionImpl> impl_;
+};
+
+// The noise of the runtime's stream (docs/RNG.md), exposed so that tests and other tools
+// can reproduce a chain: the `count` standard normals (count <= action_size) of draw
+// `draw` (0 = initial latent, 1 + (K-1-t) = the z of the step at time t) of call
+// `call` with key `seed`, before clipping.
+void runtime_noise(uint64_t seed, uint64_t call, uint32_t draw, size_t count, float* out);
+
+}  // namespace dia

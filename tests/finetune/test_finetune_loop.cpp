@@ -1,0 +1,191 @@
+// The DPPO/DIA loop on Avoid with a tiny BC policy: alpha = 0 reproduces DPPO exactly,
+// resume continues exactly, the ablation switches run, and a short run improves on BC.
+#include <gtest/gtest.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <sstream>
+
+#include "ft_test_util.h"
+#include "trainer/finetune/evaluate.h"
+#include "trainer/finetune/finetune.h"
+
+using namespace dia;
+using namespace dia::finetune;
+
+namespace {
+
+// A small, fast configuration: 10 envs x 25 decisions, K 10, K_ft 5, small critics.
+std::string small_yaml(const std::string& method, const std::string& logdir, const std::string& extra = "") {
+  return "method: " + method +
+         "\nseed: 5\nname: t\nlogdir: " + logdir +
+         "\nbase_policy_path: unused\nenv_name: avoid\ndenoising_steps: 10\nft_denoising_steps: 5\n"
+         "horizon_steps: 4\nact_steps: 4\nobs_dim: 4\naction_dim: 2\n"
+         "env:\n  n_envs: 10\n  n_threads: 2\n  reset_at_iteration: true\n"
+         "train:\n  n_train_itr: 3\n  n_critic_warmup_itr: 1\n  n_steps: 25\n  gamma: 0.99\n"
+         "  actor_lr: 1e-4\n  critic_lr: 1e-3\n"
+         "  actor_lr_scheduler: {first_cycle_steps: 100, warmup_steps: 2, min_lr: 1e-5}\n"
+         "  critic_lr_scheduler: {first_cycle_steps: 100, warmup_steps: 2, min_lr: 1e-3}\n"
+         "  save_model_freq: 1\n  val_freq: 0\n  batch_size: 125\n  update_epochs: 3\n"
+         "  target_kl: 1\n"
+         "model:\n  gamma_denoising: 0.95\n  clip_ploss_coef: 0.1\n  clip_ploss_coef_base: 0.1\n"
+         "  clip_ploss_coef_rate: 1\n  critic: {mlp_dims: [32, 32, 32], activation_type: Mish, residual_style: true}\n"
+         "dia:\n  q_heads: 2\n  q_update_epochs: 3\n  vk_update_epochs: 3\n"
+         "  q_network: {mlp_dims: [32, 32, 32]}\n  vk_network: {mlp_dims: [32, 32, 32], time_dim: 32}\n" +
+         extra;
+}
+
+FinetuneConfig load(const std::string& yaml, const std::vector<std::string>& ov = {}) {
+  auto c = config::Config::from_string(yaml, ov);
+  return load_finetune_config(c);
+}
+
+std::vector<std::string> run_rows(const std::string& yaml, const std::vector<std::string>& ov = {}) {
+  const auto cfg = load(yaml, ov);
+  Finetuner ft(cfg, fttest::small_avoid_bc(), yaml);
+  FinetuneOptions o;
+  o.progress = false;
+  o.plot = false;
+  ft.run(o);
+  std::vector<std::string> rows;
+  for (const auto& m : ft.metrics()) rows.push_back(m.json_without_times());
+  return rows;
+}
+
+}  // namespace
+
+TEST(FinetuneLoop, AlphaZeroIsDppo) {
+  const auto dppo = run_rows(small_yaml("dppo", "ft_run_dppo"));
+  const auto dia0 = run_rows(small_yaml("dia", "ft_run_dia0"), {"dia.alpha=0"});
+  const auto dia5 = run_rows(small_yaml("dia", "ft_run_dia5"), {"dia.alpha=0.5"});
+  ASSERT_EQ(dppo.size(), 3u);
+  ASSERT_EQ(dia0.size(), 3u);
+  // The DIA rows carry Q/V_k figures DPPO has not; compare the shared prefix of the row
+  // (everything up to adv_in_std) and the PPO/V figures after it.
+  auto shared = [](const std::string& r) {
+    std::string s = r.substr(0, r.find(",\"adv_in_std\""));
+    s += r.substr(r.find(",\"minibatches\""));
+    return s;
+  };
+  for (size_t i = 0; i < dppo.size(); ++i) EXPECT_EQ(shared(dppo[i]), shared(dia0[i])) << "iteration " << i;
+  // And alpha matters: with 0.5 the actor updates differ from iteration 1 (after warm-up).
+  EXPECT_NE(shared(dppo[2]), shared(dia5[2]));
+}
+
+TEST(FinetuneLoop, ResumeEqualsUninterrupted) {
+  namespace fs = std::filesystem;
+  fs::remove_all("ft_run_full");
+  fs::remove_all("ft_run_resumed");
+  const auto full = run_rows(small_yaml("dia", "ft_run_full"), {"train.n_train_itr=4"});
+  {
+    const auto yaml = small_yaml("dia", "ft_run_resumed");
+    auto cfg = load(yaml, {"train.n_train_itr=4"});
+    auto c = config::Config::from_string(yaml, {"train.n_train_itr=4"});
+    Finetuner ft(cfg, fttest::small_avoid_bc(), c.dump());
+    FinetuneOptions o;
+    o.progress = false;
+    o.plot = false;
+    o.stop_after = 2;  // "killed" after two iterations
+    ft.run(o);
+    ASSERT_EQ(ft.next_iteration(), 2);
+  }
+  auto ft = Finetuner::resume("ft_run_resumed");
+  ASSERT_EQ(ft->next_iteration(), 2);
+  FinetuneOptions o;
+  o.progress = false;
+  o.plot = false;
+  ft->run(o);
+  ASSERT_EQ(ft->metrics().size(), full.size());
+  for (size_t i = 0; i < full.size(); ++i) EXPECT_EQ(ft->metrics()[i].json_without_times(), full[i]) << i;
+}
+
+TEST(FinetuneLoop, AblationSwitchesRunAndDiffer) {
+  const auto base = run_rows(small_yaml("dia", "ft_run_abl0"), {"train.n_train_itr=2"});
+  for (const char* ov : {"dia.flat_gae=true", "dia.inner_target=gae_return", "dia.inner_deltas=gaussian",
+                         "dia.scale_match=false"}) {
+    const auto rows = run_rows(small_yaml("dia", std::string("ft_run_abl_") + ov), {"train.n_train_itr=2", ov});
+    ASSERT_EQ(rows.size(), 2u) << ov;
+    EXPECT_NE(rows[1], base[1]) << ov;
+  }
+}
+
+TEST(FinetuneLoop, UnknownKeyIsAnError) {
+  EXPECT_THROW(load(small_yaml("dia", "x"), {"train.n_train_itrs=3"}), config::ConfigError);
+  EXPECT_THROW(load(small_yaml("dia", "x"), {"dia.inner_target=foo"}), config::ConfigError);
+}
+
+// End to end: the demo config (configs/demo/ft_dia.yaml, the lead's `dia demo`) generates
+// M1 demonstrations, pre-trains a small BC policy and fine-tunes it with DIA for 20
+// iterations. The final policy's deterministic return must beat the BC policy's
+// (evaluated identically at iteration 0) by a margin. Measured with this config (the run is
+// deterministic for a seed): seed 1 (the config's) BC -2.22 -> 50.97; seed 2 -1.65 -> 62.36;
+// seed 42 -1.80 -> 2.53. The margin 10 is a fifth of the config seed's gain.
+TEST(FinetuneLoop, EndToEndDemoBeatsBc) {
+  namespace fs = std::filesystem;
+  fs::remove_all("ft_run_e2e");
+  const std::string src = DIA_SOURCE_DIR;
+  FinetuneOptions o;
+  o.progress = false;
+  o.plot = false;
+  const std::string dir = run_finetune_from_config(
+      src + "/configs/demo/ft_dia.yaml",
+      {"logdir=ft_run_e2e", "bootstrap.pretrain_config=" + src + "/configs/demo/pretrain.yaml", "train.val_freq=25"},
+      o);
+  std::ifstream csv(dir + "/metrics.csv");
+  std::string header, row0;
+  std::getline(csv, header);
+  std::getline(csv, row0);
+  std::vector<std::string> cells;
+  std::stringstream ss(row0);
+  for (std::string c; std::getline(ss, c, ',');) cells.push_back(c);
+  const double bc_return = std::stod(cells.at(6));  // eval_return of iteration 0 = the BC policy
+  std::ifstream fj(dir + "/final_eval.json");
+  const std::string j((std::istreambuf_iterator<char>(fj)), std::istreambuf_iterator<char>());
+  const auto p = j.find("\"mean_return\": ");
+  ASSERT_NE(p, std::string::npos) << j;
+  const double final_return = std::stod(j.substr(p + 15));
+  std::printf("BC deterministic return %.3f, after DIA %.3f\n", bc_return, final_return);
+  EXPECT_GT(final_return, bc_return + 10.0);
+}
+
+// A non-finite advantage stops the run with NonFiniteError and leaves the last good
+// checkpoint (pointer, policy and state) exactly as it was.
+TEST(FinetuneLoop, NonFiniteStopsAndKeepsLastCheckpoint) {
+  namespace fs = std::filesystem;
+  fs::remove_all("ft_run_nan");
+  {
+    const auto yaml = small_yaml("dia", "ft_run_nan");
+    auto c = config::Config::from_string(yaml, {"train.n_train_itr=4"});
+    Finetuner ft(load_finetune_config(c), fttest::small_avoid_bc(), c.dump());
+    FinetuneOptions o;
+    o.progress = false;
+    o.plot = false;
+    o.stop_after = 2;
+    ft.run(o);
+  }
+  auto slurp = [](const std::string& p) {
+    std::ifstream f(p, std::ios::binary);
+    return std::string((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+  };
+  const std::string policy_before = slurp("ft_run_nan/checkpoint/policy_2.dia");
+  const std::string state_before = slurp("ft_run_nan/checkpoint/state_2.bin");
+  ASSERT_FALSE(policy_before.empty());
+  // Poison the run's config: every nonzero scaled reward overflows to +-Inf from
+  // iteration 2 on (the scaler clips to +-10 before the constant applies).
+  {
+    auto c = config::Config::from_file("ft_run_nan/config.yaml", {"train.reward_scale_const=1e38"});
+    std::ofstream f("ft_run_nan/config.yaml");
+    f << c.dump();
+  }
+  auto ft = Finetuner::resume("ft_run_nan");
+  FinetuneOptions o;
+  o.progress = false;
+  o.plot = false;
+  EXPECT_THROW(ft->run(o), NonFiniteError);
+  EXPECT_EQ(slurp("ft_run_nan/checkpoint/latest"), "2\n");
+  EXPECT_EQ(slurp("ft_run_nan/checkpoint/policy_2.dia"), policy_before);
+  EXPECT_EQ(slurp("ft_run_nan/checkpoint/state_2.bin"), state_before);
+  EXPECT_FALSE(fs::exists("ft_run_nan/checkpoint/policy_3.dia"));
+}

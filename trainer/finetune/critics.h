@@ -1,0 +1,45 @@
+// The critics of DPPO and DIA (SPEC 2, 5, 6) with their optimisers: the outer value V(s),
+// the Q ensemble (N heads and their target copies) and the inner value V_k(s, x_k, k).
+// Held behind a unique_ptr and never moved once built, because the optimisers keep
+// pointers into the networks' storage (trainer/nn/layers.h ParamRef).
+#pragma once
+
+#include <memory>
+#include <vector>
+
+#include "runtime/model.h"
+#include "trainer/finetune/finetune_config.h"
+#include "trainer/nn/networks.h"
+#include "trainer/optim/adamw.h"
+
+namespace dia::finetune {
+
+using MatF = nn::Mat<float>;
+
+struct Critics {
+  nn::Mlp<float> value;
+  optim::AdamW value_opt;
+  bool has_dia = false;  // Q ensemble and V_k present (method: dia)
+  int x_dim = 0, obs_size = 0;  // Ta*Da, To*Do
+  std::vector<nn::Mlp<float>> q, q_target;
+  std::vector<optim::AdamW> q_opt;
+  nn::DiffusionMlp<float> vk;
+  optim::AdamW vk_opt;
+
+  // Fresh PyTorch-default initialisation (V from stream 5, Q heads 6, V_k 7 of `seed`), or
+  // the weights of `saved` when given (resume).
+  static std::unique_ptr<Critics> create(const FinetuneConfig& cfg, const Dimensions& dims,
+                                         uint64_t seed, const CriticWeights* saved);
+  CriticWeights to_weights() const;
+
+  // Batched evaluation, sample-major inputs mapped as [width x n] columns.
+  std::vector<float> value_of(const float* obs, int n);
+  // Qhat = mean over heads (target heads if `target`); chunks [n x Ta*Da].
+  std::vector<float> q_of(const float* obs, const float* chunks, int n, bool target);
+  // V_k(s, x, k) per column.
+  std::vector<float> vk_of(const MatF& obs, const MatF& x, const std::vector<int>& k);
+  // q_target := tau q + (1 - tau) q_target, parameter by parameter.
+  void update_q_targets(double tau);
+};
+
+}  // namespace dia::finetune

@@ -1,0 +1,129 @@
+#include "trainer/finetune/evaluate.h"
+
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <limits>
+#include <stdexcept>
+
+#include "models/env.h"
+#include "runtime/policy.h"
+
+namespace dia::finetune {
+
+EvalResult evaluate_policy(const PolicyModel& model, const EvalOptions& opt) {
+  std::string err;
+  auto policy = Policy::create(model, &err);
+  if (!policy) throw std::runtime_error("evaluate: " + err);
+  const int n_envs = std::max(1, std::min(opt.n_envs, opt.episodes));
+  models::EnvOptions eo;
+  eo.max_episode_steps = opt.max_episode_steps;
+  models::VecEnv venv(opt.task, n_envs, std::min(opt.n_threads, n_envs), eo);
+  if (venv.obs_dim() != policy->obs_dim() || venv.action_dim() != policy->action_dim())
+    throw std::runtime_error("evaluate: the checkpoint's obs/action sizes do not match task " + opt.task);
+  const double threshold =
+      opt.success_threshold >= 0 ? opt.success_threshold : venv.best_reward_threshold_for_success();
+  SessionOptions so;
+  so.seed = opt.seed;
+  so.deterministic = opt.deterministic;
+  so.max_batch = n_envs;
+  Session sess(*policy, so);
+  const int act_steps = policy->act_steps(), A = policy->action_size(), Da = policy->action_dim();
+  const int max_decisions = (venv.max_episode_steps() + act_steps - 1) / act_steps;
+  EvalResult r;
+  std::vector<float> actions(static_cast<size_t>(n_envs) * A), exec(static_cast<size_t>(n_envs) * act_steps * Da);
+  models::ChunkResults cr;
+  for (int round = 0; r.episodes < opt.episodes; ++round) {
+    std::vector<float> obs = venv.reset_all(opt.seed * 1000003ull + static_cast<uint64_t>(round));
+    const int n_here = std::min(n_envs, opt.episodes - r.episodes);
+    std::vector<double> ret(n_envs, 0.0), best(n_envs, -std::numeric_limits<double>::infinity());
+    std::vector<int> first(n_envs, -1);
+    std::vector<uint8_t> finished(n_envs, 0);
+    std::vector<std::vector<float>> paths(n_envs);
+    for (int d = 0; d < max_decisions; ++d) {
+      const char* msg = nullptr;
+      if (sess.act_batch(n_envs, obs.data(), actions.data(), nullptr, &msg) != Status::kOk)
+        throw std::runtime_error(std::string("evaluate: act_batch: ") + (msg ? msg : "error"));
+      for (int e = 0; e < n_envs; ++e)
+        std::copy(actions.begin() + static_cast<size_t>(e) * A,
+                  actions.begin() + static_cast<size_t>(e) * A + act_steps * Da,
+                  exec.begin() + static_cast<size_t>(e) * act_steps * Da);
+      venv.step_chunks(exec.data(), exec.size(), act_steps, cr);
+      for (int e = 0; e < n_envs; ++e) {
+        if (finished[e]) continue;
+        ret[e] += cr.reward[e];
+        best[e] = std::max(best[e], cr.reward[e] / act_steps);  // DPPO: best chunk reward / act_steps
+        for (const auto& info : cr.infos[e]) {
+          if (info.success && first[e] < 0) first[e] = info.elapsed_steps;
+          if (opt.record_paths) {
+            paths[e].push_back(info.eef_x);
+            paths[e].push_back(info.eef_y);
+          }
+        }
+        if (cr.done[e]) finished[e] = 1;
+      }
+      obs = cr.obs;
+      bool all = true;
+      for (int e = 0; e < n_envs; ++e) all = all && finished[e];
+      if (all) break;
+    }
+    for (int e = 0; e < n_here; ++e) {
+      r.returns.push_back(ret[e]);
+      r.success.push_back(best[e] >= threshold ? 1 : 0);
+      r.first_success_step.push_back(first[e]);
+      if (opt.record_paths) r.paths.push_back(std::move(paths[e]));
+    }
+    r.episodes += n_here;
+  }
+  double s = 0, ss = 0, succ = 0, tfs = 0;
+  int n_tfs = 0;
+  for (int i = 0; i < r.episodes; ++i) {
+    s += r.returns[i];
+    succ += r.success[i];
+    if (r.first_success_step[i] >= 0) {
+      tfs += r.first_success_step[i];
+      ++n_tfs;
+    }
+  }
+  r.mean_return = s / r.episodes;
+  for (double x : r.returns) ss += (x - r.mean_return) * (x - r.mean_return);
+  r.sd_return = r.episodes > 1 ? std::sqrt(ss / (r.episodes - 1)) : 0.0;
+  r.success_rate = succ / r.episodes;
+  r.mean_time_to_first_success = n_tfs ? tfs / n_tfs : std::numeric_limits<double>::quiet_NaN();
+  return r;
+}
+
+bool plot_avoid_paths(const std::vector<std::vector<float>>& paths, const std::string& png,
+                      const std::string& title, std::string* error) {
+  const std::string dat = png + ".dat", gp = png + ".gp";
+  {
+    std::ofstream f(dat);
+    for (const auto& p : paths) {
+      for (size_t i = 0; i + 1 < p.size(); i += 2) f << p[i] << " " << p[i + 1] << "\n";
+      f << "\n";
+    }
+  }
+  std::ofstream g(gp);
+  // Arena and obstacles from docs TASKS.md (Avoid).
+  g << "set terminal pngcairo size 700,900\nset output '" << png << "'\n"
+    << "set title '" << title << "' noenhanced\nset xrange [0.2:0.8]\nset yrange [-0.3:0.5]\n"
+    << "set size ratio -1\nset xlabel 'x'\nset ylabel 'y'\nunset key\n"
+    << "set object 1 circle at 0.5,-0.1 size 0.03 fc rgb 'black' fs solid\n"
+    << "set object 2 circle at 0.425,0.08 size 0.025 fc rgb 'black' fs solid\n"
+    << "set object 3 circle at 0.575,0.08 size 0.025 fc rgb 'black' fs solid\n"
+    << "set object 4 circle at 0.35,0.26 size 0.025 fc rgb 'black' fs solid\n"
+    << "set object 5 circle at 0.5,0.26 size 0.025 fc rgb 'black' fs solid\n"
+    << "set object 6 circle at 0.65,0.26 size 0.025 fc rgb 'black' fs solid\n"
+    << "set arrow 1 from 0.2,0.4 to 0.8,0.4 nohead lc rgb 'red' dt 2\n"
+    << "plot '" << dat << "' with lines lc rgb '#3060c0' lw 1\n";
+  g.close();
+  const std::string cmd = "gnuplot '" + gp + "' 2>/dev/null";
+  if (std::system(cmd.c_str()) != 0) {
+    if (error) *error = "gnuplot failed on " + gp;
+    return false;
+  }
+  return true;
+}
+
+}  // namespace dia::finetune

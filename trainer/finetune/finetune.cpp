@@ -1,0 +1,918 @@
+#include "trainer/finetune/finetune.h"
+
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <limits>
+#include <numeric>
+#include <optional>
+#include <sstream>
+
+#include "models/env.h"
+#include "runtime/checkpoint/checkpoint.h"
+#include "runtime/ddpm.h"
+#include "runtime/policy.h"
+#include "trainer/finetune/advantages.h"
+#include "trainer/finetune/critics.h"
+#include "trainer/finetune/evaluate.h"
+#include "trainer/finetune/logprob.h"
+#include "trainer/finetune/ppo_math.h"
+#include "trainer/finetune/reward_scaler.h"
+#include "trainer/finetune/run_state.h"
+#include "trainer/nn/ddpm_mean.h"
+#include "trainer/optim/scheduler.h"
+
+namespace fs = std::filesystem;
+
+namespace dia::finetune {
+
+namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+constexpr uint64_t kStateMagic = 0x3154465f414944ull;  // "DIA_FT1"
+
+using Clock = std::chrono::steady_clock;
+double seconds_since(Clock::time_point t0) {
+  return std::chrono::duration<double>(Clock::now() - t0).count();
+}
+
+// The trainer's RNG streams (PhiloxStream stream ids). Each purpose has its own stream so
+// DIA's critics never shift the draws DPPO makes: with alpha = 0, DIA's actor update is
+// DPPO's bit for bit (test FinetuneLoop.AlphaZeroIsDppo).
+enum Stream : uint32_t { kPpoShuffle = 1, kQShuffle = 2, kVkShuffle = 3, kGaussDeltas = 4 };
+// Session seed and env reset seeds derive from cfg.seed (docs/FINETUNE.md).
+uint64_t session_seed(uint64_t seed) { return models::derive_seed(seed, 0x5e55, 0); }
+uint64_t env_seed(uint64_t seed, int itr) { return models::derive_seed(seed, 0xe0e0, static_cast<uint64_t>(itr)); }
+uint64_t eval_seed(uint64_t seed) { return models::derive_seed(seed, 0xe7a1, 0); }
+
+std::string fmt(double v) {
+  if (std::isnan(v)) return "NaN";
+  if (std::isinf(v)) return v > 0 ? "Infinity" : "-Infinity";
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.9g", v);
+  return buf;
+}
+std::string jnum(double v) { return std::isfinite(v) ? fmt(v) : "null"; }
+
+void shuffle(std::vector<int>& v, PhiloxStream& rng) {  // Fisher-Yates, as np.random.shuffle
+  for (int i = static_cast<int>(v.size()) - 1; i > 0; --i)
+    std::swap(v[i], v[rng.below(static_cast<uint32_t>(i + 1))]);
+}
+
+bool finite(double x) { return std::isfinite(x); }
+
+}  // namespace
+
+// ---------------------------------------------------------------- metrics rows
+
+std::string IterationMetrics::csv_header() {
+  return "itr,env_steps,train_return,train_success,train_time_to_success,train_episodes,"
+         "eval_return,eval_success,approx_kl,clipfrac,ratio,pg_loss,v_loss,explained_variance,"
+         "adv_out_std,adv_in_std,c_b,q_loss,vk_loss,minibatches,actor_lr,critic_lr,t_rollout,"
+         "t_advantage,t_update,t_critics,t_eval,t_total";
+}
+std::string IterationMetrics::csv_row() const {
+  std::ostringstream s;
+  s << itr << "," << env_steps << "," << fmt(train_return) << "," << fmt(train_success) << ","
+    << fmt(train_time_to_success) << "," << train_episodes << "," << fmt(eval_return) << ","
+    << fmt(eval_success) << "," << fmt(approx_kl) << "," << fmt(clipfrac) << "," << fmt(ratio) << ","
+    << fmt(pg_loss) << "," << fmt(v_loss) << "," << fmt(explained_variance) << ","
+    << fmt(adv_out_std) << "," << fmt(adv_in_std) << "," << fmt(c_b) << "," << fmt(q_loss) << ","
+    << fmt(vk_loss) << "," << minibatches << "," << fmt(actor_lr) << "," << fmt(critic_lr) << ","
+    << fmt(t_rollout) << "," << fmt(t_advantage) << "," << fmt(t_update) << "," << fmt(t_critics)
+    << "," << fmt(t_eval) << "," << fmt(t_total);
+  return s.str();
+}
+std::string IterationMetrics::json_without_times() const {
+  std::ostringstream s;
+  s << "{\"itr\":" << itr << ",\"env_steps\":" << env_steps << ",\"train_return\":" << jnum(train_return)
+    << ",\"train_success\":" << jnum(train_success) << ",\"train_time_to_success\":"
+    << jnum(train_time_to_success) << ",\"train_episodes\":" << train_episodes
+    << ",\"eval_return\":" << jnum(eval_return) << ",\"eval_success\":" << jnum(eval_success)
+    << ",\"approx_kl\":" << jnum(approx_kl) << ",\"clipfrac\":" << jnum(clipfrac)
+    << ",\"ratio\":" << jnum(ratio) << ",\"pg_loss\":" << jnum(pg_loss) << ",\"v_loss\":" << jnum(v_loss)
+    << ",\"explained_variance\":" << jnum(explained_variance) << ",\"adv_out_std\":" << jnum(adv_out_std)
+    << ",\"adv_in_std\":" << jnum(adv_in_std) << ",\"c_b\":" << jnum(c_b) << ",\"q_loss\":" << jnum(q_loss)
+    << ",\"vk_loss\":" << jnum(vk_loss) << ",\"minibatches\":" << minibatches
+    << ",\"actor_lr\":" << jnum(actor_lr) << ",\"critic_lr\":" << jnum(critic_lr);
+  return s.str();
+}
+std::string IterationMetrics::json() const {
+  std::ostringstream s;
+  s << json_without_times() << ",\"t_rollout\":" << jnum(t_rollout) << ",\"t_advantage\":"
+    << jnum(t_advantage) << ",\"t_update\":" << jnum(t_update) << ",\"t_critics\":" << jnum(t_critics)
+    << ",\"t_eval\":" << jnum(t_eval) << ",\"t_total\":" << jnum(t_total) << "}";
+  return s.str();
+}
+
+// ---------------------------------------------------------------- the trainer
+
+// What one iteration's rollout recorded. Decisions are time-major, b = t * n_envs + e.
+struct RolloutBuffer {
+  int n_steps = 0, n_envs = 0, K = 0, A = 0, O = 0;
+  std::vector<float> obs;     // [B x O] normalised observation of each decision
+  std::vector<float> chains;  // [B x (K+1) x A] normalised latents (SPEC 3 "the chain")
+  std::vector<float> rewards;  // [B] raw chunk rewards
+  std::vector<uint8_t> terminated, truncated, dones, firsts;  // [B]
+  std::vector<float> final_obs;  // [B x O] finished episode's last obs (bootstrap_truncated)
+  std::vector<float> last_obs;   // [N x O] obs after the last decision
+  int B() const { return n_steps * n_envs; }
+  const float* chain(int b, int k) const {
+    return chains.data() + (static_cast<size_t>(b) * (K + 1) + k) * A;
+  }
+};
+
+struct Finetuner::Impl {
+  FinetuneConfig cfg;
+  std::string config_text;
+  PolicyModel model;  // base model; actor_finetuned and critics refreshed from the networks
+  StepCoefficients coef;
+  nn::DiffusionMlp<float> actor;
+  optim::AdamW actor_opt;
+  std::unique_ptr<Critics> critics;
+  optim::CosineAnnealingWarmupRestarts actor_sched{optim::CosineWarmupConfig{}};
+  optim::CosineAnnealingWarmupRestarts critic_sched{optim::CosineWarmupConfig{}};
+  RunningRewardScaler scaler;
+  PhiloxStream ppo_rng, q_rng, vk_rng, gauss_rng;
+  uint64_t session_counter = 0;
+  long long env_steps = 0;
+  int itr = 0;  // next iteration to run
+  std::vector<IterationMetrics> rows;
+  std::string last_ckpt;
+  std::optional<EvalResult> final_eval;
+  std::unique_ptr<models::VecEnv> venv;
+  std::vector<float> carry_obs_raw;  // env obs carried across iterations (no reset_at_iteration)
+  bool envs_started = false;
+
+  // Shapes.
+  int K = 0, A = 0, O = 0, Ta = 0, Da = 0, act_steps = 0;
+  std::vector<float> denoise_discount, clip_coef;
+
+  void init(FinetuneConfig c, PolicyModel base, std::string text, const CriticWeights* saved);
+  IterationMetrics iterate();
+  RolloutBuffer rollout(IterationMetrics& m);
+  void old_logprobs(const RolloutBuffer& buf, std::vector<float>& out);
+  void build_step_batch(const RolloutBuffer& buf, const int* idx, int M, MatF& X, MatF& XN,
+                        MatF& OBS, std::vector<int>& t) const;
+  std::vector<float> logprobs(const MatF& X, const MatF& XN, const MatF& OBS,
+                              const std::vector<int>& t, MatF* grad_mu, nn::DdpmMeanCache<float>* cache);
+  void save_checkpoint();
+  std::vector<uint8_t> state_bytes() const;
+  void load_state(const std::vector<uint8_t>& bytes);
+  PolicyModel snapshot() const;
+  EvalResult evaluate_now() const;
+  void write_metrics() const;
+  fs::path ckpt_dir() const { return fs::path(cfg.logdir) / "checkpoint"; }
+};
+
+void Finetuner::Impl::init(FinetuneConfig c, PolicyModel base, std::string text,
+                           const CriticWeights* saved) {
+  cfg = std::move(c);
+  config_text = std::move(text);
+  model = std::move(base);
+  // Shapes come from the checkpoint; the config must agree where it states them.
+  const Dimensions& d = model.dims;
+  if (model.ddpm.denoising_steps != cfg.denoising_steps)
+    throw std::runtime_error("denoising_steps " + std::to_string(cfg.denoising_steps) +
+                             " does not match the checkpoint's K = " + std::to_string(model.ddpm.denoising_steps));
+  if ((cfg.obs_dim && cfg.obs_dim != d.obs_dim) || (cfg.action_dim && cfg.action_dim != d.action_dim) ||
+      cfg.horizon_steps != d.horizon_steps || cfg.cond_steps != d.cond_steps)
+    throw std::runtime_error("obs_dim/action_dim/horizon_steps/cond_steps do not match the checkpoint");
+  // Fine-tuning settings of the sampler belong to this run (SPEC 3, 4).
+  model.dims.act_steps = cfg.act_steps;
+  model.ddpm.ft_denoising_steps = cfg.ft_denoising_steps;
+  model.ddpm.min_sampling_denoising_std = cfg.min_sampling_denoising_std;
+  model.ddpm.min_logprob_denoising_std = cfg.min_logprob_denoising_std;
+  model.ddpm.randn_clip_value = cfg.randn_clip_value;
+  model.metadata.config_text = config_text;
+  coef = step_coefficients(model.ddpm);
+  K = cfg.ft_denoising_steps;
+  Ta = d.horizon_steps;
+  Da = d.action_dim;
+  A = Ta * Da;
+  O = d.cond_steps * d.obs_dim;
+  act_steps = cfg.act_steps;
+  actor = nn::DiffusionMlp<float>::from_weights(model.actor_finetuned, A, O, nn::InputOrder::kActor);
+  optim::AdamWConfig ac;
+  ac.lr = cfg.actor_lr;
+  ac.weight_decay = cfg.actor_weight_decay;
+  actor_opt = optim::AdamW(actor.params(), ac);
+  critics = Critics::create(cfg, model.dims, cfg.seed, saved);
+  auto sched = [](double max_lr, const LrSchedule& s) {
+    optim::CosineWarmupConfig sc;
+    sc.first_cycle_steps = s.first_cycle_steps;
+    sc.warmup_steps = s.warmup_steps;
+    sc.max_lr = max_lr;
+    sc.min_lr = s.min_lr;
+    return optim::CosineAnnealingWarmupRestarts(sc);
+  };
+  actor_sched = sched(cfg.actor_lr, cfg.actor_lr_scheduler);
+  critic_sched = sched(cfg.critic_lr, cfg.critic_lr_scheduler);
+  scaler = RunningRewardScaler(cfg.n_envs);  // DPPO: RunningRewardScaler(n_envs), gamma 0.99
+  ppo_rng = PhiloxStream(cfg.seed, kPpoShuffle);
+  q_rng = PhiloxStream(cfg.seed, kQShuffle);
+  vk_rng = PhiloxStream(cfg.seed, kVkShuffle);
+  gauss_rng = PhiloxStream(cfg.seed, kGaussDeltas);
+  denoise_discount = denoising_discount(K, cfg.gamma_denoising);
+  clip_coef = clip_coefficients(K, cfg.clip_ploss_coef_base, cfg.clip_ploss_coef, cfg.clip_ploss_coef_rate);
+  models::EnvOptions eo;
+  eo.max_episode_steps = cfg.max_episode_steps;
+  venv = std::make_unique<models::VecEnv>(cfg.env_name, cfg.n_envs, std::min(cfg.n_threads, cfg.n_envs), eo);
+  if (venv->obs_dim() != d.obs_dim || venv->action_dim() != d.action_dim)
+    throw std::runtime_error("task " + cfg.env_name + " has obs/action sizes " +
+                             std::to_string(venv->obs_dim()) + "/" + std::to_string(venv->action_dim()) +
+                             ", the checkpoint " + std::to_string(d.obs_dim) + "/" + std::to_string(d.action_dim));
+}
+
+EvalResult Finetuner::Impl::evaluate_now() const {
+  EvalOptions eo;
+  eo.task = cfg.env_name;
+  eo.episodes = cfg.n_eval_envs > 0 ? cfg.n_eval_envs : cfg.n_envs;
+  eo.n_envs = eo.episodes;
+  eo.n_threads = cfg.n_threads;
+  eo.deterministic = true;
+  eo.seed = eval_seed(cfg.seed);  // the same start states and noise at every evaluation
+  eo.max_episode_steps = cfg.max_episode_steps;
+  if (cfg.best_reward_threshold_for_success) eo.success_threshold = *cfg.best_reward_threshold_for_success;
+  return evaluate_policy(snapshot(), eo);
+}
+
+PolicyModel Finetuner::Impl::snapshot() const {
+  PolicyModel m = model;
+  m.actor_finetuned = actor.to_weights();
+  m.critics = critics->to_weights();
+  return m;
+}
+
+// 1. Rollout (SPEC 5 "Rollout"): the runtime's exploring sampler, chains recorded.
+RolloutBuffer Finetuner::Impl::rollout(IterationMetrics& m) {
+  RolloutBuffer buf;
+  buf.n_steps = cfg.n_steps;
+  buf.n_envs = cfg.n_envs;
+  buf.K = K;
+  buf.A = A;
+  buf.O = O;
+  const int N = cfg.n_envs, B = buf.B();
+  buf.obs.resize(static_cast<size_t>(B) * O);
+  buf.chains.resize(static_cast<size_t>(B) * (K + 1) * A);
+  buf.rewards.resize(B);
+  buf.terminated.resize(B);
+  buf.truncated.resize(B);
+  buf.dones.resize(B);
+  buf.firsts.assign(B, 0);
+  buf.final_obs.resize(static_cast<size_t>(B) * O);
+
+  std::string err;
+  auto policy = Policy::create(snapshot(), &err);
+  if (!policy) throw std::runtime_error("cannot build the rollout policy: " + err);
+  SessionOptions so;
+  so.seed = session_seed(cfg.seed);
+  so.deterministic = false;  // exploring sampling (SPEC 3)
+  so.max_batch = N;
+  Session sess(*policy, so);
+  sess.set_counter(session_counter);
+
+  std::vector<float> obs_raw;
+  std::vector<uint8_t> first_now(N, 0);
+  if (cfg.reset_at_iteration || !envs_started) {
+    obs_raw = venv->reset_all(env_seed(cfg.seed, itr));
+    std::fill(first_now.begin(), first_now.end(), 1);
+    envs_started = true;
+  } else {
+    obs_raw = carry_obs_raw;
+  }
+  // Episode bookkeeping: only episodes that start and end inside this iteration count
+  // (DPPO's firsts_trajs logic).
+  std::vector<double> ep_ret(N, 0.0), ep_best(N, -std::numeric_limits<double>::infinity());
+  std::vector<int> ep_first_success(N, -1);
+  std::vector<uint8_t> ep_started(N, 0);
+  for (int e = 0; e < N; ++e) ep_started[e] = first_now[e];
+  double sum_ret = 0, sum_succ = 0, sum_tfs = 0;
+  int n_ep = 0, n_tfs = 0;
+  const double threshold = cfg.best_reward_threshold_for_success.value_or(
+      venv->best_reward_threshold_for_success());
+
+  std::vector<float> actions(static_cast<size_t>(N) * A), exec(static_cast<size_t>(N) * act_steps * Da),
+      chain(static_cast<size_t>(N) * (K + 1) * A);
+  models::ChunkResults cr;
+  for (int t = 0; t < cfg.n_steps; ++t) {
+    const char* msg = nullptr;
+    if (sess.act_batch(N, obs_raw.data(), actions.data(), chain.data(), &msg) != Status::kOk)
+      throw std::runtime_error(std::string("rollout act_batch failed: ") + (msg ? msg : "?"));
+    const size_t b0 = static_cast<size_t>(t) * N;
+    policy->normalize_obs(N, obs_raw.data(), buf.obs.data() + b0 * O);
+    std::copy(chain.begin(), chain.end(), buf.chains.begin() + b0 * (K + 1) * A);
+    for (int e = 0; e < N; ++e) {
+      buf.firsts[b0 + e] = first_now[e];
+      std::copy(actions.begin() + static_cast<size_t>(e) * A,
+                actions.begin() + static_cast<size_t>(e) * A + act_steps * Da,
+                exec.begin() + static_cast<size_t>(e) * act_steps * Da);
+    }
+    venv->step_chunks(exec.data(), exec.size(), act_steps, cr);
+    policy->normalize_obs(N, cr.final_obs.data(), buf.final_obs.data() + b0 * O);
+    for (int e = 0; e < N; ++e) {
+      const size_t b = b0 + e;
+      buf.rewards[b] = static_cast<float>(cr.reward[e]);
+      buf.terminated[b] = cr.terminated[e];
+      buf.truncated[b] = cr.truncated[e];
+      buf.dones[b] = cr.done[e];
+      env_steps += cr.steps_executed[e];
+      ep_ret[e] += cr.reward[e];
+      ep_best[e] = std::max(ep_best[e], cr.reward[e] / act_steps);
+      for (const auto& info : cr.infos[e])
+        if (info.success && ep_first_success[e] < 0) ep_first_success[e] = info.elapsed_steps;
+      first_now[e] = cr.done[e];
+      if (cr.done[e]) {
+        if (ep_started[e]) {
+          sum_ret += ep_ret[e];
+          const bool ok = ep_best[e] >= threshold;
+          sum_succ += ok;
+          if (ok && ep_first_success[e] >= 0) {
+            sum_tfs += ep_first_success[e];
+            ++n_tfs;
+          }
+          ++n_ep;
+        }
+        ep_ret[e] = 0;
+        ep_best[e] = -std::numeric_limits<double>::infinity();
+        ep_first_success[e] = -1;
+        ep_started[e] = 1;
+      }
+    }
+    obs_raw = cr.obs;
+  }
+  session_counter = sess.counter();
+  carry_obs_raw = obs_raw;
+  buf.last_obs.resize(static_cast<size_t>(N) * O);
+  policy->normalize_obs(N, obs_raw.data(), buf.last_obs.data());
+  m.env_steps = env_steps;
+  m.train_episodes = n_ep;
+  m.train_return = n_ep ? sum_ret / n_ep : kNaN;
+  m.train_success = n_ep ? sum_succ / n_ep : kNaN;
+  m.train_time_to_success = n_tfs ? sum_tfs / n_tfs : kNaN;
+  return buf;
+}
+
+// Columns (decision idx[i], fine-tuned step k) for i < M, k < K, in (i, k) order: the input
+// latent x_k, the output latent x_{k+1}, the observation, and the DDPM time t = K-1-k.
+void Finetuner::Impl::build_step_batch(const RolloutBuffer& buf, const int* idx, int M, MatF& X,
+                                       MatF& XN, MatF& OBS, std::vector<int>& t) const {
+  const int cols = M * K;
+  X.resize(A, cols);
+  XN.resize(A, cols);
+  OBS.resize(O, cols);
+  t.resize(cols);
+  for (int i = 0; i < M; ++i) {
+    const int b = idx[i];
+    for (int k = 0; k < K; ++k) {
+      const int c = i * K + k;
+      std::copy(buf.chain(b, k), buf.chain(b, k) + A, X.col(c).data());
+      std::copy(buf.chain(b, k + 1), buf.chain(b, k + 1) + A, XN.col(c).data());
+      std::copy(buf.obs.data() + static_cast<size_t>(b) * O, buf.obs.data() + static_cast<size_t>(b + 1) * O,
+                OBS.col(c).data());
+      t[c] = K - 1 - k;
+    }
+  }
+}
+
+// SPEC 4 log-probabilities of the fine-tuned actor on a batch of step columns; with
+// grad_mu, also d(logprob_c)/d(mu) per column (for the backward).
+std::vector<float> Finetuner::Impl::logprobs(const MatF& X, const MatF& XN, const MatF& OBS,
+                                             const std::vector<int>& t, MatF* grad_mu,
+                                             nn::DdpmMeanCache<float>* cache) {
+  const MatF& eps = actor.forward(X, t, OBS);
+  const MatF mu = nn::ddpm_mean<float>(coef, X, eps, t, model.ddpm.denoised_clip_value, cache);
+  const int cols = static_cast<int>(X.cols());
+  std::vector<float> lp(cols);
+  if (grad_mu) grad_mu->resize(A, cols);
+  for (int c = 0; c < cols; ++c) {
+    const float s = logprob_std(coef.std[t[c]], cfg.min_logprob_denoising_std);
+    lp[c] = denoising_logprob(XN.col(c).data(), mu.col(c).data(), s, Ta, Da, act_steps,
+                              grad_mu ? grad_mu->col(c).data() : nullptr);
+  }
+  return lp;
+}
+
+void Finetuner::Impl::old_logprobs(const RolloutBuffer& buf, std::vector<float>& out) {
+  const int B = buf.B();
+  out.resize(static_cast<size_t>(B) * K);
+  const int chunk = std::max(1, std::min(cfg.logprob_batch_size, 2048));
+  std::vector<int> idx(B);
+  std::iota(idx.begin(), idx.end(), 0);
+  MatF X, XN, OBS;
+  std::vector<int> t;
+  for (int s = 0; s < B; s += chunk) {
+    const int M = std::min(chunk, B - s);
+    build_step_batch(buf, idx.data() + s, M, X, XN, OBS, t);
+    const auto lp = logprobs(X, XN, OBS, t, nullptr, nullptr);
+    std::copy(lp.begin(), lp.end(), out.begin() + static_cast<size_t>(s) * K);
+  }
+}
+
+IterationMetrics Finetuner::Impl::iterate() {
+  const auto t_start = Clock::now();
+  IterationMetrics m;
+  m.itr = itr;
+  m.eval_return = m.eval_success = kNaN;
+
+  // 0. Deterministic evaluation of the policy as it enters this iteration.
+  auto t0 = Clock::now();
+  if (cfg.val_freq > 0 && itr % cfg.val_freq == 0) {
+    const auto r = evaluate_now();
+    m.eval_return = r.mean_return;
+    m.eval_success = r.success_rate;
+  }
+  m.t_eval = seconds_since(t0);
+
+  // 1. Rollout.
+  t0 = Clock::now();
+  const RolloutBuffer buf = rollout(m);
+  m.t_rollout = seconds_since(t0);
+
+  // 2. Advantages, with every critic as it was before this iteration's updates (SPEC 6.6).
+  t0 = Clock::now();
+  const int N = cfg.n_envs, T = cfg.n_steps, B = buf.B();
+  std::vector<float> old_lp;
+  old_logprobs(buf, old_lp);
+  std::vector<float> rewards = buf.rewards;
+  if (cfg.reward_scale_running) rewards = scaler(buf.rewards, buf.firsts, T);
+  for (auto& r : rewards) r = static_cast<float>(r * cfg.reward_scale_const);
+  OuterGaeInput gin;
+  gin.n_steps = T;
+  gin.n_envs = N;
+  gin.rewards = rewards;
+  gin.values = critics->value_of(buf.obs.data(), B);
+  gin.last_values = critics->value_of(buf.last_obs.data(), N);
+  gin.terminated = buf.terminated;
+  gin.truncated = buf.truncated;
+  if (cfg.bootstrap_truncated) gin.truncation_values = critics->value_of(buf.final_obs.data(), B);
+  const auto outer = outer_gae(gin, cfg.gamma, cfg.gae_lambda,
+                               cfg.bootstrap_truncated ? TruncationMode::kBootstrapTruncated : TruncationMode::kDppo);
+  m.adv_out_std = sample_sd(outer.advantages);
+  m.adv_in_std = m.c_b = m.q_loss = m.vk_loss = kNaN;
+
+  std::vector<float> adv;          // [B x K]: what each (decision, step) sample carries
+  std::vector<float> qhat;         // [B] Qhat(s_t, a_t), pre-update
+  std::vector<float> q_targets;    // [B] TD targets y_t
+  std::vector<float> vk_targets;   // V_k regression targets, [B x P] with P positions
+  int vk_positions = K;
+  MatF vk_obs, vk_x;
+  std::vector<int> vk_k;
+  std::vector<float> actions_norm;  // [B x A] a_t = x_K, the executed chunk normalised
+  if (!critics->has_dia) {
+    adv = repeat_over_chain(outer.advantages, K);  // DPPO: A_out repeated over k
+  } else {
+    actions_norm.resize(static_cast<size_t>(B) * A);
+    for (int b = 0; b < B; ++b) std::copy(buf.chain(b, K), buf.chain(b, K) + A, actions_norm.begin() + static_cast<size_t>(b) * A);
+    qhat = critics->q_of(buf.obs.data(), actions_norm.data(), B, false);
+    // SPEC 6.1 TD targets from the target heads, the action the rollout took next; at the
+    // iteration's end bootstrap with the outer V.
+    const auto qnext = critics->q_of(buf.obs.data(), actions_norm.data(), B, true);
+    q_targets.resize(B);
+    for (int t = 0; t < T; ++t)
+      for (int e = 0; e < N; ++e) {
+        const int b = t * N + e;
+        const double next = (t == T - 1) ? gin.last_values[e] : qnext[b + N];
+        q_targets[b] = static_cast<float>(rewards[b] + cfg.gamma * (buf.dones[b] ? 0.0 : 1.0) * next);
+      }
+    // V_k at every chain position (k = 0..K-1), plus position K for the gae_return and
+    // flat ablations where V_K is the network too.
+    vk_positions = (cfg.inner_target == InnerTarget::kGaeReturn && !cfg.flat_gae) ? K + 1 : K;
+    const int P = vk_positions;
+    vk_obs.resize(O, static_cast<Eigen::Index>(B) * P);
+    vk_x.resize(A, static_cast<Eigen::Index>(B) * P);
+    vk_k.resize(static_cast<size_t>(B) * P);
+    for (int b = 0; b < B; ++b)
+      for (int k = 0; k < P; ++k) {
+        const int c = b * P + k;
+        std::copy(buf.obs.data() + static_cast<size_t>(b) * O, buf.obs.data() + static_cast<size_t>(b + 1) * O, vk_obs.col(c).data());
+        std::copy(buf.chain(b, k), buf.chain(b, k) + A, vk_x.col(c).data());
+        vk_k[c] = k;
+      }
+    const auto vk_vals = critics->vk_of(vk_obs, vk_x, vk_k);
+    std::vector<float> a_in;
+    if (cfg.flat_gae) {
+      // Ablation: one GAE over the flattened chain; its advantages replace A_comb and its
+      // returns train the flat value (the V_k network).
+      const auto flat = flat_gae(T, N, K, rewards, vk_vals, gin.last_values, buf.dones, cfg.gamma, cfg.gae_lambda);
+      adv = flat.advantages;
+      vk_targets = flat.returns;
+    } else {
+      std::vector<float> chain_values(static_cast<size_t>(B) * (K + 1));
+      for (int b = 0; b < B; ++b) {
+        for (int k = 0; k < K; ++k) chain_values[static_cast<size_t>(b) * (K + 1) + k] = vk_vals[static_cast<size_t>(b) * P + k];
+        chain_values[static_cast<size_t>(b) * (K + 1) + K] =
+            (P == K + 1) ? vk_vals[static_cast<size_t>(b) * P + K] : qhat[b];  // V_K := Qhat
+      }
+      a_in = cfg.inner_deltas == InnerDeltas::kGaussian ? inner_gae_gaussian(B, K, cfg.lambda_in, gauss_rng)
+                                                        : inner_gae(chain_values, B, K, cfg.lambda_in);
+      const double c = cfg.scale_match ? scale_match(outer.advantages, a_in) : 1.0;
+      m.adv_in_std = sample_sd(a_in);
+      m.c_b = c;
+      adv = combine_advantages(outer.advantages, a_in, K, cfg.alpha, c);
+      vk_targets.resize(static_cast<size_t>(B) * P);
+      for (int b = 0; b < B; ++b)
+        for (int k = 0; k < P; ++k)
+          vk_targets[static_cast<size_t>(b) * P + k] =
+              cfg.inner_target == InnerTarget::kQ ? qhat[b] : outer.returns[b];
+    }
+  }
+  for (float a : adv)
+    if (!finite(a)) throw NonFiniteError("non-finite advantage at iteration " + std::to_string(itr));
+  m.t_advantage = seconds_since(t0);
+
+  // 3. PPO update epochs (SPEC 5): actor from n_critic_warmup_itr on, V always.
+  t0 = Clock::now();
+  const bool actor_on = itr >= cfg.n_critic_warmup_itr;
+  actor_opt.set_lr(actor_sched.lr());
+  critics->value_opt.set_lr(critic_sched.lr());
+  m.actor_lr = actor_sched.lr();
+  m.critic_lr = critic_sched.lr();
+  const int M = std::min(cfg.decisions_per_minibatch(), B);
+  const int num_batch = std::max(1, B / M);  // DPPO: skip the last partial minibatch
+  std::vector<int> inds(B);
+  std::iota(inds.begin(), inds.end(), 0);
+  MatF X, XN, OBS, grad_mu, Vobs(O, M);
+  std::vector<int> tcol;
+  nn::DdpmMeanCache<float> cache;
+  double sum_pg = 0, sum_v = 0, sum_clip = 0, sum_ratio = 0, last_kl = 0;
+  int steps = 0;
+  bool stop = false;
+  for (int epoch = 0; epoch < cfg.update_epochs && !stop; ++epoch) {
+    shuffle(inds, ppo_rng);
+    for (int mb = 0; mb < num_batch; ++mb) {
+      const int* idx = inds.data() + static_cast<size_t>(mb) * M;
+      build_step_batch(buf, idx, M, X, XN, OBS, tcol);
+      std::vector<float> a_mb(static_cast<size_t>(M) * K), old_mb(static_cast<size_t>(M) * K);
+      for (int i = 0; i < M; ++i)
+        for (int k = 0; k < K; ++k) {
+          a_mb[static_cast<size_t>(i) * K + k] = adv[static_cast<size_t>(idx[i]) * K + k];
+          old_mb[static_cast<size_t>(i) * K + k] = old_lp[static_cast<size_t>(idx[i]) * K + k];
+        }
+      normalize_advantages(a_mb);                        // SPEC 5.1
+      apply_denoising_discount(a_mb, denoise_discount);  // SPEC 5.2
+      const auto new_lp = logprobs(X, XN, OBS, tcol, &grad_mu, &cache);
+      std::vector<float> g;
+      const auto st = clipped_policy_loss(a_mb, new_lp, old_mb, clip_coef, K, &g);  // SPEC 5.3-5.5
+      // V(s) on the minibatch's decisions: 0.5 mean((V - return)^2), weighted by vf_coef.
+      for (int i = 0; i < M; ++i)
+        std::copy(buf.obs.data() + static_cast<size_t>(idx[i]) * O, buf.obs.data() + static_cast<size_t>(idx[i] + 1) * O, Vobs.col(i).data());
+      const MatF& v = critics->value.forward(Vobs);
+      MatF dv(1, M);
+      double vl = 0;
+      for (int i = 0; i < M; ++i) {
+        const double diff = v(0, i) - outer.returns[idx[i]];
+        vl += diff * diff;
+        dv(0, i) = static_cast<float>(cfg.vf_coef * diff / M);
+      }
+      vl = 0.5 * vl / M;
+      if (!finite(st.loss) || !finite(vl))
+        throw NonFiniteError("non-finite loss at iteration " + std::to_string(itr) + " (policy loss " +
+                             fmt(st.loss) + ", value loss " + fmt(vl) + ")");
+      if (actor_on) {
+        for (int c = 0; c < M * K; ++c) grad_mu.col(c) *= g[c];
+        const MatF deps = nn::ddpm_mean_backward<float>(coef, cache, grad_mu);
+        actor.zero_grad();
+        actor.backward(deps);
+        if (cfg.max_grad_norm) optim::clip_grad_norm(actor_opt.params(), *cfg.max_grad_norm);
+        actor_opt.step();
+      }
+      critics->value.zero_grad();
+      critics->value.backward(dv);
+      critics->value_opt.step();
+      sum_pg += st.loss;
+      sum_v += vl;
+      sum_clip += st.clipfrac;
+      sum_ratio += st.ratio_mean;
+      last_kl = st.approx_kl;
+      ++steps;
+      if (cfg.target_kl && st.approx_kl > *cfg.target_kl) {  // SPEC 5.5
+        stop = true;
+        break;
+      }
+    }
+  }
+  m.minibatches = steps;
+  m.pg_loss = sum_pg / steps;
+  m.v_loss = sum_v / steps;
+  m.clipfrac = sum_clip / steps;
+  m.ratio = sum_ratio / steps;
+  m.approx_kl = last_kl;  // DPPO logs the last minibatch's value
+  m.explained_variance = explained_variance(gin.values, outer.returns);
+  m.t_update = seconds_since(t0);
+
+  // 4. DIA critics: Q heads on the TD targets, then the target copy; V_k on its targets.
+  t0 = Clock::now();
+  if (critics->has_dia) {
+    const int in = O + A;
+    MatF Qx(in, M);
+    double ql = 0;
+    int qn = 0;
+    for (int epoch = 0; epoch < cfg.q_update_epochs; ++epoch) {
+      shuffle(inds, q_rng);
+      for (int mb = 0; mb < num_batch; ++mb) {
+        const int* idx = inds.data() + static_cast<size_t>(mb) * M;
+        for (int i = 0; i < M; ++i) {
+          std::copy(buf.obs.data() + static_cast<size_t>(idx[i]) * O, buf.obs.data() + static_cast<size_t>(idx[i] + 1) * O, Qx.col(i).data());
+          std::copy(actions_norm.data() + static_cast<size_t>(idx[i]) * A, actions_norm.data() + static_cast<size_t>(idx[i] + 1) * A, Qx.col(i).data() + O);
+        }
+        for (size_t h = 0; h < critics->q.size(); ++h) {
+          const MatF& q = critics->q[h].forward(Qx);
+          MatF dq(1, M);
+          double l = 0;
+          for (int i = 0; i < M; ++i) {
+            const double diff = q(0, i) - q_targets[idx[i]];
+            l += diff * diff;
+            dq(0, i) = static_cast<float>(2.0 * diff / M);
+          }
+          l /= M;
+          if (!finite(l)) throw NonFiniteError("non-finite Q loss at iteration " + std::to_string(itr));
+          critics->q[h].zero_grad();
+          critics->q[h].backward(dq);
+          critics->q_opt[h].step();
+          ql += l;
+          ++qn;
+        }
+      }
+    }
+    critics->update_q_targets(cfg.q_tau);
+    m.q_loss = ql / qn;
+    // V_k: loss = mean over decisions of sum over positions of (V_k - target)^2 (SPEC 6.2).
+    const int P = vk_positions;
+    MatF vx(A, static_cast<Eigen::Index>(M) * P), vo(O, static_cast<Eigen::Index>(M) * P);
+    std::vector<int> vkk(static_cast<size_t>(M) * P);
+    double vkl = 0;
+    int vkn = 0;
+    for (int epoch = 0; epoch < cfg.vk_update_epochs; ++epoch) {
+      shuffle(inds, vk_rng);
+      for (int mb = 0; mb < num_batch; ++mb) {
+        const int* idx = inds.data() + static_cast<size_t>(mb) * M;
+        for (int i = 0; i < M; ++i)
+          for (int k = 0; k < P; ++k) {
+            const int c = i * P + k, src = idx[i] * P + k;
+            vx.col(c) = vk_x.col(src);
+            vo.col(c) = vk_obs.col(src);
+            vkk[c] = k;
+          }
+        const MatF& v = critics->vk.forward(vx, vkk, vo);
+        MatF dvk(1, static_cast<Eigen::Index>(M) * P);
+        double l = 0;
+        for (int i = 0; i < M; ++i)
+          for (int k = 0; k < P; ++k) {
+            const int c = i * P + k;
+            const double diff = v(0, c) - vk_targets[static_cast<size_t>(idx[i]) * P + k];
+            l += diff * diff;
+            dvk(0, c) = static_cast<float>(2.0 * diff / M);
+          }
+        l /= M;
+        if (!finite(l)) throw NonFiniteError("non-finite V_k loss at iteration " + std::to_string(itr));
+        critics->vk.zero_grad();
+        critics->vk.backward(dvk);
+        critics->vk_opt.step();
+        vkl += l;
+        ++vkn;
+      }
+    }
+    m.vk_loss = vkl / vkn;
+  }
+  m.t_critics = seconds_since(t0);
+
+  // Learning-rate schedules step once per iteration (DPPO: the actor's only after warm-up).
+  if (actor_on) actor_sched.step();
+  critic_sched.step();
+  m.t_total = seconds_since(t_start);
+  return m;
+}
+
+// ---------------------------------------------------------------- state and checkpoints
+
+std::vector<uint8_t> Finetuner::Impl::state_bytes() const {
+  ByteWriter w;
+  w.u64(kStateMagic);
+  w.i64(itr);
+  w.i64(env_steps);
+  w.u64(session_counter);
+  w.rng(ppo_rng.state());
+  w.rng(q_rng.state());
+  w.rng(vk_rng.state());
+  w.rng(gauss_rng.state());
+  const auto ss = scaler.state();
+  w.f64(ss.mean);
+  w.f64(ss.var);
+  w.f64(ss.count);
+  w.f64s(ss.ret);
+  w.adam(actor_opt.state());
+  w.adam(critics->value_opt.state());
+  w.u64(critics->q_opt.size());
+  for (const auto& o : critics->q_opt) w.adam(o.state());
+  w.u64(critics->has_dia ? 1 : 0);
+  if (critics->has_dia) w.adam(critics->vk_opt.state());
+  w.sched(actor_sched.state());
+  w.sched(critic_sched.state());
+  w.u64(envs_started ? 1 : 0);
+  w.f32s(carry_obs_raw);
+  w.u64(rows.size());
+  for (const auto& r : rows) {
+    w.str(r.csv_row());
+    w.str(r.json());
+  }
+  return w.bytes();
+}
+
+void Finetuner::Impl::save_checkpoint() {
+  fs::create_directories(ckpt_dir());
+  const std::string tag = std::to_string(itr);
+  const std::string dia = (ckpt_dir() / ("policy_" + tag + ".dia")).string();
+  checkpoint::write_file_atomic(dia, snapshot());
+  write_file_atomic_bytes((ckpt_dir() / ("state_" + tag + ".bin")).string(), state_bytes());
+  // The pointer is written last: a crash before it leaves the previous pair in charge.
+  write_text_atomic((ckpt_dir() / "latest").string(), tag + "\n");
+  last_ckpt = dia;
+}
+
+void Finetuner::Impl::write_metrics() const {
+  std::string csv = IterationMetrics::csv_header() + "\n", jsonl;
+  for (const auto& r : rows) {
+    csv += r.csv_row() + "\n";
+    jsonl += r.json() + "\n";
+  }
+  write_text_atomic((fs::path(cfg.logdir) / "metrics.csv").string(), csv);
+  write_text_atomic((fs::path(cfg.logdir) / "metrics.jsonl").string(), jsonl);
+}
+
+// ---------------------------------------------------------------- Finetuner
+
+Finetuner::Finetuner(FinetuneConfig cfg, PolicyModel base, std::string config_text)
+    : impl_(std::make_unique<Impl>()) {
+  impl_->init(std::move(cfg), std::move(base), std::move(config_text), nullptr);
+}
+Finetuner::Finetuner(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+Finetuner::~Finetuner() = default;
+
+const FinetuneConfig& Finetuner::config() const { return impl_->cfg; }
+const std::vector<IterationMetrics>& Finetuner::metrics() const { return impl_->rows; }
+int Finetuner::next_iteration() const { return impl_->itr; }
+PolicyModel Finetuner::current_model() const { return impl_->snapshot(); }
+std::string Finetuner::last_checkpoint() const { return impl_->last_ckpt; }
+std::optional<EvalResult> Finetuner::final_eval() const { return impl_->final_eval; }
+
+std::unique_ptr<Finetuner> Finetuner::resume(const std::string& run_dir) {
+  const fs::path dir(run_dir);
+  std::ifstream lf(dir / "checkpoint" / "latest");
+  std::string tag;
+  if (!(lf >> tag)) throw std::runtime_error(run_dir + ": no checkpoint/latest (nothing to resume)");
+  const auto bytes = read_file_bytes((dir / "config.yaml").string());
+  const std::string text(bytes.begin(), bytes.end());
+  auto c = config::Config::from_string(text, {}, (dir / "config.yaml").string());
+  FinetuneConfig cfg = load_finetune_config(c);
+  cfg.logdir = run_dir;
+  PolicyModel saved;
+  std::string err;
+  const std::string dia = (dir / "checkpoint" / ("policy_" + tag + ".dia")).string();
+  if (!checkpoint::read_file(dia, &saved, &err)) throw std::runtime_error(err);
+  if (!saved.critics) throw std::runtime_error(dia + ": has no critics, cannot resume");
+  auto impl = std::make_unique<Impl>();
+  const CriticWeights cw = *saved.critics;
+  impl->init(cfg, saved, text, &cw);
+  impl->load_state(read_file_bytes((dir / "checkpoint" / ("state_" + tag + ".bin")).string()));
+  if (std::to_string(impl->itr) != tag) throw std::runtime_error(run_dir + ": state and checkpoint disagree");
+  impl->last_ckpt = dia;
+  return std::unique_ptr<Finetuner>(new Finetuner(std::move(impl)));
+}
+
+void Finetuner::Impl::load_state(const std::vector<uint8_t>& bytes) {
+  ByteReader r(bytes);
+  if (r.u64() != kStateMagic) throw std::runtime_error("trainer state: bad magic");
+  itr = static_cast<int>(r.i64());
+  env_steps = r.i64();
+  session_counter = r.u64();
+  ppo_rng.set_state(r.rng());
+  q_rng.set_state(r.rng());
+  vk_rng.set_state(r.rng());
+  gauss_rng.set_state(r.rng());
+  RunningRewardScaler::State ss;
+  ss.mean = r.f64();
+  ss.var = r.f64();
+  ss.count = r.f64();
+  ss.ret = r.f64s();
+  scaler.set_state(ss);
+  actor_opt.set_state(r.adam());
+  critics->value_opt.set_state(r.adam());
+  const uint64_t nq = r.u64();
+  if (nq != critics->q_opt.size()) throw std::runtime_error("trainer state: Q head count differs");
+  for (auto& o : critics->q_opt) o.set_state(r.adam());
+  if (r.u64()) critics->vk_opt.set_state(r.adam());
+  actor_sched.set_state(r.sched());
+  critic_sched.set_state(r.sched());
+  envs_started = r.u64() != 0;
+  carry_obs_raw = r.f32s();
+  if (!cfg.reset_at_iteration && envs_started) {
+    // The env's internal state is not part of the trainer state: without
+    // reset_at_iteration a resumed run restarts its episodes (docs/FINETUNE.md).
+    envs_started = false;
+  }
+  const uint64_t n = r.u64();
+  rows.clear();
+  // Rows come back as text; only what later code needs (plots, progress) is re-parsed.
+  for (uint64_t i = 0; i < n; ++i) {
+    const std::string csv = r.str();
+    r.str();
+    IterationMetrics m;
+    std::vector<double> v;
+    std::stringstream ss2(csv);
+    std::string cell;
+    while (std::getline(ss2, cell, ',')) v.push_back(cell == "NaN" ? kNaN : std::stod(cell));
+    if (v.size() < 28) throw std::runtime_error("trainer state: bad metrics row");
+    int j = 0;
+    m.itr = static_cast<int>(v[j++]);
+    m.env_steps = static_cast<long long>(v[j++]);
+    double* fields[] = {&m.train_return, &m.train_success, &m.train_time_to_success};
+    for (double* f : fields) *f = v[j++];
+    m.train_episodes = static_cast<int>(v[j++]);
+    double* f2[] = {&m.eval_return, &m.eval_success, &m.approx_kl, &m.clipfrac, &m.ratio, &m.pg_loss,
+                    &m.v_loss, &m.explained_variance, &m.adv_out_std, &m.adv_in_std, &m.c_b,
+                    &m.q_loss, &m.vk_loss};
+    for (double* f : f2) *f = v[j++];
+    m.minibatches = static_cast<int>(v[j++]);
+    double* f3[] = {&m.actor_lr, &m.critic_lr, &m.t_rollout, &m.t_advantage, &m.t_update,
+                    &m.t_critics, &m.t_eval, &m.t_total};
+    for (double* f : f3) *f = v[j++];
+    rows.push_back(m);
+  }
+}
+
+void Finetuner::run(const FinetuneOptions& opt) {
+  Impl& s = *impl_;
+  fs::create_directories(s.cfg.logdir);
+  write_text_atomic((fs::path(s.cfg.logdir) / "config.yaml").string(), s.config_text);
+  const bool tty = isatty(fileno(stderr));
+  const auto t_run = Clock::now();
+  int done_here = 0;
+  while (s.itr < s.cfg.n_train_itr) {
+    if (opt.stop_after >= 0 && done_here >= opt.stop_after) return;
+    IterationMetrics m = s.iterate();
+    s.rows.push_back(m);
+    ++s.itr;
+    ++done_here;
+    s.write_metrics();
+    if (s.itr % s.cfg.save_model_freq == 0 || s.itr == s.cfg.n_train_itr) s.save_checkpoint();
+    if (opt.on_iteration) opt.on_iteration(m);
+    if (opt.progress) {
+      const double per = seconds_since(t_run) / done_here;
+      const double eta = per * (s.cfg.n_train_itr - s.itr);
+      char line[256];
+      std::snprintf(line, sizeof line,
+                    "[%3d/%d] env steps %lld | return %.2f | success %.2f | kl %.2g | %.1f s/itr | ETA %dm%02ds",
+                    s.itr, s.cfg.n_train_itr, m.env_steps, m.train_return, m.train_success, m.approx_kl, per,
+                    static_cast<int>(eta) / 60, static_cast<int>(eta) % 60);
+      std::fprintf(stderr, tty ? "\r%s\033[K" : "%s\n", line);
+      std::fflush(stderr);
+    }
+  }
+  if (opt.progress && tty) std::fprintf(stderr, "\n");
+  if (s.cfg.val_freq > 0) {
+    // The final policy's deterministic evaluation (the iteration rows evaluate the policy
+    // entering each iteration).
+    const auto r = s.evaluate_now();
+    std::ostringstream js;
+    js << "{\"itr\": " << s.itr << ", \"episodes\": " << r.episodes << ", \"mean_return\": " << jnum(r.mean_return)
+       << ", \"sd_return\": " << jnum(r.sd_return) << ", \"success_rate\": " << jnum(r.success_rate)
+       << ", \"mean_time_to_first_success\": " << jnum(r.mean_time_to_first_success) << "}\n";
+    write_text_atomic((fs::path(s.cfg.logdir) / "final_eval.json").string(), js.str());
+    s.final_eval = r;
+    if (opt.progress)
+      std::fprintf(stderr, "dia finetune: final deterministic eval: return %.3f, success %.3f (%d episodes)\n",
+                   r.mean_return, r.success_rate, r.episodes);
+  }
+  if (opt.plot) {
+    std::string err;
+    const auto csv = (fs::path(s.cfg.logdir) / "metrics.csv").string();
+    if (!plot_learning_curve(csv, (fs::path(s.cfg.logdir) / "learning_curve.png").string(), s.cfg.name, &err))
+      std::fprintf(stderr, "dia: warning: %s\n", err.c_str());
+  }
+}
+
+bool plot_learning_curve(const std::string& metrics_csv, const std::string& png,
+                         const std::string& title, std::string* error) {
+  const std::string gp = png + ".gp";
+  std::ofstream g(gp);
+  g << "set terminal pngcairo size 900,500\nset output '" << png << "'\n"
+    << "set datafile separator ','\nset datafile missing 'NaN'\nset key autotitle columnhead bottom right\n"
+    << "set title '" << title << "' noenhanced\nset xlabel 'iteration'\nset ylabel 'episode return'\n"
+    << "set grid\nplot '" << metrics_csv << "' using 1:3 with linespoints title 'train (exploring)', "
+    << "'' using 1:7 with points pt 7 title 'eval (deterministic)'\n";
+  g.close();
+  const std::string cmd = "gnuplot '" + gp + "' 2>/dev/null";
+  if (std::system(cmd.c_str()) != 0) {
+    if (error) *error = "gnuplot failed on " + gp;
+    return false;
+  }
+  return true;
+}
+
+}  // namespace dia::finetune

@@ -1,0 +1,71 @@
+// `dia finetune` front end: configuration, base policy (loaded, or trained on generated
+// demonstrations for the demo config), then the Finetuner.
+#include <cstdio>
+#include <filesystem>
+
+#include "models/avoid/avoid_demos.h"
+#include "runtime/checkpoint/checkpoint.h"
+#include "trainer/bc/bc.h"
+#include "trainer/dataset/robomimic_hdf5.h"
+#include "trainer/finetune/finetune.h"
+
+namespace fs = std::filesystem;
+
+namespace dia::finetune {
+
+namespace {
+// Scripted Avoid demonstrations -> robomimic HDF5 with the single obs key "state", the
+// layout `dia demos` writes (trainer/cli/cmd_demos.cpp).
+void write_avoid_demos(const std::string& path, const std::string& variant, int episodes, uint64_t seed) {
+  const auto demos = models::avoid::make_demos(variant, episodes, seed);
+  data::DemoSet set;
+  set.env_name = "avoid";
+  set.env_args = "{\"env_name\": \"avoid\", \"variant\": \"" + variant + "\", \"obs_keys\": [\"state\"]}";
+  set.action_dim = demos.empty() ? 0 : demos.front().action_dim;
+  for (const auto& d : demos) {
+    data::DemoEpisode ep;
+    ep.num_samples = d.num_steps;
+    ep.obs["state"] = d.obs;
+    ep.obs_width["state"] = d.obs_dim;
+    ep.actions = d.actions;
+    ep.rewards = d.rewards;
+    ep.dones.assign(static_cast<size_t>(d.num_steps), 0);
+    if (d.num_steps > 0) ep.dones.back() = 1;
+    set.episodes.push_back(std::move(ep));
+  }
+  data::write_robomimic_hdf5(path, set);
+}
+}  // namespace
+
+std::string run_finetune_from_config(const std::string& config_path,
+                                     const std::vector<std::string>& overrides,
+                                     const FinetuneOptions& opt) {
+  auto c = config::Config::from_file(config_path, overrides);
+  FinetuneConfig cfg = load_finetune_config(c);
+  const std::string text = c.dump();
+  std::string base_path = cfg.base_policy_path;
+  if (base_path.empty()) {
+    // Demo path: generate demonstrations, pre-train a small BC policy, fine-tune it.
+    const fs::path boot = fs::path(cfg.logdir) / "bootstrap";
+    fs::create_directories(boot);
+    const std::string demos = (boot / "demos.hdf5").string();
+    if (opt.progress)
+      std::fprintf(stderr, "dia finetune: generating %lld Avoid %s demonstrations -> %s\n",
+                   static_cast<long long>(cfg.bootstrap_demos_episodes), cfg.bootstrap_demos_variant.c_str(),
+                   demos.c_str());
+    write_avoid_demos(demos, cfg.bootstrap_demos_variant, static_cast<int>(cfg.bootstrap_demos_episodes), cfg.seed);
+    auto pc = config::Config::from_file(cfg.bootstrap_pretrain_config,
+                                        {"train_dataset_path=" + demos, "logdir=" + (boot / "pretrain").string()});
+    const bc::BcConfig bcfg = bc::load_bc_config(pc);
+    if (opt.progress) std::fprintf(stderr, "dia finetune: BC pre-training (%s)\n", cfg.bootstrap_pretrain_config.c_str());
+    bc::run_pretrain(bcfg, pc.dump(), &base_path);
+  }
+  PolicyModel base;
+  std::string err;
+  if (!checkpoint::read_file(base_path, &base, &err)) throw std::runtime_error(err);
+  Finetuner ft(cfg, std::move(base), text);
+  ft.run(opt);
+  return cfg.logdir;
+}
+
+}  // namespace dia::finetune

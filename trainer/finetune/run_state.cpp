@@ -1,0 +1,169 @@
+#include "trainer/finetune/run_state.h"
+
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstring>
+#include <fstream>
+#include <iterator>
+#include <stdexcept>
+
+namespace dia::finetune {
+
+void ByteWriter::u64(uint64_t v) {
+  for (int i = 0; i < 8; ++i) b_.push_back(static_cast<uint8_t>(v >> (8 * i)));
+}
+void ByteWriter::f64(double v) {
+  uint64_t u;
+  std::memcpy(&u, &v, 8);
+  u64(u);
+}
+void ByteWriter::str(const std::string& s) {
+  u64(s.size());
+  b_.insert(b_.end(), s.begin(), s.end());
+}
+void ByteWriter::f32s(const std::vector<float>& v) {
+  u64(v.size());
+  for (float x : v) {
+    uint32_t u;
+    std::memcpy(&u, &x, 4);
+    for (int i = 0; i < 4; ++i) b_.push_back(static_cast<uint8_t>(u >> (8 * i)));
+  }
+}
+void ByteWriter::f64s(const std::vector<double>& v) {
+  u64(v.size());
+  for (double x : v) f64(x);
+}
+void ByteWriter::rng(const PhiloxStream::State& s) {
+  u64(s.seed);
+  u64(s.stream);
+  u64(s.block);
+  u64(s.lane);
+}
+void ByteWriter::adam(const optim::AdamW::State& s) {
+  i64(s.step);
+  f32s(s.exp_avg);
+  f32s(s.exp_avg_sq);
+}
+void ByteWriter::sched(const optim::CosineAnnealingWarmupRestarts::State& s) {
+  i64(s.step_in_cycle);
+  i64(s.cycle);
+  i64(s.cur_cycle_steps);
+  i64(s.last_epoch);
+  f64(s.max_lr);
+  f64(s.lr);
+}
+
+void ByteReader::need(size_t n) {
+  if (b_.size() - pos_ < n) throw std::runtime_error("trainer state: truncated file");
+}
+uint64_t ByteReader::u64() {
+  need(8);
+  uint64_t v = 0;
+  for (int i = 0; i < 8; ++i) v |= static_cast<uint64_t>(b_[pos_ + i]) << (8 * i);
+  pos_ += 8;
+  return v;
+}
+double ByteReader::f64() {
+  const uint64_t u = u64();
+  double v;
+  std::memcpy(&v, &u, 8);
+  return v;
+}
+std::string ByteReader::str() {
+  const uint64_t n = u64();
+  need(n);
+  std::string s(b_.begin() + pos_, b_.begin() + pos_ + n);
+  pos_ += n;
+  return s;
+}
+std::vector<float> ByteReader::f32s() {
+  const uint64_t n = u64();
+  if (n > (b_.size() - pos_) / 4) throw std::runtime_error("trainer state: truncated file");
+  std::vector<float> v(n);
+  for (auto& x : v) {
+    uint32_t u = 0;
+    for (int i = 0; i < 4; ++i) u |= static_cast<uint32_t>(b_[pos_ + i]) << (8 * i);
+    std::memcpy(&x, &u, 4);
+    pos_ += 4;
+  }
+  return v;
+}
+std::vector<double> ByteReader::f64s() {
+  const uint64_t n = u64();
+  if (n > (b_.size() - pos_) / 8) throw std::runtime_error("trainer state: truncated file");
+  std::vector<double> v(n);
+  for (auto& x : v) x = f64();
+  return v;
+}
+PhiloxStream::State ByteReader::rng() {
+  PhiloxStream::State s;
+  s.seed = u64();
+  s.stream = static_cast<uint32_t>(u64());
+  s.block = u64();
+  s.lane = static_cast<uint32_t>(u64());
+  return s;
+}
+optim::AdamW::State ByteReader::adam() {
+  optim::AdamW::State s;
+  s.step = i64();
+  s.exp_avg = f32s();
+  s.exp_avg_sq = f32s();
+  return s;
+}
+optim::CosineAnnealingWarmupRestarts::State ByteReader::sched() {
+  optim::CosineAnnealingWarmupRestarts::State s;
+  s.step_in_cycle = i64();
+  s.cycle = i64();
+  s.cur_cycle_steps = i64();
+  s.last_epoch = i64();
+  s.max_lr = f64();
+  s.lr = f64();
+  return s;
+}
+
+void write_file_atomic_bytes(const std::string& path, const std::vector<uint8_t>& bytes) {
+  const std::string tmp = path + ".tmp";
+  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  if (fd < 0) throw std::runtime_error("cannot create " + tmp + ": " + std::strerror(errno));
+  size_t off = 0;
+  while (off < bytes.size()) {
+    const ssize_t w = ::write(fd, bytes.data() + off, bytes.size() - off);
+    if (w < 0) {
+      if (errno == EINTR) continue;
+      const std::string e = std::strerror(errno);
+      ::close(fd);
+      ::unlink(tmp.c_str());
+      throw std::runtime_error("cannot write " + tmp + ": " + e);
+    }
+    off += static_cast<size_t>(w);
+  }
+  if (::fsync(fd) != 0 || ::close(fd) != 0) {
+    ::unlink(tmp.c_str());
+    throw std::runtime_error("cannot flush " + tmp);
+  }
+  if (::rename(tmp.c_str(), path.c_str()) != 0) {
+    ::unlink(tmp.c_str());
+    throw std::runtime_error("cannot rename " + tmp + " to " + path + ": " + std::strerror(errno));
+  }
+  const auto slash = path.find_last_of('/');
+  const std::string dir = slash == std::string::npos ? "." : path.substr(0, slash);
+  const int dfd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY);
+  if (dfd >= 0) {
+    ::fsync(dfd);
+    ::close(dfd);
+  }
+}
+
+void write_text_atomic(const std::string& path, const std::string& text) {
+  write_file_atomic_bytes(path, std::vector<uint8_t>(text.begin(), text.end()));
+}
+
+std::vector<uint8_t> read_file_bytes(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  if (!f) throw std::runtime_error("cannot open " + path);
+  return std::vector<uint8_t>(std::istreambuf_iterator<char>(f), std::istreambuf_iterator<char>());
+}
+
+}  // namespace dia::finetune

@@ -1,0 +1,60 @@
+// The trainer state saved beside each checkpoint so that `dia finetune --resume` continues
+// exactly (issue 5, section 4): a small tagged binary format (little-endian, every field
+// length-prefixed) and an atomic file write (temporary file, fsync, rename, fsync of the
+// directory), the same discipline as dia::checkpoint::write_file_atomic.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "runtime/rng.h"
+#include "trainer/optim/adamw.h"
+#include "trainer/optim/scheduler.h"
+
+namespace dia::finetune {
+
+class ByteWriter {
+ public:
+  void u64(uint64_t v);
+  void i64(int64_t v) { u64(static_cast<uint64_t>(v)); }
+  void f64(double v);
+  void str(const std::string& s);
+  void f32s(const std::vector<float>& v);
+  void f64s(const std::vector<double>& v);
+  void rng(const PhiloxStream::State& s);
+  void adam(const optim::AdamW::State& s);
+  void sched(const optim::CosineAnnealingWarmupRestarts::State& s);
+  const std::vector<uint8_t>& bytes() const { return b_; }
+
+ private:
+  std::vector<uint8_t> b_;
+};
+
+// Throws std::runtime_error("trainer state: truncated ...") on malformed input.
+class ByteReader {
+ public:
+  explicit ByteReader(std::vector<uint8_t> b) : b_(std::move(b)) {}
+  uint64_t u64();
+  int64_t i64() { return static_cast<int64_t>(u64()); }
+  double f64();
+  std::string str();
+  std::vector<float> f32s();
+  std::vector<double> f64s();
+  PhiloxStream::State rng();
+  optim::AdamW::State adam();
+  optim::CosineAnnealingWarmupRestarts::State sched();
+  bool at_end() const { return pos_ == b_.size(); }
+
+ private:
+  void need(size_t n);
+  std::vector<uint8_t> b_;
+  size_t pos_ = 0;
+};
+
+// tmp + fsync + rename + directory fsync. Throws std::runtime_error naming the path.
+void write_file_atomic_bytes(const std::string& path, const std::vector<uint8_t>& bytes);
+void write_text_atomic(const std::string& path, const std::string& text);
+std::vector<uint8_t> read_file_bytes(const std::string& path);
+
+}  // namespace dia::finetune

@@ -1,0 +1,253 @@
+// Batched layers with backward passes (SPEC 2). Every tensor is an Eigen matrix with one
+// column per sample, so a minibatch is one GEMM per layer. Templated on the scalar: float
+// for training, double for the finite-difference gradient checks (tests/trainer).
+//
+// Contract of every layer: forward() caches what backward() needs (so call backward once
+// after the forward whose gradient you want); backward(dy) returns dL/dx and ADDS the
+// parameter gradients into the layer's grad buffers (zero_grad() clears them), as
+// PyTorch's autograd accumulates into .grad.
+#pragma once
+
+#include <Eigen/Core>
+#include <cmath>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "runtime/model.h"
+#include "runtime/rng.h"
+
+namespace dia::nn {
+
+template <typename T>
+using Mat = Eigen::Matrix<T, Eigen::Dynamic, Eigen::Dynamic>;  // column-major; col = sample
+template <typename T>
+using Vec = Eigen::Matrix<T, Eigen::Dynamic, 1>;
+
+// One parameter tensor seen as a flat array, with its gradient: the view every optimiser,
+// the EMA and the gradient clipper work on, whatever the network. The pointers refer to
+// the owning layer's Eigen storage, so collect the list after the network has its final
+// shape and do not copy/move the network afterwards (collect again from the copy).
+template <typename T>
+struct ParamRef {
+  T* value = nullptr;
+  T* grad = nullptr;
+  Eigen::Index size = 0;
+  std::string name;  // e.g. "mlp.layers.0.weight", for messages
+};
+template <typename T>
+using ParamList = std::vector<ParamRef<T>>;
+
+template <typename T>
+inline Eigen::Index param_count(const ParamList<T>& params) {
+  Eigen::Index n = 0;
+  for (const auto& p : params) n += p.size;
+  return n;
+}
+template <typename T>
+inline void zero_grad(const ParamList<T>& params) {
+  for (const auto& p : params) std::fill(p.grad, p.grad + p.size, T(0));
+}
+
+// y = W x + b (PyTorch nn.Linear; W is [out x in]).
+template <typename T>
+class Linear {
+ public:
+  Linear() = default;
+  Linear(int in, int out) : W(Mat<T>::Zero(out, in)), b(Vec<T>::Zero(out)),
+                            dW(Mat<T>::Zero(out, in)), db(Vec<T>::Zero(out)) {}
+
+  int in() const { return static_cast<int>(W.cols()); }
+  int out() const { return static_cast<int>(W.rows()); }
+
+  // PyTorch's default nn.Linear initialisation: W and b uniform in +-1/sqrt(fan_in)
+  // (kaiming_uniform with a = sqrt(5) reduces to this bound). Draw order: W row-major
+  // (row o, then column i), then b.
+  void init_pytorch(PhiloxStream& rng) {
+    const double bound = 1.0 / std::sqrt(static_cast<double>(in()));
+    for (int o = 0; o < out(); ++o)
+      for (int i = 0; i < in(); ++i) W(o, i) = static_cast<T>((2.0 * rng.uniform() - 1.0) * bound);
+    for (int o = 0; o < out(); ++o) b(o) = static_cast<T>((2.0 * rng.uniform() - 1.0) * bound);
+  }
+
+  const Mat<T>& forward(const Mat<T>& x) {
+    if (x.rows() != W.cols())
+      throw std::invalid_argument("Linear: input has " + std::to_string(x.rows()) +
+                                  " rows, layer expects " + std::to_string(W.cols()));
+    x_ = x;
+    y_.noalias() = W * x;
+    y_.colwise() += b;
+    return y_;
+  }
+  Mat<T> backward(const Mat<T>& dy) {
+    dW.noalias() += dy * x_.transpose();
+    db += dy.rowwise().sum();
+    return W.transpose() * dy;
+  }
+  void zero_grad() { dW.setZero(); db.setZero(); }
+  void params(ParamList<T>& out, const std::string& prefix) {
+    out.push_back({W.data(), dW.data(), W.size(), prefix + ".weight"});
+    out.push_back({b.data(), db.data(), b.size(), prefix + ".bias"});
+  }
+
+  // Checkpoint form: LinearWeights is row-major [out x in] like PyTorch's state_dict.
+  LinearWeights to_weights() const {
+    LinearWeights w;
+    w.in = in();
+    w.out = out();
+    w.weight.resize(static_cast<size_t>(w.in) * w.out);
+    w.bias.resize(w.out);
+    for (int o = 0; o < w.out; ++o) {
+      for (int i = 0; i < w.in; ++i) w.weight[static_cast<size_t>(o) * w.in + i] = static_cast<float>(W(o, i));
+      w.bias[o] = static_cast<float>(b(o));
+    }
+    return w;
+  }
+  static Linear from_weights(const LinearWeights& w) {
+    if (w.in <= 0 || w.out <= 0 || w.weight.size() != static_cast<size_t>(w.in) * w.out ||
+        w.bias.size() != static_cast<size_t>(w.out))
+      throw std::invalid_argument("LinearWeights: inconsistent shape (in " + std::to_string(w.in) +
+                                  ", out " + std::to_string(w.out) + ")");
+    Linear l(w.in, w.out);
+    for (int o = 0; o < w.out; ++o) {
+      for (int i = 0; i < w.in; ++i) l.W(o, i) = static_cast<T>(w.weight[static_cast<size_t>(o) * w.in + i]);
+      l.b(o) = static_cast<T>(w.bias[o]);
+    }
+    return l;
+  }
+
+  Mat<T> W;
+  Vec<T> b;
+  Mat<T> dW;
+  Vec<T> db;
+
+ private:
+  Mat<T> x_, y_;
+};
+
+// Mish: x tanh(softplus(x)) (SPEC 2). softplus is evaluated as PyTorch does, linear above 20.
+template <typename T>
+inline T softplus(T x) { return x > T(20) ? x : std::log1p(std::exp(x)); }
+template <typename T>
+inline T mish(T x) { return x * std::tanh(softplus(x)); }
+// d/dx mish = tanh(sp) + x sech^2(sp) sigmoid(x).
+template <typename T>
+inline T mish_grad(T x) {
+  const T tsp = std::tanh(softplus(x));
+  const T sig = T(1) / (T(1) + std::exp(-x));
+  return tsp + x * (T(1) - tsp * tsp) * sig;
+}
+
+// Elementwise activation layer (Mish or ReLU); caches its input.
+// Mish is evaluated with one exp per element: with e = exp(x) and n = e (e + 2),
+// tanh(softplus(x)) = n / (n + 2) and sigmoid(x) = e / (1 + e). x is capped at 20 inside
+// the exp (float overflow); there tanh(softplus(x)) is 1 to working precision, as in
+// PyTorch's softplus threshold. Eigen vectorises the array expressions.
+template <typename T>
+class Act {
+ public:
+  explicit Act(Activation kind = Activation::kMish) : kind_(kind) {}
+  Activation kind() const { return kind_; }
+  const Mat<T>& forward(const Mat<T>& x) {
+    x_ = x;
+    if (kind_ == Activation::kMish) {
+      // Materialised so exp runs once per element (a lazy expression would repeat it).
+      const Arr e = x.array().min(T(20)).exp();
+      const Arr n = e * (e + T(2));
+      y_ = (x.array() * n / (n + T(2))).matrix();
+    } else {
+      y_ = x.cwiseMax(T(0));
+    }
+    return y_;
+  }
+  Mat<T> backward(const Mat<T>& dy) const {
+    if (kind_ == Activation::kMish) {
+      // d/dx mish = tsp + x (1 - tsp^2) sigmoid(x), tsp = tanh(softplus(x)).
+      const Arr e = x_.array().min(T(20)).exp();
+      const Arr n = e * (e + T(2));
+      const Arr tsp = n / (n + T(2));
+      const Arr sig = e / (e + T(1));
+      return (dy.array() * (tsp + x_.array() * (T(1) - tsp * tsp) * sig)).matrix();
+    }
+    // ReLU: gradient 0 at x <= 0 (PyTorch's convention at exactly 0).
+    return (dy.array() * (x_.array() > T(0)).template cast<T>()).matrix();
+  }
+
+ private:
+  using Arr = Eigen::Array<T, Eigen::Dynamic, Eigen::Dynamic>;
+  Activation kind_;
+  Mat<T> x_, y_;
+};
+
+// DPPO's SinusoidalPosEmb (SPEC 2): half = d/2, f_i = exp(-i ln(10000)/(half-1)),
+// emb(t) = [sin(t f), cos(t f)]. Evaluated in double, rounded once to T.
+template <typename T>
+inline Mat<T> sinusoidal_embedding(const std::vector<int>& t, int dim) {
+  if (dim < 4 || dim % 2 != 0)
+    throw std::invalid_argument("time_dim must be even and >= 4, got " + std::to_string(dim));
+  const int half = dim / 2;
+  const double scale = std::log(10000.0) / (half - 1);
+  Mat<T> e(dim, static_cast<Eigen::Index>(t.size()));
+  for (size_t c = 0; c < t.size(); ++c)
+    for (int i = 0; i < half; ++i) {
+      const double a = static_cast<double>(t[c]) * std::exp(-scale * i);
+      e(i, c) = static_cast<T>(std::sin(a));
+      e(half + i, c) = static_cast<T>(std::cos(a));
+    }
+  return e;
+}
+
+// Time embedding of the DiffusionMLP: sinusoid(d) -> Linear(d, 2d) -> Mish -> Linear(2d, d).
+// t is discrete, so backward returns nothing and only accumulates parameter gradients.
+template <typename T>
+class TimeMlp {
+ public:
+  TimeMlp() = default;
+  explicit TimeMlp(int dim) : fc1(dim, 2 * dim), fc2(2 * dim, dim), act_(Activation::kMish), dim_(dim) {}
+  int dim() const { return dim_; }
+  void init_pytorch(PhiloxStream& rng) { fc1.init_pytorch(rng); fc2.init_pytorch(rng); }
+  const Mat<T>& forward(const std::vector<int>& t) {
+    return fc2.forward(act_.forward(fc1.forward(sinusoidal_embedding<T>(t, dim_))));
+  }
+  void backward(const Mat<T>& dy) { fc1.backward(act_.backward(fc2.backward(dy))); }
+  void zero_grad() { fc1.zero_grad(); fc2.zero_grad(); }
+  void params(ParamList<T>& out, const std::string& prefix) {
+    fc1.params(out, prefix + ".fc1");
+    fc2.params(out, prefix + ".fc2");
+  }
+  Linear<T> fc1, fc2;
+
+ private:
+  Act<T> act_;
+  int dim_ = 0;
+};
+
+// DPPO's TwoLayerPreActivationResNetLinear: y = x + L2(act(L1(act(x)))) (SPEC 2).
+template <typename T>
+class ResidualBlock {
+ public:
+  ResidualBlock() = default;
+  ResidualBlock(int hidden, Activation act) : l1(hidden, hidden), l2(hidden, hidden), a1_(act), a2_(act) {}
+  void init_pytorch(PhiloxStream& rng) { l1.init_pytorch(rng); l2.init_pytorch(rng); }
+  const Mat<T>& forward(const Mat<T>& x) {
+    y_ = x + l2.forward(a2_.forward(l1.forward(a1_.forward(x))));
+    return y_;
+  }
+  Mat<T> backward(const Mat<T>& dy) {
+    Mat<T> dx = a1_.backward(l1.backward(a2_.backward(l2.backward(dy))));
+    dx += dy;
+    return dx;
+  }
+  void zero_grad() { l1.zero_grad(); l2.zero_grad(); }
+  void params(ParamList<T>& out, const std::string& prefix) {
+    l1.params(out, prefix + ".l1");
+    l2.params(out, prefix + ".l2");
+  }
+  Linear<T> l1, l2;
+
+ private:
+  Act<T> a1_, a2_;
+  Mat<T> y_;
+};
+
+}  // namespace dia::nn
