@@ -33,6 +33,12 @@ endif()
 # Warnings as errors on our code only: an interface target every dia target links.
 add_library(dia_warnings INTERFACE)
 target_compile_options(dia_warnings INTERFACE -Wall -Wextra -Werror ${DIA_SIMD_FLAGS})
+if(DIA_NATIVE AND CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+  # GCC 12 reports false maybe-uninitialized warnings inside Eigen's AVX-512 GEMM
+  # kernels; keep them visible but not fatal in native builds.
+  target_compile_options(dia_warnings INTERFACE -Wno-error=maybe-uninitialized
+                         -Wno-error=uninitialized)
+endif()
 if(DIA_SANITIZE)
   target_compile_options(dia_warnings INTERFACE -fsanitize=address,undefined
                          -fno-sanitize-recover=undefined -fno-omit-frame-pointer)

@@ -103,9 +103,29 @@ for m in methods:
     sp = split[m]
     print(f"| {m.upper()} | {w[0]:.2f} ± {w[1]:.2f} | {sp['t_rollout']:.2f} | {sp['t_advantage']:.2f} | "
           f"{sp['t_update']:.2f} | {sp['t_critics']:.2f} |")
-print(f"\nDIA / DPPO per-iteration wall time: **{d[0] / p[0]:.3f}** (the paper reports 1.02-1.05 on a GPU).")
-print("Both methods ran in the same invocation, interleaved per seed, on a 2-core machine shared")
-print("with other jobs, so individual iterations are noisy.\n")
+print(f"\nDIA / DPPO over the training runs above: {d[0] / p[0]:.3f}. The paper reports 1.02-1.05 on a GPU.")
+print("These runs shared a 2-core machine with other engineers' builds and tests, so their")
+print("per-iteration times are dominated by load. The timing pass below is the comparison to read.\n")
+# Timing pass (ABAB, 4 iterations each, iterations 1-3 used).
+tp = {}
+for m in methods:
+    ts = []
+    for rnd in (1, 2):
+        path = os.path.join(out, f"timing_{m}_r{rnd}", "metrics.csv")
+        if os.path.exists(path):
+            with open(path) as f:
+                for r in list(csv.DictReader(f))[1:]:
+                    ts.append(fnum(r, "t_total"))
+    tp[m] = mean_sd(ts) + (len(ts),)
+if tp["dppo"][2] and tp["dia"][2]:
+    print("Timing pass: DPPO and DIA alternating (DPPO, DIA, DPPO, DIA), 4 iterations each from the")
+    print("same BC policy and seed; the iterations after the critic warm-up:\n")
+    print("| method | s/iteration (mean ± sd) | iterations |")
+    print("|---|---|---|")
+    for m in methods:
+        print(f"| {m.upper()} | {tp[m][0]:.2f} ± {tp[m][1]:.2f} | {tp[m][2]} |")
+    print(f"\nDIA / DPPO (timing pass): **{tp['dia'][0] / tp['dppo'][0]:.3f}**. On this CPU the actor update dominates and")
+    print("DIA adds the Q-ensemble and V_k updates (the \"Q + V_k\" column above) to it, with no GPU to hide them.\n")
 print("## Learning curves\n")
 print(f"![learning curves]({publish(png, 'learning_curves.png')})\n")
 print("## End-effector paths (deterministic, 50 episodes)\n")

@@ -47,7 +47,20 @@ for seed in $SEEDS; do
   done
 done
 
-# 3. Evaluations and path plots (deterministic, 50 episodes, seed 0 for every policy).
+# 3. A timing pass: DPPO and DIA alternate (ABAB), 4 iterations each, nothing else of
+# ours running; iterations 1-3 (after the critic warm-up iteration) are compared.
+for round in 1 2; do
+  for method in dppo dia; do
+    run="$OUT/timing_${method}_r$round"
+    if [ ! -f "$run/metrics.csv" ] || [ "$(wc -l < "$run/metrics.csv")" -lt 5 ]; then
+      rm -rf "$run"
+      "$DIA" finetune --config "configs/avoid_m1/ft_$method.yaml" -q --no-plot base_policy_path="$BC" \
+        logdir="$run" seed=42 train.n_train_itr=4 train.val_freq=0 train.save_model_freq=100
+    fi
+  done
+done
+
+# 4. Evaluations and path plots (deterministic, 50 episodes, seed 0 for every policy).
 "$DIA" eval --checkpoint "$BC" --task avoid --episodes 50 --deterministic --json "$OUT/bc_eval.json" \
   --paths-png "$OUT/paths_bc.png" > /dev/null
 for seed in $SEEDS; do
@@ -58,6 +71,6 @@ for seed in $SEEDS; do
   done
 done
 
-# 4. RESULTS.md
+# 5. RESULTS.md
 python3 bench/finetune/make_results.py "$OUT" "$ITERS" "$LABEL" $SEEDS > docs/RESULTS.md
 echo "wrote docs/RESULTS.md"

@@ -162,7 +162,10 @@ Demo make_demo(int final_mode, uint64_t seed, int max_attempts) {
 
     // Speed profile: a ramp-up, then a wandering speed around a per-person pace.
     const double goal_arc = path.arc_at_y(kGoalY);
-    const double goal_steps = rng.uniform(60.0, 150.0);
+    // Steps to reach the goal line: every demonstration must finish well inside the
+    // 100-step episode that BC policies and fine-tuning are evaluated on (TASKS.md), or
+    // the cloned policy learns a pace that never reaches y > 0.4 in time.
+    const double goal_steps = rng.uniform(40.0, 80.0);
     const double base = goal_arc / goal_steps;
     const double ramp = rng.uniform(3.0, 10.0);
     const double amp = rng.uniform(0.0, 0.35), period = rng.uniform(25.0, 80.0);

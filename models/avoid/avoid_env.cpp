@@ -13,8 +13,8 @@ namespace avoid {
 int mode_of(int row, double x) {
   switch (row) {
     case 0: return x < 0.5 ? 0 : 1;
-    case 1: return x < 0.425 ? 2 : (x <= 0.575 ? 3 : 4);
-    case 2: return x < 0.35 ? 5 : (x < 0.5 ? 6 : (x <= 0.65 ? 7 : 8));
+    case 1: return x < 0.425 ? 2 : (x < 0.575 ? 3 : 4);
+    case 2: return x < 0.35 ? 5 : (x < 0.5 ? 6 : (x < 0.65 ? 7 : 8));
     default: throw std::invalid_argument("avoid::mode_of: row must be 0, 1 or 2");
   }
 }
@@ -129,8 +129,8 @@ StepResult AvoidEnv::step(const float* action, std::size_t action_size) {
 
   StepResult r;
   r.reward = avoid::reward_of(info_.collided, actual_x(), actual_y(), info_.modes[2]);
+  info_.success = r.reward >= avoid::kSuccessThreshold;
   r.info = info_;
-  r.info.success = r.reward >= avoid::kSuccessThreshold;
   r.terminated = false;  // Avoid never terminates early
   r.truncated = info_.elapsed_steps >= max_steps_;
   done_ = r.truncated;

@@ -32,7 +32,7 @@ constexpr double kPenalty = -0.1;
 constexpr double kSuccessThreshold = 2.0;  // best_reward_threshold_for_success
 
 // The mode a row latches when the rod is at x (TASKS.md): row 0 -> 0/1, row 1 -> 2/3/4,
-// row 2 -> 5..8. Boundary values go to the upper mode.
+// row 2 -> 5..8. A value on a boundary goes to the upper mode.
 int mode_of(int row, double x);
 // The per-step reward from the latched state (TASKS.md order of precedence).
 double reward_of(bool collided, double x, double y, int row3_mode);

@@ -2,6 +2,7 @@
 // resume continues exactly, the ablation switches run, and a short run improves on BC.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -11,6 +12,7 @@
 #include "ft_test_util.h"
 #include "trainer/finetune/evaluate.h"
 #include "trainer/finetune/finetune.h"
+#include "trainer/finetune/run_state.h"
 
 using namespace dia;
 using namespace dia::finetune;
@@ -119,9 +121,10 @@ TEST(FinetuneLoop, UnknownKeyIsAnError) {
 // End to end: the demo config (configs/demo/ft_dia.yaml, the lead's `dia demo`) generates
 // M1 demonstrations, pre-trains a small BC policy and fine-tunes it with DIA for 20
 // iterations. The final policy's deterministic return must beat the BC policy's
-// (evaluated identically at iteration 0) by a margin. Measured with this config (the run is
-// deterministic for a seed): seed 1 (the config's) BC -2.22 -> 50.97; seed 2 -1.65 -> 62.36;
-// seed 42 -1.80 -> 2.53. The margin 10 is a fifth of the config seed's gain.
+// (evaluated identically at iteration 0) by a margin. Measured with this config: seed 1 (the
+// config's) BC -2.22 -> 50.97 and, in a second process, -2.35 -> 56.32 (the BC pre-training
+// is not bit-reproducible across processes, see docs/FINETUNE.md); seed 2 -1.65 -> 62.36;
+// seed 42 -1.80 -> 2.53. The margin 10 is a fifth of the config seed's gains.
 TEST(FinetuneLoop, EndToEndDemoBeatsBc) {
   namespace fs = std::filesystem;
   fs::remove_all("ft_run_e2e");
@@ -188,4 +191,36 @@ TEST(FinetuneLoop, NonFiniteStopsAndKeepsLastCheckpoint) {
   EXPECT_EQ(slurp("ft_run_nan/checkpoint/policy_2.dia"), policy_before);
   EXPECT_EQ(slurp("ft_run_nan/checkpoint/state_2.bin"), state_before);
   EXPECT_FALSE(fs::exists("ft_run_nan/checkpoint/policy_3.dia"));
+}
+
+TEST(RunState, RoundTripAndTruncation) {
+  ByteWriter w;
+  w.u64(7);
+  w.f64(-2.5);
+  w.str("abc");
+  w.f32s({1.0f, -0.0f, 3.25f});
+  PhiloxStream rng(9, 3);
+  rng.next_u32();
+  w.rng(rng.state());
+  write_file_atomic_bytes("ft_state_test.bin", w.bytes());
+  ByteReader r(read_file_bytes("ft_state_test.bin"));
+  EXPECT_EQ(r.u64(), 7u);
+  EXPECT_EQ(r.f64(), -2.5);
+  EXPECT_EQ(r.str(), "abc");
+  const auto f = r.f32s();
+  ASSERT_EQ(f.size(), 3u);
+  EXPECT_TRUE(std::signbit(f[1]));
+  PhiloxStream back;
+  back.set_state(r.rng());
+  EXPECT_EQ(back.next_u32(), rng.next_u32());
+  EXPECT_TRUE(r.at_end());
+  auto bytes = w.bytes();
+  bytes.resize(bytes.size() - 3);
+  ByteReader t(bytes);
+  t.u64();
+  t.f64();
+  t.str();
+  t.f32s();
+  EXPECT_THROW(t.rng(), std::runtime_error);
+  EXPECT_FALSE(std::filesystem::exists("ft_state_test.bin.tmp"));
 }

@@ -174,6 +174,13 @@ TEST(AvoidEnv, ModeBoundaries) {
   EXPECT_EQ(avoid::mode_of(2, 0.4), 6);
   EXPECT_EQ(avoid::mode_of(2, 0.6), 7);
   EXPECT_EQ(avoid::mode_of(2, 0.66), 8);
+  // On a boundary: the upper mode.
+  EXPECT_EQ(avoid::mode_of(0, 0.5), 1);
+  EXPECT_EQ(avoid::mode_of(1, 0.425), 3);
+  EXPECT_EQ(avoid::mode_of(1, 0.575), 4);
+  EXPECT_EQ(avoid::mode_of(2, 0.35), 6);
+  EXPECT_EQ(avoid::mode_of(2, 0.5), 7);
+  EXPECT_EQ(avoid::mode_of(2, 0.65), 8);
   EXPECT_THROW(avoid::mode_of(3, 0.5), std::invalid_argument);
   EXPECT_DOUBLE_EQ(avoid::reward_of(true, 0.5, 0.5, 5), -0.1);
   EXPECT_DOUBLE_EQ(avoid::reward_of(false, 0.1, 0.5, 5), -0.1);
@@ -212,4 +219,31 @@ TEST(AvoidEnv, RejectsBadInput) {
   EXPECT_THROW(env.step(nullptr, 2), std::invalid_argument);
   EXPECT_EQ(env.last_info().elapsed_steps, 0);  // nothing was stepped
   EXPECT_THROW(make_env("avoidd"), std::invalid_argument);
+}
+
+TEST(AvoidEnv, LargeRandomActionsNeverPassThroughObstacles) {
+  // Deltas up to 5 cm per step (several times the demonstrations'), random walks over the
+  // arena: contacts must hold the rod outside every obstacle, within a few mm.
+  AvoidEnv env;
+  uint64_t state = 99;
+  auto next = [&] {
+    state ^= state << 13;
+    state ^= state >> 7;
+    state ^= state << 17;
+    return (state >> 11) * 0x1.0p-53;
+  };
+  int contacts = 0;
+  for (int ep = 0; ep < 6; ++ep) {
+    env.reset(ep);
+    for (int t = 0; t < 100; ++t) {
+      const float a[2] = {static_cast<float>(0.1 * next() - 0.05), static_cast<float>(0.1 * next() - 0.035)};
+      StepResult r;
+      ASSERT_NO_THROW(r = env.step(a, 2));
+      contacts += r.info.collision;
+      for (const auto& o : avoid::kObstacles) {
+        ASSERT_GT(std::hypot(env.actual_x() - o.x, env.actual_y() - o.y), o.r + avoid::kRodRadius - 0.004);
+      }
+    }
+  }
+  EXPECT_GT(contacts, 0) << "the walk should have hit obstacles";
 }

@@ -160,3 +160,36 @@ TEST(LiftEnv, TruncationAndBadInput) {
   EXPECT_TRUE(short_env.step(ok, 7).truncated);
   EXPECT_THROW(short_env.step(ok, 7), std::logic_error);
 }
+
+TEST(LiftEnv, RandomFullRangeActionsStayPhysical) {
+  // A policy can command anything in [-1, 1] (and beyond, clipped): pressing the hand into
+  // the table or the cube must neither blow the simulation up nor push the cube through.
+  LiftEnv env;
+  uint64_t state = 12345;
+  auto next = [&] {  // xorshift: just some bounded noise
+    state ^= state << 13;
+    state ^= state >> 7;
+    state ^= state << 17;
+    return static_cast<float>((state >> 11) * 0x1.0p-53 * 2.4 - 1.2);
+  };
+  double lowest = 10;
+  for (uint64_t ep = 0; ep < 8; ++ep) {
+    env.reset(ep);
+    const double h = env.cube_half_size();
+    for (int t = 0; t < 150; ++t) {
+      float a[7];
+      for (float& v : a) v = next();
+      if (t % 30 < 10) a[2] = -1.f;  // every so often drive straight down
+      StepResult r;
+      ASSERT_NO_THROW(r = env.step(a, 7)) << "episode " << ep << " step " << t;
+      for (float v : r.obs) ASSERT_TRUE(std::isfinite(v));
+      const double cx = r.obs[lift::kCubePos], cy = r.obs[lift::kCubePos + 1];
+      if (std::fabs(cx) < 0.4 - 2 * h && std::fabs(cy) < 0.4 - 2 * h) {
+        ASSERT_GT(r.obs[lift::kCubePos + 2], 0.8 + 0.5 * h) << "cube sank into the table";
+      }
+      ASSERT_GT(r.obs[lift::kEefPos + 2], 0.8 - 0.02) << "hand went through the table";
+      lowest = std::min(lowest, static_cast<double>(r.obs[lift::kEefPos + 2]));
+    }
+  }
+  EXPECT_LT(lowest, 0.83) << "the hand should have been driven onto the table";
+}

@@ -16,6 +16,7 @@ if(TARGET dia_trainer AND TARGET dia_models)
     critics.cpp
     evaluate.cpp
     run_state.cpp
+    ppo_update.cpp
     finetune.cpp
     run_finetune.cpp
   )

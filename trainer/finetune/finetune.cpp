@@ -22,6 +22,7 @@
 #include "trainer/finetune/evaluate.h"
 #include "trainer/finetune/logprob.h"
 #include "trainer/finetune/ppo_math.h"
+#include "trainer/finetune/ppo_update.h"
 #include "trainer/finetune/reward_scaler.h"
 #include "trainer/finetune/run_state.h"
 #include "trainer/nn/ddpm_mean.h"
@@ -161,6 +162,7 @@ struct Finetuner::Impl {
                         MatF& OBS, std::vector<int>& t) const;
   std::vector<float> logprobs(const MatF& X, const MatF& XN, const MatF& OBS,
                               const std::vector<int>& t, MatF* grad_mu, nn::DdpmMeanCache<float>* cache);
+  LogprobSpec lp_spec() const;
   void save_checkpoint();
   std::vector<uint8_t> state_bytes() const;
   void load_state(const std::vector<uint8_t>& bytes);
@@ -385,17 +387,19 @@ void Finetuner::Impl::build_step_batch(const RolloutBuffer& buf, const int* idx,
 std::vector<float> Finetuner::Impl::logprobs(const MatF& X, const MatF& XN, const MatF& OBS,
                                              const std::vector<int>& t, MatF* grad_mu,
                                              nn::DdpmMeanCache<float>* cache) {
-  const MatF& eps = actor.forward(X, t, OBS);
-  const MatF mu = nn::ddpm_mean<float>(coef, X, eps, t, model.ddpm.denoised_clip_value, cache);
-  const int cols = static_cast<int>(X.cols());
-  std::vector<float> lp(cols);
-  if (grad_mu) grad_mu->resize(A, cols);
-  for (int c = 0; c < cols; ++c) {
-    const float s = logprob_std(coef.std[t[c]], cfg.min_logprob_denoising_std);
-    lp[c] = denoising_logprob(XN.col(c).data(), mu.col(c).data(), s, Ta, Da, act_steps,
-                              grad_mu ? grad_mu->col(c).data() : nullptr);
-  }
-  return lp;
+  StepBatch b{X, XN, OBS, t};
+  return actor_logprobs(actor, lp_spec(), b, grad_mu, cache);
+}
+
+LogprobSpec Finetuner::Impl::lp_spec() const {
+  LogprobSpec sp;
+  sp.coef = &coef;
+  sp.denoised_clip_value = model.ddpm.denoised_clip_value;
+  sp.min_logprob_denoising_std = cfg.min_logprob_denoising_std;
+  sp.horizon_steps = Ta;
+  sp.action_dim = Da;
+  sp.act_steps = act_steps;
+  return sp;
 }
 
 void Finetuner::Impl::old_logprobs(const RolloutBuffer& buf, std::vector<float>& out) {
@@ -537,9 +541,8 @@ IterationMetrics Finetuner::Impl::iterate() {
   const int num_batch = std::max(1, B / M);  // DPPO: skip the last partial minibatch
   std::vector<int> inds(B);
   std::iota(inds.begin(), inds.end(), 0);
-  MatF X, XN, OBS, grad_mu, Vobs(O, M);
+  MatF X, XN, OBS, Vobs(O, M);
   std::vector<int> tcol;
-  nn::DdpmMeanCache<float> cache;
   double sum_pg = 0, sum_v = 0, sum_clip = 0, sum_ratio = 0, last_kl = 0;
   int steps = 0;
   bool stop = false;
@@ -556,9 +559,9 @@ IterationMetrics Finetuner::Impl::iterate() {
         }
       normalize_advantages(a_mb);                        // SPEC 5.1
       apply_denoising_discount(a_mb, denoise_discount);  // SPEC 5.2
-      const auto new_lp = logprobs(X, XN, OBS, tcol, &grad_mu, &cache);
-      std::vector<float> g;
-      const auto st = clipped_policy_loss(a_mb, new_lp, old_mb, clip_coef, K, &g);  // SPEC 5.3-5.5
+      const StepBatch sb{X, XN, OBS, tcol};
+      // SPEC 5.3-5.5; the actor's gradient only once it is trained (after warm-up).
+      const auto st = actor_policy_loss(actor, lp_spec(), sb, a_mb, old_mb, clip_coef, K, actor_on);
       // V(s) on the minibatch's decisions: 0.5 mean((V - return)^2), weighted by vf_coef.
       for (int i = 0; i < M; ++i)
         std::copy(buf.obs.data() + static_cast<size_t>(idx[i]) * O, buf.obs.data() + static_cast<size_t>(idx[i] + 1) * O, Vobs.col(i).data());
@@ -575,10 +578,6 @@ IterationMetrics Finetuner::Impl::iterate() {
         throw NonFiniteError("non-finite loss at iteration " + std::to_string(itr) + " (policy loss " +
                              fmt(st.loss) + ", value loss " + fmt(vl) + ")");
       if (actor_on) {
-        for (int c = 0; c < M * K; ++c) grad_mu.col(c) *= g[c];
-        const MatF deps = nn::ddpm_mean_backward<float>(coef, cache, grad_mu);
-        actor.zero_grad();
-        actor.backward(deps);
         if (cfg.max_grad_norm) optim::clip_grad_norm(actor_opt.params(), *cfg.max_grad_norm);
         actor_opt.step();
       }
