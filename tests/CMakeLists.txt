@@ -5,3 +5,14 @@ if(DIA_BUILD_TRAINER)
   add_subdirectory(models)
   add_subdirectory(finetune)
 endif()
+
+# The README's first command runs `dia demo`; run it here too (in a scratch directory, so
+# the embedded configs are what it uses) so CI proves it, BC and DIA lines included.
+if(DIA_BUILD_TRAINER)
+  set(_demo_dir ${CMAKE_CURRENT_BINARY_DIR}/demo_run)
+  file(MAKE_DIRECTORY ${_demo_dir})
+  add_test(NAME cli.demo COMMAND $<TARGET_FILE:dia> demo --out ${_demo_dir}/runs/demo --calls 50
+           WORKING_DIRECTORY ${_demo_dir})
+  set_tests_properties(cli.demo PROPERTIES TIMEOUT 600
+    PASS_REGULAR_EXPRESSION "behaviour cloning : return.*after DIA         : return.*deterministic +50 chains")
+endif()

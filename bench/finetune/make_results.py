@@ -105,7 +105,7 @@ for m in methods:
           f"{sp['t_update']:.2f} | {sp['t_critics']:.2f} |")
 print(f"\nDIA / DPPO over the training runs above: {d[0] / p[0]:.3f}. The paper reports 1.02-1.05 on a GPU.")
 print("These runs shared a 2-core machine with other engineers' builds and tests, so their")
-print("per-iteration times are dominated by load. The timing pass below is the comparison to read.\n")
+print("per-iteration times are dominated by load. The timing pass below tries to control for that.\n")
 # Timing pass (ABAB, 4 iterations each, iterations 1-3 used).
 tp = {}
 for m in methods:
@@ -124,8 +124,28 @@ if tp["dppo"][2] and tp["dia"][2]:
     print("|---|---|---|")
     for m in methods:
         print(f"| {m.upper()} | {tp[m][0]:.2f} ± {tp[m][1]:.2f} | {tp[m][2]} |")
-    print(f"\nDIA / DPPO (timing pass): **{tp['dia'][0] / tp['dppo'][0]:.3f}**. On this CPU the actor update dominates and")
-    print("DIA adds the Q-ensemble and V_k updates (the \"Q + V_k\" column above) to it, with no GPU to hide them.\n")
+    # The actor+V update is the same work in both methods; its time shows the machine load.
+    upd = {}
+    extra = []
+    for m in methods:
+        u = []
+        for rnd in (1, 2):
+            path = os.path.join(out, f"timing_{m}_r{rnd}", "metrics.csv")
+            if os.path.exists(path):
+                with open(path) as f:
+                    for r in list(csv.DictReader(f))[1:]:
+                        u.append(fnum(r, "t_update"))
+                        if m == "dia":
+                            extra.append(fnum(r, "t_critics") / (fnum(r, "t_total") - fnum(r, "t_critics")))
+        upd[m] = mean_sd(u)[0]
+    print(f"\nDIA / DPPO (timing pass): {tp['dia'][0] / tp['dppo'][0]:.3f}. **Not a measure of DIA's cost.** The actor+V")
+    print(f"update is the same work in both methods, yet it took {upd['dppo']:.2f} s per iteration in the DPPO runs and")
+    print(f"{upd['dia']:.2f} s in the DIA runs: the machine's load changed between runs.")
+    em = mean_sd(extra)
+    print(f"Measured inside the DIA iterations themselves, the Q-ensemble and V_k updates add")
+    print(f"**{100 * em[0]:.0f}% ± {100 * em[1]:.0f}%** to the rest of the iteration (t_critics / (t_total - t_critics)).")
+    print("That is DIA's overhead on this CPU, where the actor update dominates and no GPU hides the critic passes.")
+    print("The paper reports 2-5% on a GPU.\n")
 print("## Learning curves\n")
 print(f"![learning curves]({publish(png, 'learning_curves.png')})\n")
 print("## End-effector paths (deterministic, 50 episodes)\n")
@@ -138,6 +158,20 @@ dm = mean_sd([e["mean_return"] for e in final["dia"]])[0]
 pm = mean_sd([e["mean_return"] for e in final["dppo"]])[0]
 verdict = "above" if dm > pm else "not above"
 print(f"DIA's mean final return is {verdict} DPPO's here ({dm:.2f} vs {pm:.2f}; BC {bc['mean_return']:.2f}).")
+for m in methods:
+    peak = []
+    for sd in seeds:
+        tr = [fnum(r, "train_return") for r in rows(m, sd)]
+        peak.append((max(tr), tr.index(max(tr)), tr[-1]))
+    desc = "; ".join(f"seed {sd}: peak {p[0]:.1f} at iteration {p[1]}, last {p[2]:.1f}" for sd, p in zip(seeds, peak))
+    print(f"\n{m.upper()} train return (exploring sampler): {desc}.")
+print("\nThe DIA runs follow DPPO for the first iterations and then fall back on some seeds, while")
+print("every DPPO run climbs steadily. This is one reduced run of the paper's protocol, on dia's own")
+print("MuJoCo Avoid with a briefly pre-trained BC policy. It does not reproduce the paper's Avoid")
+print("gain (paper: DPPO 94.5, DIA 99.4 after 51 iterations).")
+print("docs/FINETUNE.md (\"The demo config\") isolates the cause on the small demo setup. With Gaussian")
+print("deltas at the same scale (the paper's control) DIA matches DPPO; with the V_k-derived deltas")
+print("it does not, for either sign of alpha. The V_k-based inner advantage itself is what hurts here.")
 if len(seeds) < 3:
     print("With fewer than 3 seeds this is no evidence either way; the spread between seeds on this")
     print("task is of the same order as the gap.")

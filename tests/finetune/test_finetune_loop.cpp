@@ -119,22 +119,25 @@ TEST(FinetuneLoop, UnknownKeyIsAnError) {
 }
 
 // End to end: the demo config (configs/demo/ft_dia.yaml, the lead's `dia demo`) generates
-// M1 demonstrations, pre-trains a small BC policy and fine-tunes it with DIA for 20
-// iterations. The final policy's deterministic return must beat the BC policy's
-// (evaluated identically at iteration 0) by a margin. Measured with this config: seed 1 (the
-// config's) BC -2.22 -> 50.97 and, in a second process, -2.35 -> 56.32 (the BC pre-training
-// is not bit-reproducible across processes, see docs/FINETUNE.md); seed 2 -1.65 -> 62.36;
-// seed 42 -1.80 -> 2.53. The margin 10 is a fifth of the config seed's gains.
-TEST(FinetuneLoop, EndToEndDemoBeatsBc) {
+// M1 demonstrations, pre-trains a small BC policy and fine-tunes it for 25 iterations. The
+// final policy's deterministic return must beat the BC policy's (evaluated identically at
+// iteration 0) by a margin. Measured on the tree of 17:40 UTC (docs/FINETUNE.md, "The demo
+// config"): DIA seed 1 (the config's) 14.73 -> 31.36; DPPO (method=dppo) seed 1
+// 14.73 -> 105.16, and DPPO gained 72..90 on each of seeds 1, 2, 3, 42. DIA is seed-fragile
+// here (seed 2: 8.70 -> -5.30), so the DIA margin is 10 and the DPPO margin 30. The BC
+// policy, and so these numbers, move when the demonstrators or the BC code change.
+namespace {
+std::pair<double, double> demo_bc_and_final(const std::string& logdir, const std::string& method) {
   namespace fs = std::filesystem;
-  fs::remove_all("ft_run_e2e");
+  fs::remove_all(logdir);
   const std::string src = DIA_SOURCE_DIR;
   FinetuneOptions o;
   o.progress = false;
   o.plot = false;
   const std::string dir = run_finetune_from_config(
       src + "/configs/demo/ft_dia.yaml",
-      {"logdir=ft_run_e2e", "bootstrap.pretrain_config=" + src + "/configs/demo/pretrain.yaml", "train.val_freq=25"},
+      {"logdir=" + logdir, "bootstrap.pretrain_config=" + src + "/configs/demo/pretrain.yaml",
+       "train.val_freq=25", "method=" + method},
       o);
   std::ifstream csv(dir + "/metrics.csv");
   std::string header, row0;
@@ -147,10 +150,21 @@ TEST(FinetuneLoop, EndToEndDemoBeatsBc) {
   std::ifstream fj(dir + "/final_eval.json");
   const std::string j((std::istreambuf_iterator<char>(fj)), std::istreambuf_iterator<char>());
   const auto p = j.find("\"mean_return\": ");
-  ASSERT_NE(p, std::string::npos) << j;
+  if (p == std::string::npos) throw std::runtime_error("no mean_return in " + j);
   const double final_return = std::stod(j.substr(p + 15));
-  std::printf("BC deterministic return %.3f, after DIA %.3f\n", bc_return, final_return);
-  EXPECT_GT(final_return, bc_return + 10.0);
+  std::printf("%s: BC deterministic return %.3f, after fine-tuning %.3f\n", method.c_str(), bc_return, final_return);
+  return {bc_return, final_return};
+}
+}  // namespace
+
+TEST(FinetuneLoop, EndToEndDemoBeatsBc) {
+  const auto [bc, final_return] = demo_bc_and_final("ft_run_e2e", "dia");
+  EXPECT_GT(final_return, bc + 10.0);
+}
+
+TEST(FinetuneLoop, EndToEndDemoDppoBeatsBc) {
+  const auto [bc, final_return] = demo_bc_and_final("ft_run_e2e_dppo", "dppo");
+  EXPECT_GT(final_return, bc + 30.0);
 }
 
 // A non-finite advantage stops the run with NonFiniteError and leaves the last good

@@ -83,6 +83,14 @@ TEST(Dataset, WriteReadRoundTrip) {
             std::string::npos);
 }
 
+TEST(Dataset, WriterCreatesMissingParentDirectories) {
+  const std::filesystem::path dir = std::filesystem::path(tmp_path("fresh_dir")) / "a" / "b";
+  std::filesystem::remove_all(dir.parent_path());
+  const std::string path = (dir / "demos.hdf5").string();
+  data::write_robomimic_hdf5(path, make_set({4, 6}));
+  EXPECT_EQ(data::read_robomimic_hdf5(path).episodes.size(), 2u);
+}
+
 TEST(Dataset, DemoOrderIsNumeric) {
   const std::string path = tmp_path("order.hdf5");
   std::vector<int> lens(12);

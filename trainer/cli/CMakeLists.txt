@@ -17,3 +17,15 @@ target_link_libraries(dia PRIVATE dia_models)
 if(TARGET dia_finetune)
   target_link_libraries(dia PRIVATE dia_finetune)
 endif()
+
+# `dia demo` carries its configs (configs/demo/*.yaml) so it runs from any directory.
+set(_demo_cfg ${CMAKE_CURRENT_BINARY_DIR}/demo_configs.cpp)
+add_custom_command(OUTPUT ${_demo_cfg}
+  COMMAND ${CMAKE_COMMAND} -DOUT=${_demo_cfg}
+          -DFT=${PROJECT_SOURCE_DIR}/configs/demo/ft_dia.yaml
+          -DPRE=${PROJECT_SOURCE_DIR}/configs/demo/pretrain.yaml
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/embed_demo_configs.cmake
+  DEPENDS ${PROJECT_SOURCE_DIR}/configs/demo/ft_dia.yaml ${PROJECT_SOURCE_DIR}/configs/demo/pretrain.yaml
+          ${CMAKE_CURRENT_SOURCE_DIR}/embed_demo_configs.cmake
+  COMMENT "Embedding configs/demo")
+target_sources(dia PRIVATE ${_demo_cfg})

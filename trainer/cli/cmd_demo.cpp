@@ -1,16 +1,20 @@
 // `dia demo`: the embedded default job (README's first command).
 //
-// For now it is the runtime demo of issue 2: write a random-weight checkpoint of the Avoid
-// configuration (SPEC 2 shapes, PyTorch-default init) to a temporary directory, load it
-// through the C ABI exactly as a controller would (include/dia.h, libdia.so), act a few
-// hundred times in exploring and deterministic mode, and print per-chain latency (p50,
-// p99) and a sample action. The fine-tuning demo will replace the default later;
-// run_runtime_demo() stays callable on its own (and `dia demo --runtime-only`).
+// By default a short DIA fine-tuning run on Avoid M1, from nothing: generate scripted
+// demonstrations, pre-train a small BC policy, fine-tune it with DIA (configs/demo/, whose
+// YAML is compiled into the program so it runs from any directory), then load the
+// fine-tuned checkpoint through the C ABI exactly as a controller would (include/dia.h,
+// libdia.so) and time its chains. `--runtime-only` skips training and times a
+// random-weight checkpoint of the Avoid configuration instead (issue 2's runtime demo).
 #include <stdlib.h>
 #include <unistd.h>
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
+#include <cstring>
+#include <fstream>
+#include <iterator>
 #include <cstdio>
 #include <filesystem>
 #include <stdexcept>
@@ -21,6 +25,12 @@
 #include "runtime/checkpoint/checkpoint.h"
 #include "runtime/checkpoint/random_model.h"
 #include "trainer/cli/commands.h"
+#include "trainer/finetune/finetune.h"
+
+namespace dia::cli::embedded {
+extern const char* const kDemoFinetuneYaml;  // configs/demo/ft_dia.yaml
+extern const char* const kDemoPretrainYaml;  // configs/demo/pretrain.yaml
+}  // namespace dia::cli::embedded
 
 namespace dia::cli {
 
@@ -28,6 +38,7 @@ struct RuntimeDemoOptions {
   int calls = 500;          // act calls per mode
   uint64_t seed = 0;        // session seed; the weights use seed + 1
   std::string keep_path;    // non-empty: also copy the checkpoint there
+  std::string checkpoint;   // non-empty: time this checkpoint instead of random weights
 };
 
 namespace {
@@ -47,20 +58,25 @@ double percentile(std::vector<double> v, double q) {
 // Returns 0 on success; throws std::runtime_error with the ABI's message on failure.
 int run_runtime_demo(const RuntimeDemoOptions& opt) {
   if (opt.calls < 1) throw std::runtime_error("--calls must be >= 1");
-  // 1. A random-weight Avoid checkpoint (obs 4, act 2, Ta 4, residual [512]^3 ReLU,
-  //    time_dim 16, K 20, K_ft 10: the defaults of RandomModelSpec).
-  checkpoint::RandomModelSpec spec;
-  spec.task_name = "avoid (random weights)";
-  spec.creator = std::string("dia ") + dia_version_string() + " demo";
-  const PolicyModel model = checkpoint::make_random_model(spec, opt.seed + 1);
-  std::string dir_template = (std::filesystem::temp_directory_path() / "dia-demo-XXXXXX").string();
-  if (!mkdtemp(dir_template.data())) throw std::runtime_error("cannot create a temporary directory");
-  const std::filesystem::path dir = dir_template;
-  const std::string path = (dir / "avoid_random.dia").string();
-  checkpoint::write_file_atomic(path, model);
-  if (!opt.keep_path.empty()) checkpoint::write_file_atomic(opt.keep_path, model);
-  std::printf("dia %s: wrote %s (%ju bytes)\n", dia_version_string(), path.c_str(),
-              static_cast<uintmax_t>(std::filesystem::file_size(path)));
+  // 1. The checkpoint to time: the given one, or random weights of the Avoid configuration
+  //    (obs 4, act 2, Ta 4, residual [512]^3 ReLU, time_dim 16, K 20, K_ft 10: the
+  //    defaults of RandomModelSpec) written to a temporary directory.
+  std::filesystem::path dir;
+  std::string path = opt.checkpoint;
+  if (path.empty()) {
+    checkpoint::RandomModelSpec spec;
+    spec.task_name = "avoid (random weights)";
+    spec.creator = std::string("dia ") + dia_version_string() + " demo";
+    const PolicyModel model = checkpoint::make_random_model(spec, opt.seed + 1);
+    std::string dir_template = (std::filesystem::temp_directory_path() / "dia-demo-XXXXXX").string();
+    if (!mkdtemp(dir_template.data())) throw std::runtime_error("cannot create a temporary directory");
+    dir = dir_template;
+    path = (dir / "avoid_random.dia").string();
+    checkpoint::write_file_atomic(path, model);
+    if (!opt.keep_path.empty()) checkpoint::write_file_atomic(opt.keep_path, model);
+    std::printf("dia %s: wrote %s (%ju bytes)\n", dia_version_string(), path.c_str(),
+                static_cast<uintmax_t>(std::filesystem::file_size(path)));
+  }
 
   // 2. Load through the C ABI and query it.
   dia_policy* policy = nullptr;
@@ -112,22 +128,96 @@ int run_runtime_demo(const RuntimeDemoOptions& opt) {
     dia_session_free(session);
   }
   dia_policy_free(policy);
-  std::error_code ec;
-  std::filesystem::remove_all(dir, ec);
+  if (!dir.empty()) {
+    std::error_code ec;
+    std::filesystem::remove_all(dir, ec);
+  }
   return 0;
+}
+
+namespace {
+
+void write_text(const std::filesystem::path& path, const char* text) {
+  std::FILE* f = std::fopen(path.c_str(), "wb");
+  if (!f) throw std::runtime_error("cannot write " + path.string());
+  const size_t n = std::strlen(text);
+  const bool ok = std::fwrite(text, 1, n, f) == n;
+  if (std::fclose(f) != 0 || !ok) throw std::runtime_error("cannot write " + path.string());
+}
+
+}  // namespace
+
+struct FinetuneDemoOptions {
+  std::string out = "runs/demo";       // run directory
+  std::vector<std::string> overrides;  // key=value, as for `dia finetune`
+};
+
+// The DIA fine-tuning demo; returns the fine-tuned checkpoint's path.
+std::string run_finetune_demo(const FinetuneDemoOptions& opt) {
+  namespace fs = std::filesystem;
+  const fs::path cfg_dir = fs::path(opt.out) / "demo_config";
+  fs::create_directories(cfg_dir);
+  write_text(cfg_dir / "ft_dia.yaml", embedded::kDemoFinetuneYaml);
+  write_text(cfg_dir / "pretrain.yaml", embedded::kDemoPretrainYaml);
+  std::vector<std::string> overrides = {"logdir=" + opt.out,
+                                        "bootstrap.pretrain_config=" + (cfg_dir / "pretrain.yaml").string()};
+  overrides.insert(overrides.end(), opt.overrides.begin(), opt.overrides.end());
+
+  finetune::FinetuneOptions fo;
+  double bc_return = std::nan(""), bc_success = std::nan("");
+  fo.on_iteration = [&](const finetune::IterationMetrics& m) {
+    if (m.itr == 0) {  // iteration 0 evaluates before any update: the BC policy
+      bc_return = m.eval_return;
+      bc_success = m.eval_success;
+    }
+  };
+  const std::string run_dir = finetune::run_finetune_from_config((cfg_dir / "ft_dia.yaml").string(), overrides, fo);
+  // checkpoint/latest names the iteration of the last complete save (trainer/finetune).
+  std::string tag;
+  {
+    std::ifstream latest(fs::path(run_dir) / "checkpoint" / "latest");
+    if (!(latest >> tag)) throw std::runtime_error(run_dir + ": the demo wrote no checkpoint");
+  }
+  const std::string checkpoint_path = (fs::path(run_dir) / "checkpoint" / ("policy_" + tag + ".dia")).string();
+  double ft_return = std::nan(""), ft_success = std::nan("");
+  {
+    std::ifstream f(fs::path(run_dir) / "final_eval.json");
+    const std::string json((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+    auto number_after = [&](const std::string& key) {
+      const size_t at = json.find("\"" + key + "\":");
+      return at == std::string::npos ? std::nan("") : std::atof(json.c_str() + at + key.size() + 3);
+    };
+    ft_return = number_after("mean_return");
+    ft_success = number_after("success_rate");
+  }
+  std::printf("\nDIA fine-tuning demo on Avoid M1 (deterministic evaluation, 50 episodes):\n");
+  std::printf("  behaviour cloning : return %7.2f, success %.2f\n", bc_return, bc_success);
+  std::printf("  after DIA         : return %7.2f, success %.2f\n", ft_return, ft_success);
+  std::printf("  run directory     : %s (metrics.csv, metrics.jsonl, learning_curve.png)\n", run_dir.c_str());
+  std::printf("  fine-tuned policy : %s\n", checkpoint_path.c_str());
+  std::printf("  paths plot        : dia eval --checkpoint %s --task avoid --deterministic --paths-png paths.png\n\n",
+              checkpoint_path.c_str());
+  return checkpoint_path;
 }
 
 void add_demo_command(CLI::App& app) {
   auto* cmd = app.add_subcommand(
-      "demo", "Runtime demo: random-weight Avoid checkpoint, loaded and run through the C ABI");
+      "demo", "Short DIA fine-tuning demo on Avoid M1, then the result run through the C ABI");
   auto opt = std::make_shared<RuntimeDemoOptions>();
+  auto ft = std::make_shared<FinetuneDemoOptions>();
   auto runtime_only = std::make_shared<bool>(false);
   cmd->add_flag("--runtime-only", *runtime_only,
-                "Run only the runtime part (load, act, latency); the default for now");
-  cmd->add_option("--calls", opt->calls, "Act calls per sampling mode")->capture_default_str();
-  cmd->add_option("--seed", opt->seed, "Session seed (weights use seed + 1)")->capture_default_str();
-  cmd->add_option("--keep", opt->keep_path, "Also write the random checkpoint to this path");
-  cmd->callback([opt] { run_runtime_demo(*opt); });
+                "Skip training: time a random-weight Avoid checkpoint through the C ABI");
+  cmd->add_option("--out", ft->out, "Run directory of the fine-tuning demo")->capture_default_str();
+  cmd->add_option("--calls", opt->calls, "Act calls per sampling mode when timing")->capture_default_str();
+  cmd->add_option("--seed", opt->seed, "Session seed when timing (random weights use seed + 1)")
+      ->capture_default_str();
+  cmd->add_option("--keep", opt->keep_path, "--runtime-only: also write the random checkpoint here");
+  cmd->add_option("overrides", ft->overrides, "key=value overrides of the demo's fine-tuning config");
+  cmd->callback([opt, ft, runtime_only] {
+    if (!*runtime_only) opt->checkpoint = run_finetune_demo(*ft);
+    run_runtime_demo(*opt);
+  });
 }
 
 }  // namespace dia::cli

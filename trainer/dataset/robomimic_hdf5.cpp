@@ -9,6 +9,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <filesystem>
 #include <stdexcept>
 
 namespace dia::data {
@@ -244,6 +245,12 @@ bool read_int_attr(hid_t obj, const char* name, long long* v) {
 
 void write_robomimic_hdf5(const std::string& path, const DemoSet& set) {
   QuietHdf5 quiet;
+  // A new dataset usually goes to a fresh folder (data/...): make it, as the checkpoint
+  // writers do.
+  const std::filesystem::path parent = std::filesystem::path(path).parent_path();
+  std::error_code ec;
+  if (!parent.empty()) std::filesystem::create_directories(parent, ec);
+  if (ec) fail(path, "cannot create the directory " + parent.string() + ": " + ec.message());
   const std::string tmp = path + ".tmp." + std::to_string(::getpid());
   try {
     write_contents(tmp, set);
