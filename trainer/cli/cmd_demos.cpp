@@ -13,6 +13,7 @@
 #include "models/avoid/avoid_env.h"
 #include "models/lift/lift_demos.h"
 #include "trainer/cli/commands.h"
+#include "trainer/dataset/from_demos.h"
 #include "trainer/dataset/robomimic_hdf5.h"
 
 namespace dia::cli {
@@ -25,27 +26,6 @@ struct DemosArgs {
   int episodes = 0;  // 0 = the task's default
   unsigned long long seed = 0;
 };
-
-data::DemoSet to_demo_set(const std::string& task, const std::string& env_args,
-                          const std::vector<models::Demo>& demos) {
-  data::DemoSet set;
-  set.env_name = task;
-  set.env_args = env_args;
-  set.action_dim = demos.empty() ? 0 : demos.front().action_dim;
-  set.episodes.reserve(demos.size());
-  for (const models::Demo& d : demos) {
-    data::DemoEpisode ep;
-    ep.num_samples = d.num_steps;
-    ep.obs["state"] = d.obs;
-    ep.obs_width["state"] = d.obs_dim;
-    ep.actions = d.actions;
-    ep.rewards = d.rewards;
-    ep.dones.assign(static_cast<std::size_t>(d.num_steps), 0);
-    if (d.num_steps > 0) ep.dones.back() = 1;  // robomimic: done on the last sample
-    set.episodes.push_back(std::move(ep));
-  }
-  return set;
-}
 
 void print_summary(const std::string& task, const std::vector<models::Demo>& demos,
                    const std::string& out) {
@@ -97,7 +77,7 @@ void run_demos(const DemosArgs& a) {
   } else {
     throw std::invalid_argument("unknown --task '" + a.task + "' (avoid or lift)");
   }
-  data::write_robomimic_hdf5(a.out, to_demo_set(a.task, env_args, demos));
+  data::write_robomimic_hdf5(a.out, data::demo_set_from(a.task, env_args, demos));
   print_summary(a.task, demos, a.out);
 }
 

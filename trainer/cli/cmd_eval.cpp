@@ -8,6 +8,7 @@
 #include <string>
 
 #include "runtime/checkpoint/checkpoint.h"
+#include "trainer/cli/avoid_plot.h"
 #include "trainer/cli/commands.h"
 #include "trainer/finetune/evaluate.h"
 
@@ -60,8 +61,13 @@ void add_eval_command(CLI::App& app) {
     }
     if (!a->paths_png.empty()) {
       if (a->task != "avoid") throw std::invalid_argument("--paths-png applies to --task avoid");
-      if (!finetune::plot_avoid_paths(r.paths, a->paths_png, a->checkpoint, &err)) throw std::runtime_error(err);
-      std::fprintf(stderr, "dia eval: paths -> %s\n", a->paths_png.c_str());
+      std::vector<EefPath> paths(r.paths.size());
+      for (size_t e = 0; e < r.paths.size(); ++e) {
+        for (size_t i = 0; i + 1 < r.paths[e].size(); i += 2) paths[e].xy.push_back({r.paths[e][i], r.paths[e][i + 1]});
+        paths[e].collided = r.collided[e] != 0;
+      }
+      plot_avoid_paths(paths, a->paths_png,
+                       a->checkpoint + (a->deterministic ? " (deterministic)" : " (exploring)"));
     }
   });
 }

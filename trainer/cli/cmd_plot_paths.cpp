@@ -19,6 +19,7 @@
 #include "models/env.h"
 #include "runtime/checkpoint/checkpoint.h"
 #include "runtime/policy.h"
+#include "trainer/cli/avoid_plot.h"
 #include "trainer/cli/commands.h"
 #include "trainer/dataset/robomimic_hdf5.h"
 
@@ -33,11 +34,6 @@ struct PlotArgs {
   unsigned long long seed = 0;
   bool deterministic = false;
   int threads = 2;
-};
-
-struct EefPath {
-  std::vector<std::array<float, 2>> xy;
-  bool collided = false;
 };
 
 // Row 3's mode as the env latches it: x at the first point within +-0.03 of y = 0.26.
@@ -129,10 +125,13 @@ std::vector<EefPath> paths_from_checkpoint(const PlotArgs& a) {
   return paths;
 }
 
-void plot(const std::vector<EefPath>& all, const PlotArgs& a, const std::string& source) {
-  if (a.out.find('\'') != std::string::npos) throw std::invalid_argument("--out must not contain a quote");
+}  // namespace
+
+void plot_avoid_paths(const std::vector<EefPath>& all, const std::string& out, const std::string& title_in,
+                      int max_paths) {
+  if (out.find('\'') != std::string::npos) throw std::invalid_argument("--out must not contain a quote");
   std::vector<EefPath> paths = all;
-  if (a.max_paths > 0 && static_cast<int>(paths.size()) > a.max_paths) paths.resize(a.max_paths);
+  if (max_paths > 0 && static_cast<int>(paths.size()) > max_paths) paths.resize(max_paths);
   // Group by row-3 mode (-1: never reached row 3); collided paths get their own group.
   std::map<int, std::vector<const EefPath*>> groups;
   int collided = 0, reached = 0;
@@ -170,11 +169,11 @@ void plot(const std::vector<EefPath>& all, const PlotArgs& a, const std::string&
   {
     std::ofstream f(gp);
     f << "set terminal pngcairo size 700,900 enhanced font 'Sans,11'\n"
-      << "set output '" << a.out << "'\n"
+      << "set output '" << out << "'\n"
       << "set size ratio -1\nset xrange [0.2:0.8]\nset yrange [-0.3:0.5]\n"
       << "set xlabel 'x (m)'\nset ylabel 'y (m)'\nset grid lc rgb '#dddddd'\n"
       << "set key outside bottom center horizontal\n";
-    std::string title = a.title.empty() ? source : a.title;
+    std::string title = title_in;
     // A double-quoted gnuplot string (so \n breaks the line); drop characters that
     // would end it or act as enhanced-text markup.
     for (char& ch : title) {
@@ -207,20 +206,22 @@ void plot(const std::vector<EefPath>& all, const PlotArgs& a, const std::string&
   std::remove(gp.c_str());
   if (rc != 0) throw std::runtime_error("gnuplot failed (exit " + std::to_string(rc) + "); is gnuplot-nox installed?");
   std::printf("dia plot-paths: %zu paths (%d past y = 0.4, %d collided) -> %s\n", paths.size(),
-              reached, collided, a.out.c_str());
+              reached, collided, out.c_str());
   for (auto& [g, ps] : groups) std::printf("  %-10s %zu\n", style.at(g).second, ps.size());
 }
+
+namespace {
 
 void run_plot(const PlotArgs& a) {
   if (a.dataset.empty() == a.checkpoint.empty()) {
     throw std::invalid_argument("give exactly one of --dataset FILE or --checkpoint FILE");
   }
   if (!a.dataset.empty()) {
-    plot(paths_from_dataset(a), a, a.dataset);
+    plot_avoid_paths(paths_from_dataset(a), a.out, a.title.empty() ? a.dataset : a.title, a.max_paths);
   } else {
     if (a.episodes < 1) throw std::invalid_argument("--episodes must be >= 1");
-    plot(paths_from_checkpoint(a), a,
-         a.checkpoint + (a.deterministic ? " (deterministic)" : " (exploring)"));
+    const std::string source = a.checkpoint + (a.deterministic ? " (deterministic)" : " (exploring)");
+    plot_avoid_paths(paths_from_checkpoint(a), a.out, a.title.empty() ? source : a.title, a.max_paths);
   }
 }
 

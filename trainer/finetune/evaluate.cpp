@@ -41,6 +41,7 @@ EvalResult evaluate_policy(const PolicyModel& model, const EvalOptions& opt) {
     std::vector<int> first(n_envs, -1);
     std::vector<uint8_t> finished(n_envs, 0);
     std::vector<std::vector<float>> paths(n_envs);
+    std::vector<uint8_t> collided(n_envs, 0);
     for (int d = 0; d < max_decisions; ++d) {
       const char* msg = nullptr;
       if (sess.act_batch(n_envs, obs.data(), actions.data(), nullptr, &msg) != Status::kOk)
@@ -59,6 +60,7 @@ EvalResult evaluate_policy(const PolicyModel& model, const EvalOptions& opt) {
           if (opt.record_paths) {
             paths[e].push_back(info.eef_x);
             paths[e].push_back(info.eef_y);
+            collided[e] = collided[e] || info.collided;
           }
         }
         if (cr.done[e]) finished[e] = 1;
@@ -72,7 +74,10 @@ EvalResult evaluate_policy(const PolicyModel& model, const EvalOptions& opt) {
       r.returns.push_back(ret[e]);
       r.success.push_back(best[e] >= threshold ? 1 : 0);
       r.first_success_step.push_back(first[e]);
-      if (opt.record_paths) r.paths.push_back(std::move(paths[e]));
+      if (opt.record_paths) {
+        r.paths.push_back(std::move(paths[e]));
+        r.collided.push_back(collided[e]);
+      }
     }
     r.episodes += n_here;
   }
@@ -92,38 +97,6 @@ EvalResult evaluate_policy(const PolicyModel& model, const EvalOptions& opt) {
   r.success_rate = succ / r.episodes;
   r.mean_time_to_first_success = n_tfs ? tfs / n_tfs : std::numeric_limits<double>::quiet_NaN();
   return r;
-}
-
-bool plot_avoid_paths(const std::vector<std::vector<float>>& paths, const std::string& png,
-                      const std::string& title, std::string* error) {
-  const std::string dat = png + ".dat", gp = png + ".gp";
-  {
-    std::ofstream f(dat);
-    for (const auto& p : paths) {
-      for (size_t i = 0; i + 1 < p.size(); i += 2) f << p[i] << " " << p[i + 1] << "\n";
-      f << "\n";
-    }
-  }
-  std::ofstream g(gp);
-  // Arena and obstacles from docs TASKS.md (Avoid).
-  g << "set terminal pngcairo size 700,900\nset output '" << png << "'\n"
-    << "set title '" << title << "' noenhanced\nset xrange [0.2:0.8]\nset yrange [-0.3:0.5]\n"
-    << "set size ratio -1\nset xlabel 'x'\nset ylabel 'y'\nunset key\n"
-    << "set object 1 circle at 0.5,-0.1 size 0.03 fc rgb 'black' fs solid\n"
-    << "set object 2 circle at 0.425,0.08 size 0.025 fc rgb 'black' fs solid\n"
-    << "set object 3 circle at 0.575,0.08 size 0.025 fc rgb 'black' fs solid\n"
-    << "set object 4 circle at 0.35,0.26 size 0.025 fc rgb 'black' fs solid\n"
-    << "set object 5 circle at 0.5,0.26 size 0.025 fc rgb 'black' fs solid\n"
-    << "set object 6 circle at 0.65,0.26 size 0.025 fc rgb 'black' fs solid\n"
-    << "set arrow 1 from 0.2,0.4 to 0.8,0.4 nohead lc rgb 'red' dt 2\n"
-    << "plot '" << dat << "' with lines lc rgb '#3060c0' lw 1\n";
-  g.close();
-  const std::string cmd = "gnuplot '" + gp + "' 2>/dev/null";
-  if (std::system(cmd.c_str()) != 0) {
-    if (error) *error = "gnuplot failed on " + gp;
-    return false;
-  }
-  return true;
 }
 
 }  // namespace dia::finetune

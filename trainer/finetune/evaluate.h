@@ -34,13 +34,11 @@ struct EvalResult {
   std::vector<uint8_t> success;
   std::vector<int> first_success_step;  // -1 = never
   std::vector<std::vector<float>> paths;  // per episode: x0, y0, x1, y1, ... (record_paths)
+  std::vector<uint8_t> collided;          // per episode: any collision (record_paths)
 };
 
 EvalResult evaluate_policy(const PolicyModel& model, const EvalOptions& opt);
 
-// Writes an Avoid arena plot (obstacles, goal line, the paths) to png with gnuplot.
-// Returns false (and a message in *error) when gnuplot fails.
-bool plot_avoid_paths(const std::vector<std::vector<float>>& paths, const std::string& png,
-                      const std::string& title, std::string* error);
+// Paths are drawn by the CLI (trainer/cli/avoid_plot.h), the one Avoid arena plotter.
 
 }  // namespace dia::finetune

@@ -6,6 +6,7 @@
 #include "models/avoid/avoid_demos.h"
 #include "runtime/checkpoint/checkpoint.h"
 #include "trainer/bc/bc.h"
+#include "trainer/dataset/from_demos.h"
 #include "trainer/dataset/robomimic_hdf5.h"
 #include "trainer/finetune/finetune.h"
 
@@ -15,24 +16,11 @@ namespace dia::finetune {
 
 namespace {
 // Scripted Avoid demonstrations -> robomimic HDF5 with the single obs key "state", the
-// layout `dia demos` writes (trainer/cli/cmd_demos.cpp).
+// layout `dia demos` writes (trainer/dataset/from_demos.h).
 void write_avoid_demos(const std::string& path, const std::string& variant, int episodes, uint64_t seed) {
   const auto demos = models::avoid::make_demos(variant, episodes, seed);
-  data::DemoSet set;
-  set.env_name = "avoid";
-  set.env_args = "{\"env_name\": \"avoid\", \"variant\": \"" + variant + "\", \"obs_keys\": [\"state\"]}";
-  set.action_dim = demos.empty() ? 0 : demos.front().action_dim;
-  for (const auto& d : demos) {
-    data::DemoEpisode ep;
-    ep.num_samples = d.num_steps;
-    ep.obs["state"] = d.obs;
-    ep.obs_width["state"] = d.obs_dim;
-    ep.actions = d.actions;
-    ep.rewards = d.rewards;
-    ep.dones.assign(static_cast<size_t>(d.num_steps), 0);
-    if (d.num_steps > 0) ep.dones.back() = 1;
-    set.episodes.push_back(std::move(ep));
-  }
+  const data::DemoSet set = data::demo_set_from(
+      "avoid", "{\"env_name\": \"avoid\", \"variant\": \"" + variant + "\", \"obs_keys\": [\"state\"]}", demos);
   data::write_robomimic_hdf5(path, set);
 }
 }  // namespace
