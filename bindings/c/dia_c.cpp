@@ -57,8 +57,18 @@ dia_status finish_load(dia::PolicyModel&& model, dia_policy** out_policy) {
 dia_status load_bytes(const void* data, size_t size, dia_policy** out_policy) {
   dia::PolicyModel model;
   std::string error;
-  if (!dia::checkpoint::parse(data, size, &model, &error))
-    return set_error(DIA_ERR_BAD_CHECKPOINT, "invalid checkpoint: %s", error.c_str());
+  // The loader tells a damaged file from one a newer dia wrote and from a failed
+  // allocation; a controller can react differently to each, so keep them apart.
+  switch (dia::checkpoint::parse_with_status(data, size, &model, &error)) {
+    case dia::checkpoint::LoadStatus::kOk:
+      break;
+    case dia::checkpoint::LoadStatus::kUnsupported:
+      return set_error(DIA_ERR_UNSUPPORTED, "unsupported checkpoint: %s", error.c_str());
+    case dia::checkpoint::LoadStatus::kOutOfMemory:
+      return set_error(DIA_ERR_OUT_OF_MEMORY, "checkpoint too large for memory: %s", error.c_str());
+    default:
+      return set_error(DIA_ERR_BAD_CHECKPOINT, "invalid checkpoint: %s", error.c_str());
+  }
   return finish_load(std::move(model), out_policy);
 }
 

@@ -13,6 +13,7 @@
 #include "dia.h"
 #include "runtime/checkpoint/checkpoint.h"
 #include "runtime/checkpoint/random_model.h"
+#include "dia_checkpoint_generated.h"
 
 namespace {
 
@@ -84,6 +85,23 @@ TEST(CAbiBasics, LoadErrors) {
   EXPECT_TRUE(st == DIA_ERR_IO || st == DIA_ERR_BAD_CHECKPOINT) << dia_status_string(st);
   dia_policy_free(nullptr);
   dia_session_free(nullptr);
+}
+
+// A file from a newer schema is DIA_ERR_UNSUPPORTED, not "bad": the controller should
+// upgrade dia rather than distrust the file.
+TEST(CAbiBasics, NewerSchemaIsUnsupported) {
+  auto bytes = checkpoint_bytes();
+  std::vector<uint8_t> buf(bytes.size() + 64);
+  uint8_t* data = buf.data() + (64 - reinterpret_cast<uintptr_t>(buf.data()) % 64) % 64;  // flatbuffers alignment
+  std::memcpy(data, bytes.data(), bytes.size());
+  auto* root = flatbuffers::GetMutableRoot<flatbuffers::Table>(data);
+  ASSERT_TRUE(root->SetField<uint32_t>(dia_fb::Checkpoint::VT_SCHEMA_VERSION,
+                                       dia::checkpoint::kSchemaVersion + 1, 0));
+  ASSERT_TRUE(dia::checkpoint::detail::reseal(data, bytes.size()));  // fresh CRC
+  dia_policy* p = reinterpret_cast<dia_policy*>(0x1);
+  expect_error(dia_policy_load_buffer(data, bytes.size(), &p), DIA_ERR_UNSUPPORTED);
+  EXPECT_EQ(p, nullptr);
+  EXPECT_NE(std::string(dia_last_error_message()).find("schema_version"), std::string::npos);
 }
 
 TEST(CAbiBasics, LoadFileRoundTrip) {
