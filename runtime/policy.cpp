@@ -9,6 +9,7 @@
 
 #include "runtime/checkpoint/checkpoint.h"
 #include "runtime/kernels.h"
+#include "runtime/normalization.h"
 #include "runtime/rng.h"
 
 namespace dia {
@@ -21,7 +22,6 @@ namespace {
 // docs/RNG.md: the runtime's Philox stream words are s0 = draw index, s1 = kNoiseTag | group.
 constexpr uint32_t kNoiseTag = 0x52540000u;  // "RT" in the high half: the runtime's stream
 constexpr int kMaxBatch = 1 << 16;
-constexpr float kObsClip = 10.0f;                 // SPEC 1
 constexpr float kDeterministicStdFloor = 1e-3f;  // SPEC 3
 }  // namespace
 
@@ -87,35 +87,6 @@ std::vector<double> time_embedding(const DiffusionMlpWeights& a, int t) {
   std::vector<double> h = lin(a.time_fc1, e);
   for (double& v : h) v = mish_d(v);
   return lin(a.time_fc2, h);
-}
-
-// Structural checks the kernels rely on (on top of checkpoint::validate).
-bool check_actor(const DiffusionMlpWeights& a, int A, int O, const char* name, std::string* msg) {
-  auto fail = [&](const std::string& what) {
-    if (msg) *msg = std::string(name) + ": " + what;
-    return false;
-  };
-  const int d = a.time_dim;
-  if (d < 4 || d % 2 != 0) return fail("time_dim must be even and >= 4");
-  if (a.time_fc1.in != d || a.time_fc1.out != 2 * d || a.time_fc2.in != 2 * d || a.time_fc2.out != d)
-    return fail("time embedding MLP shapes do not match time_dim");
-  const auto& L = a.mlp.layers;
-  if (L.empty()) return fail("MLP has no layers");
-  if (L.front().in != A + d + O) return fail("first layer input width != Ta*Da + time_dim + To*Do");
-  if (L.back().out != A) return fail("last layer output width != Ta*Da");
-  for (size_t i = 1; i < L.size(); ++i)
-    if (L[i].in != L[i - 1].out) return fail("layer widths do not chain");
-  for (const auto& l : L)
-    if (l.weight.size() != static_cast<size_t>(l.in) * l.out || l.bias.size() != static_cast<size_t>(l.out))
-      return fail("layer weight/bias sizes do not match their shape");
-  if (a.mlp.residual_style) {
-    if (L.size() < 2 || (L.size() - 2) % 2 != 0)
-      return fail("residual MLP needs Linear(in,h), pairs of h x h blocks, Linear(h,out)");
-    const int h = L.front().out;
-    for (size_t i = 1; i + 1 < L.size(); ++i)
-      if (L[i].in != h || L[i].out != h) return fail("residual blocks must be h x h");
-  }
-  return true;
 }
 
 void pack_actor(const DiffusionMlpWeights& a, int A, int O, int K, ActorPacked& out) {
@@ -279,24 +250,12 @@ std::unique_ptr<Policy> Policy::create(PolicyModel model, std::string* error, St
   try {
     std::string msg;
     if (!checkpoint::validate(model, &msg)) return fail(Status::kBadCheckpoint, msg);
+    // checkpoint::validate is the one semantic check (shapes, residual structure, schedule
+    // and normalisation sizes, bounds): everything the kernels below rely on.
     const Dimensions& dm = model.dims;
     const int A = dm.horizon_steps * dm.action_dim;
     const int O = dm.cond_steps * dm.obs_dim;
-    if (A <= 0 || O <= 0) return fail(Status::kBadCheckpoint, "dimensions must be positive");
-    if (!detail::check_actor(model.actor_pretrained, A, O, "actor_pretrained", &msg) ||
-        !detail::check_actor(model.actor_finetuned, A, O, "actor_finetuned", &msg))
-      return fail(Status::kBadCheckpoint, msg);
-    const DdpmConstants& dd = model.ddpm;
-    const int K = dd.denoising_steps;
-    if (K < 1 || dd.ft_denoising_steps < 0 || dd.ft_denoising_steps > K ||
-        dd.betas.size() != static_cast<size_t>(K) || dd.alphas_cumprod.size() != static_cast<size_t>(K) ||
-        dd.alphas_cumprod_prev.size() != static_cast<size_t>(K))
-      return fail(Status::kBadCheckpoint, "DDPM arrays do not match denoising_steps");
-    if (model.normalization.obs_min.size() != static_cast<size_t>(dm.obs_dim) ||
-        model.normalization.obs_max.size() != static_cast<size_t>(dm.obs_dim) ||
-        model.normalization.action_min.size() != static_cast<size_t>(dm.action_dim) ||
-        model.normalization.action_max.size() != static_cast<size_t>(dm.action_dim))
-      return fail(Status::kBadCheckpoint, "normalisation sizes do not match the dimensions");
+    const int K = model.ddpm.denoising_steps;
 
     std::unique_ptr<Policy> p(new Policy());
     p->impl_ = std::make_unique<detail::PolicyImpl>();
@@ -348,20 +307,13 @@ int Policy::obs_size() const { return impl_->O; }
 int Policy::action_size() const { return impl_->A; }
 int Policy::chain_size() const { return (impl_->K_ft + 1) * impl_->A; }
 
-namespace {
-inline float to_unit(float x, float mn, float mx) {
-  const float range = mx - mn;
-  return range == 0.0f ? 0.0f : 2.0f * (x - mn) / range - 1.0f;  // SPEC 1
-}
-}  // namespace
-
 void Policy::normalize_obs(size_t n, const float* raw, float* out) const {
   const Normalization& nm = impl_->model.normalization;
   const size_t Do = static_cast<size_t>(obs_dim());
   const size_t rows = n * static_cast<size_t>(cond_steps());
   for (size_t r = 0; r < rows; ++r)
     for (size_t d = 0; d < Do; ++d) {
-      const float v = to_unit(raw[r * Do + d], nm.obs_min[d], nm.obs_max[d]);
+      const float v = normalize_value(raw[r * Do + d], nm.obs_min[d], nm.obs_max[d]);
       out[r * Do + d] = std::min(std::max(v, -kObsClip), kObsClip);
     }
 }
@@ -371,7 +323,7 @@ void Policy::normalize_action(size_t n, const float* raw, float* out) const {
   const size_t Da = static_cast<size_t>(action_dim());
   const size_t rows = n * static_cast<size_t>(horizon_steps());
   for (size_t r = 0; r < rows; ++r)
-    for (size_t d = 0; d < Da; ++d) out[r * Da + d] = to_unit(raw[r * Da + d], nm.action_min[d], nm.action_max[d]);
+    for (size_t d = 0; d < Da; ++d) out[r * Da + d] = normalize_value(raw[r * Da + d], nm.action_min[d], nm.action_max[d]);
 }
 
 void Policy::unnormalize_action(size_t n, const float* xn, float* raw) const {
@@ -380,8 +332,7 @@ void Policy::unnormalize_action(size_t n, const float* xn, float* raw) const {
   const size_t rows = n * static_cast<size_t>(horizon_steps());
   for (size_t r = 0; r < rows; ++r)
     for (size_t d = 0; d < Da; ++d) {
-      const float mn = nm.action_min[d], mx = nm.action_max[d];
-      raw[r * Da + d] = (xn[r * Da + d] + 1.0f) * 0.5f * (mx - mn) + mn;
+      raw[r * Da + d] = unnormalize_value(xn[r * Da + d], nm.action_min[d], nm.action_max[d]);
     }
 }
 

@@ -1,6 +1,6 @@
 // `dia plot-paths`: end-effector paths over the Avoid arena (TASKS.md "Plots"), drawn by
 // gnuplot (pngcairo) from a data file, either from a dataset's demonstrations or from
-// rollouts of a checkpoint in the Avoid env (runtime Policy/Session + models::VecEnv).
+// rollouts of a checkpoint in the Avoid env (the evaluation loop of `dia eval`).
 // Paths are coloured by the mode they latched in row 3 (5..8), the route that matters for
 // the fine-tuning reward.
 #include <unistd.h>
@@ -18,10 +18,10 @@
 #include "models/avoid/avoid_env.h"
 #include "models/env.h"
 #include "runtime/checkpoint/checkpoint.h"
-#include "runtime/policy.h"
 #include "trainer/cli/avoid_plot.h"
 #include "trainer/cli/commands.h"
 #include "trainer/dataset/robomimic_hdf5.h"
+#include "trainer/finetune/evaluate.h"
 
 namespace dia::cli {
 namespace {
@@ -65,62 +65,26 @@ std::vector<EefPath> paths_from_dataset(const PlotArgs& a) {
 
 // One Avoid episode per env: DPPO's evaluation loop (chunks of act_steps, observation
 // history of cond_steps padded with the first observation).
+// Rollouts of a checkpoint through the same evaluation loop as `dia eval`
+// (finetune::evaluate_policy), so the two commands draw the same episodes.
 std::vector<EefPath> paths_from_checkpoint(const PlotArgs& a) {
   PolicyModel model;
   std::string err;
   if (!checkpoint::read_file(a.checkpoint, &model, &err)) throw std::runtime_error(err);
-  auto policy = Policy::create(std::move(model), &err);
-  if (!policy) throw std::runtime_error(a.checkpoint + ": " + err);
-  const int n = a.episodes, To = policy->cond_steps(), Do = policy->obs_dim();
-  const int Ta = policy->horizon_steps(), Da = policy->action_dim(), act = policy->act_steps();
-  models::VecEnv venv("avoid", n, a.threads);
-  if (Do != venv.obs_dim() || Da != venv.action_dim()) {
-    throw std::runtime_error(a.checkpoint + ": policy has obs_dim " + std::to_string(Do) +
-                             ", action_dim " + std::to_string(Da) + "; Avoid needs 4 and 2");
-  }
-  SessionOptions so;
-  so.seed = a.seed;
-  so.deterministic = a.deterministic;
-  so.max_batch = n;
-  Session session(*policy, so);
-  std::vector<float> obs = venv.reset_all(a.seed);
-  std::vector<float> hist(static_cast<std::size_t>(n) * To * Do);  // oldest first
-  auto push_obs = [&](int i, const float* o, bool fresh) {
-    float* h = hist.data() + static_cast<std::size_t>(i) * To * Do;
-    if (fresh) {
-      for (int k = 0; k < To; ++k) std::copy(o, o + Do, h + k * Do);
-    } else {
-      std::copy(h + Do, h + To * Do, h);
-      std::copy(o, o + Do, h + (To - 1) * Do);
-    }
-  };
-  std::vector<EefPath> paths(static_cast<std::size_t>(n));
-  for (int i = 0; i < n; ++i) {
-    push_obs(i, obs.data() + i * Do, true);
-    paths[i].xy.push_back({obs[i * Do + 2], obs[i * Do + 3]});
-  }
-  std::vector<float> chunk(static_cast<std::size_t>(n) * Ta * Da), exec(static_cast<std::size_t>(n) * act * Da);
-  models::ChunkResults r;
-  std::vector<bool> finished(static_cast<std::size_t>(n), false);
-  const int n_chunks = (venv.max_episode_steps() + act - 1) / act;
-  for (int c = 0; c < n_chunks; ++c) {
-    const char* msg = nullptr;
-    if (session.act_batch(n, hist.data(), chunk.data(), nullptr, &msg) != Status::kOk) {
-      throw std::runtime_error(std::string("policy act failed: ") + (msg ? msg : "?"));
-    }
-    for (int i = 0; i < n; ++i) {
-      std::copy(chunk.begin() + i * Ta * Da, chunk.begin() + i * Ta * Da + act * Da, exec.begin() + i * act * Da);
-    }
-    venv.step_chunks(exec.data(), exec.size(), act, r);
-    for (int i = 0; i < n; ++i) {
-      if (finished[i]) continue;
-      for (const auto& info : r.infos[i]) {
-        paths[i].xy.push_back({info.eef_x, info.eef_y});
-        paths[i].collided = paths[i].collided || info.collided;
-      }
-      push_obs(i, r.obs.data() + i * Do, r.done[i]);
-      if (r.done[i]) finished[i] = true;
-    }
+  finetune::EvalOptions o;
+  o.task = "avoid";
+  o.episodes = a.episodes;
+  o.n_envs = a.episodes;
+  o.n_threads = a.threads;
+  o.deterministic = a.deterministic;
+  o.seed = a.seed;
+  o.record_paths = true;
+  const finetune::EvalResult r = finetune::evaluate_policy(model, o);
+  std::vector<EefPath> paths(r.paths.size());
+  for (std::size_t e = 0; e < r.paths.size(); ++e) {
+    paths[e].xy.push_back({models::avoid::kStartX, models::avoid::kStartY});  // the reset position
+    for (std::size_t i = 0; i + 1 < r.paths[e].size(); i += 2) paths[e].xy.push_back({r.paths[e][i], r.paths[e][i + 1]});
+    paths[e].collided = r.collided[e] != 0;
   }
   return paths;
 }

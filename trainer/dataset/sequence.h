@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "runtime/model.h"
+#include "runtime/normalization.h"
 #include "trainer/dataset/robomimic_hdf5.h"
 #include "trainer/nn/layers.h"
 
@@ -21,11 +22,9 @@ namespace dia::data {
 // obs_keys (their widths concatenated in that order).
 Normalization compute_normalization(const DemoSet& set, const std::vector<std::string>& obs_keys);
 
-// SPEC 1: x_n = 2 (x - min)/(max - min) - 1; a zero-range dimension maps to 0.
-inline float normalize_value(float x, float lo, float hi) {
-  const float range = hi - lo;
-  return range > 0.0f ? 2.0f * (x - lo) / range - 1.0f : 0.0f;
-}
+// SPEC 1 scaling, the runtime's own (runtime/normalization.h), so training data and the
+// controller's observations are scaled identically.
+using dia::normalize_value;
 
 class ChunkDataset {
  public:

@@ -16,6 +16,11 @@ EvalResult evaluate_policy(const PolicyModel& model, const EvalOptions& opt) {
   std::string err;
   auto policy = Policy::create(model, &err);
   if (!policy) throw std::runtime_error("evaluate: " + err);
+  // Rollouts feed the current observation only, as fine-tuning does (cond_steps 1 in every
+  // paper config; finetune_config accepts no other value).
+  if (policy->cond_steps() != 1)
+    throw std::runtime_error("evaluate: cond_steps " + std::to_string(policy->cond_steps()) +
+                             " is not supported (rollouts use cond_steps 1)");
   const int n_envs = std::max(1, std::min(opt.n_envs, opt.episodes));
   models::EnvOptions eo;
   eo.max_episode_steps = opt.max_episode_steps;
