@@ -742,6 +742,21 @@ uint32_t detail::crc32(const void* data, size_t size, uint32_t crc) {
   return ~crc;
 }
 
+namespace {
+
+// The noexcept loaders' last resort: set *error if a message can still be built (building
+// it may itself throw, e.g. std::bad_alloc), and never let that escape.
+template <typename MakeMessage>
+void set_error_noexcept(std::string* error, MakeMessage make) noexcept {
+  if (!error) return;
+  try {
+    *error = make();
+  } catch (...) {
+  }
+}
+
+}  // namespace
+
 LoadStatus parse_with_status(const void* data, size_t size, PolicyModel* out,
                              std::string* error) noexcept {
   try {
@@ -778,20 +793,10 @@ LoadStatus parse_with_status(const void* data, size_t size, PolicyModel* out,
     }
     return parse_aligned(bytes, size, out, error);
   } catch (const std::bad_alloc&) {
-    if (error) {
-      try {
-        *error = "out of memory while loading the checkpoint";
-      } catch (...) {
-      }
-    }
+    set_error_noexcept(error, [&] { return std::string("out of memory while loading the checkpoint"); });
     return LoadStatus::kOutOfMemory;
   } catch (...) {
-    if (error) {
-      try {
-        *error = "unexpected error while loading the checkpoint";
-      } catch (...) {
-      }
-    }
+    set_error_noexcept(error, [&] { return std::string("unexpected error while loading the checkpoint"); });
     return LoadStatus::kBadCheckpoint;
   }
 }
@@ -848,12 +853,7 @@ LoadStatus read_file_with_status(const std::string& path, PolicyModel* out,
     if (s != LoadStatus::kOk && error) *error = path + ": " + *error;
     return s;
   } catch (const std::bad_alloc&) {
-    if (error) {
-      try {
-        *error = "out of memory while reading '" + path + "'";
-      } catch (...) {
-      }
-    }
+    set_error_noexcept(error, [&] { return std::string("out of memory while reading '" + path + "'"); });
     return LoadStatus::kOutOfMemory;
   } catch (...) {
     return LoadStatus::kIoError;

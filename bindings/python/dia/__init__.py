@@ -180,6 +180,22 @@ def _ptr(a: np.ndarray):
     return a.ctypes.data_as(_c_float_p)
 
 
+class _Owned:
+    """A libdia handle freed by close(): on garbage collection and at the end of a with-block."""
+
+    def close(self) -> None:  # overridden
+        raise NotImplementedError
+
+    def __del__(self):
+        self.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
 # ---- Policy -----------------------------------------------------------------------------
 
 @dataclasses.dataclass(frozen=True)
@@ -211,7 +227,7 @@ class PolicyInfo:
         return (self.ft_denoising_steps + 1, self.horizon_steps, self.action_dim)
 
 
-class Policy:
+class Policy(_Owned):
     """An immutable loaded checkpoint (dia_policy). Use Policy.load or Policy.from_bytes."""
 
     def __init__(self, _handle: ctypes.c_void_p):
@@ -256,15 +272,6 @@ class Policy:
             self._lib.dia_policy_free(self._handle)
             self._handle = None
 
-    def __del__(self):
-        self.close()
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
-
     def __repr__(self):
         i = self.info
         return (f"dia.Policy(task={i.task_name!r}, obs={i.cond_steps}x{i.obs_dim}, "
@@ -274,7 +281,7 @@ class Policy:
 
 # ---- Session ----------------------------------------------------------------------------
 
-class Session:
+class Session(_Owned):
     """Scratch and noise stream for one thread (dia_session).
 
     seed: Philox key; deterministic: evaluation sampling (True) or exploring sampling as in
@@ -303,15 +310,6 @@ class Session:
             self._lib.dia_session_free(self._handle)
             self._handle = None
         self._policy = None
-
-    def __del__(self):
-        self.close()
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
 
     def _live(self):
         if not self._handle:
