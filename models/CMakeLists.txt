@@ -31,6 +31,7 @@ dia_embed_scene(lift_xml lift kLiftSceneXml)
 add_library(dia_models STATIC
   env.h env.cpp
   mujoco_util.h mujoco_util.cpp
+  state_io.h state_io.cpp
   demos.h rng.h
   avoid/avoid_env.h avoid/avoid_env.cpp
   avoid/avoid_demos.h avoid/avoid_demos.cpp

@@ -5,6 +5,7 @@
 
 #include "models/avoid/avoid_env.h"
 #include "models/lift/lift_env.h"
+#include "models/state_io.h"
 
 namespace dia::models {
 
@@ -111,7 +112,7 @@ void ThreadPool::run(int n, const std::function<void(int)>& fn) {
 
 // ---------------------------------------------------------------------------------------
 VecEnv::VecEnv(const std::string& task, int n_envs, int n_threads, const EnvOptions& options)
-    : pool_(n_threads) {
+    : task_(task), pool_(n_threads) {
   if (n_envs < 1) throw std::invalid_argument("VecEnv needs n_envs >= 1");
   envs_.reserve(static_cast<std::size_t>(n_envs));
   for (int i = 0; i < n_envs; ++i) envs_.push_back(make_env(task, options));
@@ -205,6 +206,56 @@ void VecEnv::step_chunks(const float* actions, std::size_t n_values, int act_ste
     out.best_step_reward[ui] = best;
     out.success[ui] = succ;
   });
+}
+
+// ---------------------------------------------------------------------------------------
+std::vector<uint8_t> VecEnv::save_state() const {
+  state::Writer w(state::kVecEnvMagic, task_);
+  w.u64(envs_.size());
+  w.i64(max_episode_steps());
+  w.u64(seed_);
+  w.u64(was_reset_ ? 1 : 0);
+  for (uint64_t e : episode_index_) w.u64(e);
+  for (const auto& env : envs_) w.bytes(env->save_state());
+  return w.finish();
+}
+
+void VecEnv::restore_state(const uint8_t* data, std::size_t size) {
+  state::Reader r(data, size, state::kVecEnvMagic, task_, "VecEnv(" + task_ + "): restore_state");
+  const uint64_t n = r.u64();
+  if (n != envs_.size()) {
+    r.fail("the state holds " + std::to_string(n) + " envs, this VecEnv has " +
+           std::to_string(envs_.size()));
+  }
+  const int64_t max_steps = r.i64();
+  if (max_steps != max_episode_steps()) {
+    r.fail("the state's episode length is " + std::to_string(max_steps) + ", this VecEnv's " +
+           std::to_string(max_episode_steps()));
+  }
+  const uint64_t seed = r.u64();
+  const uint64_t reset = r.u64();
+  if (reset > 1) r.fail("bad reset flag");
+  std::vector<uint64_t> episodes(envs_.size());
+  for (auto& e : episodes) e = r.u64();
+  std::vector<std::vector<uint8_t>> states(envs_.size());
+  for (auto& b : states) b = r.bytes();
+  r.expect_end();
+  // Each env validates its buffer before changing anything; if env i rejects its buffer,
+  // envs 0..i-1 are put back from a backup (which cannot fail) and the error propagates.
+  std::vector<std::vector<uint8_t>> backup(envs_.size());
+  for (std::size_t i = 0; i < envs_.size(); ++i) backup[i] = envs_[i]->save_state();
+  for (std::size_t i = 0; i < envs_.size(); ++i) {
+    try {
+      envs_[i]->restore_state(states[i]);
+    } catch (const std::invalid_argument& e) {
+      for (std::size_t j = 0; j < i; ++j) envs_[j]->restore_state(backup[j]);
+      throw std::invalid_argument("VecEnv(" + task_ + "): restore_state: env " +
+                                  std::to_string(i) + ": " + e.what());
+    }
+  }
+  seed_ = seed;
+  was_reset_ = reset != 0;
+  episode_index_ = std::move(episodes);
 }
 
 }  // namespace dia::models

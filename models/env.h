@@ -76,6 +76,18 @@ class Env {
   virtual std::vector<float> observation() const = 0;
   // Whether the episode has ended (step() would throw).
   virtual bool done() const = 0;
+  // Everything later steps depend on, as bytes (models/README.md "Saving and restoring an
+  // env"): the simulation state (MuJoCo mjData's qpos, qvel, act, qacc_warmstart, ctrl,
+  // time, applied forces, mocap, userdata, warning counters), what the task changes in its
+  // model per episode, and the task's own fields. restore_state() of that buffer into an
+  // env of the same task and episode length (this one or a fresh instance, in any process
+  // on the same build) makes later reset/step/observation calls bit-identical to those of
+  // the saved env. restore_state() throws std::invalid_argument naming the mismatch (bad
+  // magic or checksum, truncated, another task, sizes, episode length) and then leaves
+  // the env unchanged.
+  virtual std::vector<uint8_t> save_state() const = 0;
+  virtual void restore_state(const uint8_t* data, std::size_t size) = 0;
+  void restore_state(const std::vector<uint8_t>& b) { restore_state(b.data(), b.size()); }
 };
 
 // task: "avoid" or "lift". Throws std::invalid_argument naming the task otherwise.
@@ -163,7 +175,17 @@ class VecEnv {
     return r;
   }
 
+  // Every env's save_state() plus the VecEnv's own bookkeeping (reset_all seed, per-env
+  // episode index, whether reset_all ran): restore_state() into a VecEnv of the same task,
+  // env count and episode length continues bit-identically, auto-resets included. The
+  // thread count is not part of the state (results never depend on it). restore_state()
+  // throws std::invalid_argument on a mismatch and leaves every env unchanged.
+  std::vector<uint8_t> save_state() const;
+  void restore_state(const uint8_t* data, std::size_t size);
+  void restore_state(const std::vector<uint8_t>& b) { restore_state(b.data(), b.size()); }
+
  private:
+  std::string task_;
   std::vector<std::unique_ptr<Env>> envs_;
   std::vector<uint64_t> episode_index_;
   uint64_t seed_ = 0;

@@ -3,6 +3,8 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "models/state_io.h"
+
 namespace dia::models::scenes {
 extern const char* const kAvoidSceneXml;
 }
@@ -136,6 +138,72 @@ StepResult AvoidEnv::step(const float* action, std::size_t action_size) {
   done_ = r.truncated;
   r.obs = observation();
   return r;
+}
+
+std::vector<uint8_t> AvoidEnv::save_state() const {
+  state::Writer w(state::kEnvMagic, name_);
+  w.i64(max_steps_);
+  w.u64(started_ ? 1 : 0);
+  w.u64(done_ ? 1 : 0);
+  state::write_mj_state(w, model_.get(), data_.get());
+  w.f64(desired_[0]);
+  w.f64(desired_[1]);
+  w.u64(info_.success ? 1 : 0);
+  w.u64(info_.collision ? 1 : 0);
+  w.u64(info_.collided ? 1 : 0);
+  for (int8_t m : info_.modes) w.i64(m);
+  w.f64(info_.eef_x);
+  w.f64(info_.eef_y);
+  w.i64(info_.elapsed_steps);
+  return w.finish();
+}
+
+void AvoidEnv::restore_state(const uint8_t* data, std::size_t size) {
+  state::Reader r(data, size, state::kEnvMagic, name_, "avoid: restore_state");
+  const int64_t max_steps = r.i64();
+  if (max_steps != max_steps_) {
+    r.fail("the state's episode length is " + std::to_string(max_steps) + ", this env's " +
+           std::to_string(max_steps_));
+  }
+  auto flag = [&](const char* what) {
+    const uint64_t v = r.u64();
+    if (v > 1) r.fail(std::string("bad ") + what + " flag");
+    return v != 0;
+  };
+  const bool started = flag("started");
+  const bool done = flag("done");
+  if (done && !started) r.fail("done without started");
+  const state::MjState mj = state::read_mj_state(r, model_.get());
+  std::array<double, 2> desired{};
+  for (auto& v : desired) {
+    v = r.f64();
+    if (!std::isfinite(v)) r.fail("desired position is not finite");
+  }
+  StepInfo info;
+  info.success = flag("success");
+  info.collision = flag("collision");
+  info.collided = flag("collided");
+  for (int row = 0; row < 3; ++row) {
+    const int64_t m = r.i64();
+    // Row 0 latches 0/1, row 1 2..4, row 2 5..8 (mode_of).
+    const int64_t lo = row == 0 ? 0 : (row == 1 ? 2 : 5), hi = row == 0 ? 1 : (row == 1 ? 4 : 8);
+    if (m != -1 && (m < lo || m > hi)) r.fail("bad mode " + std::to_string(m) + " in row " + std::to_string(row));
+    info.modes[static_cast<std::size_t>(row)] = static_cast<int8_t>(m);
+  }
+  const double ex = r.f64(), ey = r.f64();
+  if (!std::isfinite(ex) || !std::isfinite(ey)) r.fail("eef position is not finite");
+  info.eef_x = static_cast<float>(ex);
+  info.eef_y = static_cast<float>(ey);
+  const int64_t elapsed = r.i64();
+  if (elapsed < 0 || elapsed > max_steps_) r.fail("bad elapsed step count " + std::to_string(elapsed));
+  info.elapsed_steps = static_cast<int>(elapsed);
+  r.expect_end();
+  // Validated: apply.
+  state::apply_mj_state(mj, model_.get(), data_.get());
+  desired_ = desired;
+  info_ = info;
+  started_ = started;
+  done_ = done;
 }
 
 }  // namespace dia::models

@@ -50,6 +50,12 @@ class AvoidEnv final : public Env {
   StepResult step(const float* action, std::size_t action_size) override;
   std::vector<float> observation() const override;
   bool done() const override { return done_; }
+  // The state: mjData (state_io.h MjState), desired position, the latched StepInfo
+  // (modes, collided, last step's collision/success/eef/elapsed steps), started/done and
+  // the episode length. Avoid's reset has no randomisation, so there is no RNG to save.
+  std::vector<uint8_t> save_state() const override;
+  void restore_state(const uint8_t* data, std::size_t size) override;
+  using Env::restore_state;
 
   // For tests and the demonstrator: the rod's actual position, the desired position and
   // whether a rod-obstacle contact exists now.

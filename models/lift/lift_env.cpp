@@ -5,6 +5,7 @@
 #include <stdexcept>
 
 #include "models/rng.h"
+#include "models/state_io.h"
 
 namespace dia::models::scenes {
 extern const char* const kLiftSceneXml;
@@ -243,6 +244,70 @@ StepResult LiftEnv::step(const float* action, std::size_t action_size) {
   r.truncated = elapsed_ >= max_steps_;
   done_ = r.truncated;
   return r;
+}
+
+std::vector<uint8_t> LiftEnv::save_state() const {
+  state::Writer w(state::kEnvMagic, name_);
+  w.i64(max_steps_);
+  w.u64(started_ ? 1 : 0);
+  w.u64(done_ ? 1 : 0);
+  w.i64(elapsed_);
+  // The per-episode cube, as reset() wrote it into this env's model copy.
+  w.f64(half_size_);
+  w.f64s(model_->geom_size + 3 * cube_geom_, 3);
+  w.f64(model_->geom_rbound[cube_geom_]);
+  w.f64(model_->body_mass[cube_body_]);
+  w.f64s(model_->body_inertia + 3 * cube_body_, 3);
+  state::write_mj_state(w, model_, data_.get());
+  w.f64s(target_pos_.data(), target_pos_.size());
+  w.f64s(target_quat_.data(), target_quat_.size());
+  return w.finish();
+}
+
+void LiftEnv::restore_state(const uint8_t* data, std::size_t size) {
+  state::Reader r(data, size, state::kEnvMagic, name_, "lift: restore_state");
+  const int64_t max_steps = r.i64();
+  if (max_steps != max_steps_) {
+    r.fail("the state's episode length is " + std::to_string(max_steps) + ", this env's " +
+           std::to_string(max_steps_));
+  }
+  auto flag = [&](const char* what) {
+    const uint64_t v = r.u64();
+    if (v > 1) r.fail(std::string("bad ") + what + " flag");
+    return v != 0;
+  };
+  const bool started = flag("started");
+  const bool done = flag("done");
+  if (done && !started) r.fail("done without started");
+  const int64_t elapsed = r.i64();
+  if (elapsed < 0 || elapsed > max_steps_) r.fail("bad elapsed step count " + std::to_string(elapsed));
+  auto positive = [&](double v, const char* what) {
+    if (!(std::isfinite(v) && v > 0)) r.fail(std::string(what) + " must be finite and positive");
+    return v;
+  };
+  const double half = positive(r.f64(), "cube half size");
+  const auto gsize = r.f64s(3, "cube geom_size");
+  const double rbound = positive(r.f64(), "cube geom_rbound");
+  const double mass = positive(r.f64(), "cube mass");
+  const auto inertia = r.f64s(3, "cube inertia");
+  for (double v : gsize) positive(v, "cube geom_size");
+  for (double v : inertia) positive(v, "cube inertia");
+  const state::MjState mj = state::read_mj_state(r, model_);
+  const auto tpos = r.f64s(3, "target position");
+  const auto tquat = r.f64s(4, "target quaternion");
+  r.expect_end();
+  // Validated: apply, the model first (mj_forward in apply_mj_state reads it).
+  half_size_ = half;
+  std::copy(gsize.begin(), gsize.end(), model_->geom_size + 3 * cube_geom_);
+  model_->geom_rbound[cube_geom_] = rbound;
+  model_->body_mass[cube_body_] = mass;
+  std::copy(inertia.begin(), inertia.end(), model_->body_inertia + 3 * cube_body_);
+  state::apply_mj_state(mj, model_, data_.get());
+  std::copy(tpos.begin(), tpos.end(), target_pos_.begin());
+  std::copy(tquat.begin(), tquat.end(), target_quat_.begin());
+  elapsed_ = static_cast<int>(elapsed);
+  started_ = started;
+  done_ = done;
 }
 
 }  // namespace dia::models

@@ -37,6 +37,13 @@ class LiftEnv final : public Env {
   StepResult step(const float* action, std::size_t action_size) override;
   std::vector<float> observation() const override;
   bool done() const override { return done_; }
+  // The state: mjData (state_io.h MjState), the episode's cube (half size and the model
+  // fields reset() sets from it: geom_size, geom_rbound, body_mass, body_inertia), the
+  // servo's target pose, the step counter, started/done and the episode length. reset()
+  // draws all its randomness from a fresh Rng(seed), so no RNG state outlives it.
+  std::vector<uint8_t> save_state() const override;
+  void restore_state(const uint8_t* data, std::size_t size) override;
+  using Env::restore_state;
 
   // For tests and the demonstrators.
   double cube_half_size() const { return half_size_; }

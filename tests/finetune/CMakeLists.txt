@@ -9,7 +9,7 @@ target_link_libraries(test_finetune_math PRIVATE dia_finetune_math GTest::gtest_
 gtest_discover_tests(test_finetune_math TEST_PREFIX "finetune." DISCOVERY_TIMEOUT 60)
 
 if(TARGET dia_finetune)
-  add_executable(test_finetune_loop test_finetune_loop.cpp test_ppo_update.cpp)
+  add_executable(test_finetune_loop test_finetune_loop.cpp test_ppo_update.cpp test_q_update.cpp)
   target_link_libraries(test_finetune_loop PRIVATE dia_finetune GTest::gtest_main dia_warnings)
   target_compile_definitions(test_finetune_loop PRIVATE DIA_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   gtest_discover_tests(test_finetune_loop TEST_PREFIX "finetune." DISCOVERY_TIMEOUT 60
@@ -20,4 +20,13 @@ if(TARGET dia AND TARGET dia_finetune)
   add_test(NAME finetune.ResumeCliFreshProcess
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/resume_cli.sh $<TARGET_FILE:dia> ${PROJECT_SOURCE_DIR})
   set_tests_properties(finetune.ResumeCliFreshProcess PROPERTIES TIMEOUT 600)
+  # Without reset_at_iteration, 30-step episodes straddle the 100-step iterations: the
+  # resumed process continues the saved envs mid-episode (VecEnv state in the trainer state).
+  add_test(NAME finetune.ResumeCliFreshProcessNoResetAtIteration
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/resume_cli.sh $<TARGET_FILE:dia> ${PROJECT_SOURCE_DIR}
+                   env.reset_at_iteration=false env.max_episode_steps=30)
+  set_tests_properties(finetune.ResumeCliFreshProcessNoResetAtIteration PROPERTIES TIMEOUT 600)
+  add_test(NAME finetune.ProbeCli
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/probe_cli.sh $<TARGET_FILE:dia> ${PROJECT_SOURCE_DIR})
+  set_tests_properties(finetune.ProbeCli PROPERTIES TIMEOUT 600)
 endif()

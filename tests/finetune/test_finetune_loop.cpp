@@ -76,37 +76,107 @@ TEST(FinetuneLoop, AlphaZeroIsDppo) {
   EXPECT_NE(shared(dppo[2]), shared(dia5[2]));
 }
 
-TEST(FinetuneLoop, ResumeEqualsUninterrupted) {
+namespace {
+// A 4-iteration run, and a run of the same config stopped after 2 iterations and resumed
+// with Finetuner::resume (a fresh trainer and fresh envs, from the run directory only),
+// must give identical metric rows (wall times excluded).
+std::vector<std::string> resume_equals_uninterrupted(const std::string& tag, std::vector<std::string> ov) {
   namespace fs = std::filesystem;
-  fs::remove_all("ft_run_full");
-  fs::remove_all("ft_run_resumed");
-  const auto full = run_rows(small_yaml("dia", "ft_run_full"), {"train.n_train_itr=4"});
+  const std::string full_dir = "ft_run_full" + tag, part_dir = "ft_run_resumed" + tag;
+  fs::remove_all(full_dir);
+  fs::remove_all(part_dir);
+  ov.push_back("train.n_train_itr=4");
+  const auto full = run_rows(small_yaml("dia", full_dir), ov);
   {
-    const auto yaml = small_yaml("dia", "ft_run_resumed");
-    auto cfg = load(yaml, {"train.n_train_itr=4"});
-    auto c = config::Config::from_string(yaml, {"train.n_train_itr=4"});
+    const auto yaml = small_yaml("dia", part_dir);
+    auto cfg = load(yaml, ov);
+    auto c = config::Config::from_string(yaml, ov);
     Finetuner ft(cfg, fttest::small_avoid_bc(), c.dump());
     FinetuneOptions o;
     o.progress = false;
     o.plot = false;
     o.stop_after = 2;  // "killed" after two iterations
     ft.run(o);
-    ASSERT_EQ(ft.next_iteration(), 2);
+    EXPECT_EQ(ft.next_iteration(), 2);
   }
-  auto ft = Finetuner::resume("ft_run_resumed");
-  ASSERT_EQ(ft->next_iteration(), 2);
+  auto ft = Finetuner::resume(part_dir);
+  EXPECT_EQ(ft->next_iteration(), 2);
   FinetuneOptions o;
   o.progress = false;
   o.plot = false;
   ft->run(o);
-  ASSERT_EQ(ft->metrics().size(), full.size());
-  for (size_t i = 0; i < full.size(); ++i) EXPECT_EQ(ft->metrics()[i].json_without_times(), full[i]) << i;
+  EXPECT_EQ(ft->metrics().size(), full.size());
+  for (size_t i = 0; i < full.size() && i < ft->metrics().size(); ++i)
+    EXPECT_EQ(ft->metrics()[i].json_without_times(), full[i]) << tag << " row " << i;
+  return full;
+}
+}  // namespace
+
+TEST(FinetuneLoop, ResumeEqualsUninterrupted) { resume_equals_uninterrupted("", {}); }
+
+// Without reset_at_iteration the envs' episodes carry over from one iteration to the next,
+// so the trainer state must hold the environments (VecEnv::save_state). 30-step episodes
+// and 100 env steps per iteration: episodes straddle iterations, and the state saved after
+// iteration 2 (200 steps) is 20 steps into env episode 6 (its auto-resets' episode index
+// included).
+TEST(FinetuneLoop, ResumeEqualsUninterruptedWithoutResetAtIteration) {
+  const auto rows =
+      resume_equals_uninterrupted("_noreset", {"env.reset_at_iteration=false", "env.max_episode_steps=30"});
+  ASSERT_EQ(rows.size(), 4u);
+  // Episodes complete inside iterations (the rows carry returns), and the run differs from
+  // one that resets at every iteration.
+  EXPECT_NE(rows[3].find("\"train_episodes\":"), std::string::npos);
+  EXPECT_EQ(rows[3].find("\"train_episodes\":0,"), std::string::npos) << rows[3];
+  const auto reset_rows = run_rows(small_yaml("dia", "ft_run_reset30"),
+                                   {"env.max_episode_steps=30", "train.n_train_itr=2"});
+  ASSERT_EQ(reset_rows.size(), 2u);
+  EXPECT_EQ(rows[0], reset_rows[0]);  // the first iteration starts from reset_all either way
+  EXPECT_NE(rows[1], reset_rows[1]);
+}
+
+// A state file of the previous format (DIA_FT1, no env state) or with a damaged env state
+// is refused with a message saying so, not resumed into garbage.
+TEST(FinetuneLoop, ResumeRejectsOldOrDamagedState) {
+  namespace fs = std::filesystem;
+  const std::string dir = "ft_run_badstate";
+  fs::remove_all(dir);
+  const std::vector<std::string> ov = {"train.n_train_itr=3", "env.reset_at_iteration=false"};
+  {
+    const auto yaml = small_yaml("dia", dir);
+    auto c = config::Config::from_string(yaml, ov);
+    Finetuner ft(load(yaml, ov), fttest::small_avoid_bc(), c.dump());
+    FinetuneOptions o;
+    o.progress = false;
+    o.plot = false;
+    o.stop_after = 1;
+    ft.run(o);
+  }
+  const std::string state = dir + "/checkpoint/state_1.bin";
+  const auto good = read_file_bytes(state);
+  auto expect_error = [&](const std::vector<uint8_t>& bytes, const std::string& needle) {
+    write_file_atomic_bytes(state, bytes);
+    try {
+      Finetuner::resume(dir);
+      ADD_FAILURE() << "resumed from a bad state (" << needle << ")";
+    } catch (const std::runtime_error& e) {
+      EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
+    }
+  };
+  auto old = good;
+  old[6] = '1';  // "DIA_FT2" -> "DIA_FT1"
+  expect_error(old, "DIA_FT1");
+  auto damaged = good;
+  damaged[damaged.size() - 100] ^= 0x40;  // inside the env state (the file's last field)
+  expect_error(damaged, "checksum");
+  expect_error(std::vector<uint8_t>(good.begin(), good.end() - 5), "truncated");
+  write_file_atomic_bytes(state, good);
+  EXPECT_EQ(Finetuner::resume(dir)->next_iteration(), 1);
 }
 
 TEST(FinetuneLoop, AblationSwitchesRunAndDiffer) {
   const auto base = run_rows(small_yaml("dia", "ft_run_abl0"), {"train.n_train_itr=2"});
   for (const char* ov : {"dia.flat_gae=true", "dia.inner_target=gae_return", "dia.inner_deltas=gaussian",
-                         "dia.scale_match=false"}) {
+                         "dia.scale_match=false", "dia.q_target_update=step"}) {
     const auto rows = run_rows(small_yaml("dia", std::string("ft_run_abl_") + ov), {"train.n_train_itr=2", ov});
     ASSERT_EQ(rows.size(), 2u) << ov;
     EXPECT_NE(rows[1], base[1]) << ov;
@@ -116,6 +186,7 @@ TEST(FinetuneLoop, AblationSwitchesRunAndDiffer) {
 TEST(FinetuneLoop, UnknownKeyIsAnError) {
   EXPECT_THROW(load(small_yaml("dia", "x"), {"train.n_train_itrs=3"}), config::ConfigError);
   EXPECT_THROW(load(small_yaml("dia", "x"), {"dia.inner_target=foo"}), config::ConfigError);
+  EXPECT_THROW(load(small_yaml("dia", "x"), {"dia.q_target_update=epoch"}), config::ConfigError);
 }
 
 // End to end: the demo config (configs/demo/ft_dia.yaml, the lead's `dia demo`) generates

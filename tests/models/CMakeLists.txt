@@ -4,6 +4,7 @@
 add_executable(test_models
   test_avoid.cpp
   test_vec_env.cpp
+  test_env_state.cpp
   test_avoid_demos.cpp
   test_lift.cpp
   test_lift_demos.cpp

@@ -1,12 +1,17 @@
-// `dia probe --checkpoint F [--task T] [--states 0,3,6] [--chains N] [--seed S]`: the
-// inner-value probe of the paper's appendix "Probing the inner value over the denoising
-// chain". One episode is rolled out with the exploring sampler; at each chosen decision t
-// the policy samples --chains chains from s_t and the saved critics read them:
-// V_k(s_t, x_{t,k}) for k = 0..K_ft-1 and V_K := Qhat(s_t, a_t). Prints per state V(s),
-// V_0, V_K and their difference (means over the chains).
-#include <Eigen/Core>
+// `dia probe --checkpoint F [--task T] [--states 0,3,6] [--chains N] [--seed S] [--csv F]
+//            [--shared-latent T [--shared-chains N] [--commit-dim D]]`: the inner-value probe
+// of the paper's appendix "Probing the inner value over the denoising chain"
+// (trainer/finetune/probe.h). One episode is rolled out with the exploring sampler.
+// - At each decision of --states the policy samples --chains chains from s_t and the saved
+//   critics read them; prints V(s), V_0, V_K := Qhat(s, a) and V_K - V_0 (chain means).
+// - With --shared-latent T, at decision T it draws --shared-chains chains that share one
+//   latent at fine-tuned position 0, splits them at the median of the executed chunk's mean
+//   action along --commit-dim (Avoid: 0 = lateral x, raw units), and prints Qhat and every
+//   V_k per group and the gap (right minus left), as the appendix's table does.
+#include <algorithm>
 #include <cstdio>
 #include <memory>
+#include <numeric>
 #include <sstream>
 #include <stdexcept>
 #include <string>
@@ -16,28 +21,159 @@
 #include "runtime/checkpoint/checkpoint.h"
 #include "runtime/policy.h"
 #include "trainer/cli/commands.h"
-#include "trainer/nn/networks.h"
+#include "trainer/finetune/probe.h"
 
 namespace dia::cli {
 
 namespace {
-using MatF = nn::Mat<float>;
 
 std::vector<int> parse_list(const std::string& s) {
   std::vector<int> v;
   std::stringstream ss(s);
   std::string cell;
-  while (std::getline(ss, cell, ',')) v.push_back(std::stoi(cell));
+  while (std::getline(ss, cell, ',')) {
+    size_t used = 0;
+    int t = -1;
+    try {
+      t = std::stoi(cell, &used);
+    } catch (const std::exception&) {
+      used = 0;
+    }
+    if (used != cell.size() || t < 0) throw std::invalid_argument("--states: '" + cell + "' is not a decision index >= 0");
+    v.push_back(t);
+  }
   return v;
 }
+
+struct Args {
+  std::string checkpoint, task = "avoid", states = "0,3,6,9,12,15,18,21,24", csv;
+  int chains = 16, shared_latent = -1, shared_chains = 400, commit_dim = 0;
+  unsigned long long seed = 0;
+};
+
+// The appendix's second table: one shared latent, groups split at the median commitment.
+void print_shared_latent(const Args& a, const Policy& policy, Session& sess, finetune::ProbeCritics& critics,
+                         const std::vector<float>& obs_n, const float* x0) {
+  const int n = a.shared_chains, K = policy.ft_denoising_steps(), A = policy.action_size();
+  const int act = policy.act_steps(), Da = policy.action_dim();
+  const auto chains = finetune::shared_latent_chains(sess, obs_n.data(), x0, n, a.seed + 1);
+  const auto v = critics.read_chains(obs_n.data(), chains.data(), n);
+  // Commitment: mean over the executed rows of the emitted action (final clip, raw units).
+  const auto& fc = policy.model().ddpm.final_action_clip_value;
+  std::vector<float> last(static_cast<size_t>(n) * A), raw(static_cast<size_t>(n) * A);
+  for (int i = 0; i < n; ++i)
+    for (int e = 0; e < A; ++e) {
+      const float x = chains[(static_cast<size_t>(i) * (K + 1) + K) * A + e];
+      last[static_cast<size_t>(i) * A + e] = fc ? std::min(std::max(x, -*fc), *fc) : x;
+    }
+  policy.unnormalize_action(static_cast<size_t>(n), last.data(), raw.data());
+  std::vector<double> commit(n, 0.0);
+  for (int i = 0; i < n; ++i)
+    for (int r = 0; r < act; ++r) commit[i] += raw[static_cast<size_t>(i) * A + r * Da + a.commit_dim] / act;
+  std::vector<double> sorted = commit;
+  std::nth_element(sorted.begin(), sorted.begin() + n / 2, sorted.end());
+  const double median = sorted[n / 2];
+  std::vector<double> left(K + 1, 0.0), right(K + 1, 0.0);
+  int nl = 0, nr = 0;
+  for (int i = 0; i < n; ++i) {
+    auto& g = commit[i] < median ? left : right;
+    (commit[i] < median ? nl : nr) += 1;
+    for (int k = 0; k <= K; ++k) g[k] += v[static_cast<size_t>(i) * (K + 1) + k];
+  }
+  if (nl == 0 || nr == 0) throw std::runtime_error("probe: every shared-latent chain has the same commitment");
+  std::printf("\nshared latent at t = %d: %d chains, split at the median action[%d] = %+.4f (left %d, right %d)\n",
+              a.shared_latent, n, a.commit_dim, median, nl, nr);
+  std::printf("V(s) = %+.4f for every chain\n", critics.value(obs_n.data()));
+  std::printf("%-12s %10s %10s %10s\n", "", "left", "right", "gap");
+  auto row = [&](const std::string& name, int k) {
+    const double l = left[k] / nl, r = right[k] / nr;
+    std::printf("%-12s %+10.4f %+10.4f %+10.4f\n", name.c_str(), l, r, r - l);
+  };
+  row("Qhat(s,a)", K);
+  for (int k = 0; k < K; ++k) row("V_" + std::to_string(k), k);
+}
+
+void run_probe(const Args& a) {
+  PolicyModel m;
+  std::string err;
+  if (!checkpoint::read_file(a.checkpoint, &m, &err)) throw std::runtime_error(err);
+  finetune::ProbeCritics critics(m);
+  auto policy = Policy::create(m, &err);
+  if (!policy) throw std::runtime_error(err);
+  const int K = policy->ft_denoising_steps(), A = policy->action_size(), O = policy->obs_size();
+  const int act = policy->act_steps(), Da = policy->action_dim();
+  if (K < 1) throw std::runtime_error(a.checkpoint + ": K_ft = 0, no fine-tuned chain to probe");
+  if (a.commit_dim < 0 || a.commit_dim >= Da)
+    throw std::invalid_argument("--commit-dim must be in [0, " + std::to_string(Da) + ")");
+  if (policy->cond_steps() != 1) throw std::runtime_error("probe: cond_steps != 1 is not supported");
+  const auto states = parse_list(a.states);
+  int last = a.shared_latent;
+  for (int t : states) last = std::max(last, t);
+
+  models::VecEnv venv(a.task, 1, 1);
+  if (venv.obs_dim() != policy->obs_dim() || venv.action_dim() != Da)
+    throw std::runtime_error("probe: the checkpoint's dimensions do not match task '" + a.task + "'");
+  std::vector<float> obs = venv.reset_all(a.seed);
+  SessionOptions so;
+  so.seed = a.seed;
+  so.deterministic = false;
+  so.max_batch = std::max(a.chains, a.shared_chains);
+  Session sess(*policy, so);
+  std::FILE* csv = a.csv.empty() ? nullptr : std::fopen(a.csv.c_str(), "w");
+  if (!a.csv.empty() && !csv) throw std::runtime_error("probe: cannot write " + a.csv);
+  if (csv) {
+    std::fprintf(csv, "t,chain");
+    for (int k = 0; k <= K; ++k) std::fprintf(csv, ",V_%d", k);
+    std::fprintf(csv, "\n");
+  }
+  std::printf("%4s %10s %10s %10s %10s\n", "t", "V(s)", "V_0", "V_K", "V_K-V_0");
+  std::vector<float> acts(static_cast<size_t>(a.chains) * A), chain(static_cast<size_t>(a.chains) * (K + 1) * A);
+  std::vector<float> on(O);
+  models::ChunkResults cr;
+  std::vector<float> shared_obs, shared_x0;  // s_T and its first chain's position-0 latent
+  for (int t = 0; t <= last; ++t) {
+    const bool probe = std::find(states.begin(), states.end(), t) != states.end();
+    const int n = probe ? a.chains : 1;
+    std::vector<float> obs_rep(static_cast<size_t>(n) * O);
+    for (int i = 0; i < n; ++i) std::copy(obs.begin(), obs.begin() + O, obs_rep.begin() + static_cast<size_t>(i) * O);
+    if (sess.act_batch(n, obs_rep.data(), acts.data(), chain.data()) != Status::kOk)
+      throw std::runtime_error("probe: act_batch failed");
+    policy->normalize_obs(1, obs.data(), on.data());
+    if (probe) {
+      const auto v = critics.read_chains(on.data(), chain.data(), n);
+      double v0 = 0, vK = 0;
+      for (int i = 0; i < n; ++i) {
+        v0 += v[static_cast<size_t>(i) * (K + 1)] / n;
+        vK += v[static_cast<size_t>(i) * (K + 1) + K] / n;
+        if (csv) {
+          std::fprintf(csv, "%d,%d", t, i);
+          for (int k = 0; k <= K; ++k) std::fprintf(csv, ",%.6g", v[static_cast<size_t>(i) * (K + 1) + k]);
+          std::fprintf(csv, "\n");
+        }
+      }
+      std::printf("%4d %+10.4f %+10.4f %+10.4f %+10.4f\n", t, critics.value(on.data()), v0, vK, vK - v0);
+    }
+    if (t == a.shared_latent) {  // the shared latent: this decision's first chain at position 0
+      shared_obs = on;
+      shared_x0.assign(chain.begin(), chain.begin() + A);
+    }
+    // Advance the episode with the first chain's chunk.
+    std::vector<float> exec(acts.begin(), acts.begin() + act * Da);
+    venv.step_chunks(exec.data(), exec.size(), act, cr);
+    obs = cr.obs;
+    if (cr.done[0]) break;
+  }
+  if (csv) std::fclose(csv);
+  if (a.shared_latent >= 0) {
+    if (shared_x0.empty())
+      throw std::runtime_error("probe: the episode ended before --shared-latent " + std::to_string(a.shared_latent));
+    print_shared_latent(a, *policy, sess, critics, shared_obs, shared_x0.data());
+  }
+}
+
 }  // namespace
 
 void add_probe_command(CLI::App& app) {
-  struct Args {
-    std::string checkpoint, task = "avoid", states = "0,3,6,9,12,15,18,21,24", csv;
-    int chains = 16;
-    unsigned long long seed = 0;
-  };
   auto a = std::make_shared<Args>();
   auto* cmd = app.add_subcommand("probe", "Read the saved V_k along sampled denoising chains (paper appendix C)");
   cmd->add_option("--checkpoint", a->checkpoint, ".dia file with DIA critics")->required()->check(CLI::ExistingFile);
@@ -46,91 +182,13 @@ void add_probe_command(CLI::App& app) {
   cmd->add_option("--chains", a->chains, "chains sampled per state (default 16)")->check(CLI::PositiveNumber);
   cmd->add_option("--seed", a->seed, "sampler and reset seed");
   cmd->add_option("--csv", a->csv, "also write every chain's V_0..V_K to this CSV");
-  cmd->callback([a] {
-    PolicyModel m;
-    std::string err;
-    if (!checkpoint::read_file(a->checkpoint, &m, &err)) throw std::runtime_error(err);
-    if (!m.critics || !m.critics->inner_value || m.critics->q_heads.empty() || !m.critics->value)
-      throw std::runtime_error(a->checkpoint + ": no DIA critics (V, Q heads, V_k) to probe");
-    auto policy = Policy::create(m, &err);
-    if (!policy) throw std::runtime_error(err);
-    const int K = policy->ft_denoising_steps(), A = policy->action_size(), O = policy->obs_size();
-    const int act = policy->act_steps(), Da = policy->action_dim();
-    auto vk = nn::DiffusionMlp<float>::from_weights(*m.critics->inner_value, A, O, nn::InputOrder::kInnerValue);
-    auto value = nn::Mlp<float>::from_weights(*m.critics->value);
-    std::vector<nn::Mlp<float>> q;
-    for (const auto& h : m.critics->q_heads) q.push_back(nn::Mlp<float>::from_weights(h));
-    const auto states = parse_list(a->states);
-    int last = 0;
-    for (int t : states) last = std::max(last, t);
-
-    models::VecEnv venv(a->task, 1, 1);
-    std::vector<float> obs = venv.reset_all(a->seed);
-    SessionOptions so;
-    so.seed = a->seed;
-    so.deterministic = false;
-    so.max_batch = a->chains;
-    Session sess(*policy, so);
-    std::FILE* csv = a->csv.empty() ? nullptr : std::fopen(a->csv.c_str(), "w");
-    if (csv) {
-      std::fprintf(csv, "t,chain");
-      for (int k = 0; k <= K; ++k) std::fprintf(csv, ",V_%d", k);
-      std::fprintf(csv, "\n");
-    }
-    std::printf("%4s %10s %10s %10s %10s\n", "t", "V(s)", "V_0", "V_K", "V_K-V_0");
-    std::vector<float> acts(static_cast<size_t>(a->chains) * A), chain(static_cast<size_t>(a->chains) * (K + 1) * A);
-    models::ChunkResults cr;
-    for (int t = 0; t <= last; ++t) {
-      const bool probe = std::find(states.begin(), states.end(), t) != states.end();
-      const int n = probe ? a->chains : 1;
-      std::vector<float> obs_rep(static_cast<size_t>(n) * O);
-      for (int i = 0; i < n; ++i) std::copy(obs.begin(), obs.begin() + O, obs_rep.begin() + static_cast<size_t>(i) * O);
-      if (sess.act_batch(n, obs_rep.data(), acts.data(), chain.data()) != Status::kOk)
-        throw std::runtime_error("probe: act_batch failed");
-      if (probe) {
-        std::vector<float> on(static_cast<size_t>(n) * O);
-        policy->normalize_obs(n, obs_rep.data(), on.data());
-        MatF vo(O, n * K), vx(A, n * K), qx(O + A, n);
-        std::vector<int> kk(static_cast<size_t>(n) * K);
-        for (int i = 0; i < n; ++i) {
-          for (int k = 0; k < K; ++k) {
-            const int c = i * K + k;
-            std::copy(on.begin() + static_cast<size_t>(i) * O, on.begin() + static_cast<size_t>(i + 1) * O, vo.col(c).data());
-            std::copy(chain.begin() + (static_cast<size_t>(i) * (K + 1) + k) * A,
-                      chain.begin() + (static_cast<size_t>(i) * (K + 1) + k + 1) * A, vx.col(c).data());
-            kk[c] = k;
-          }
-          std::copy(on.begin() + static_cast<size_t>(i) * O, on.begin() + static_cast<size_t>(i + 1) * O, qx.col(i).data());
-          std::copy(chain.begin() + (static_cast<size_t>(i) * (K + 1) + K) * A,
-                    chain.begin() + (static_cast<size_t>(i) * (K + 1) + K + 1) * A, qx.col(i).data() + O);
-        }
-        const MatF v = vk.forward(vx, kk, vo);
-        std::vector<double> qhat(n, 0.0);
-        for (auto& h : q) {
-          const MatF& y = h.forward(qx);
-          for (int i = 0; i < n; ++i) qhat[i] += y(0, i) / q.size();
-        }
-        const MatF vs = value.forward(vo.leftCols(1));
-        double v0 = 0, vK = 0;
-        for (int i = 0; i < n; ++i) {
-          v0 += v(0, i * K) / n;
-          vK += qhat[i] / n;
-          if (csv) {
-            std::fprintf(csv, "%d,%d", t, i);
-            for (int k = 0; k < K; ++k) std::fprintf(csv, ",%.6g", v(0, i * K + k));
-            std::fprintf(csv, ",%.6g\n", qhat[i]);
-          }
-        }
-        std::printf("%4d %+10.4f %+10.4f %+10.4f %+10.4f\n", t, vs(0, 0), v0, vK, vK - v0);
-      }
-      // Advance the episode with the first chain's chunk.
-      std::vector<float> exec(acts.begin(), acts.begin() + act * Da);
-      venv.step_chunks(exec.data(), exec.size(), act, cr);
-      obs = cr.obs;
-      if (cr.done[0]) break;
-    }
-    if (csv) std::fclose(csv);
-  });
+  cmd->add_option("--shared-latent", a->shared_latent,
+                  "decision t at which to draw chains from one shared latent (appendix: V_k reacts as the chain denoises)")
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--shared-chains", a->shared_chains, "chains drawn from the shared latent (default 400)")
+      ->check(CLI::Range(2, 100000));
+  cmd->add_option("--commit-dim", a->commit_dim, "action dimension whose chunk mean splits the groups (default 0, Avoid's x)");
+  cmd->callback([a] { run_probe(*a); });
 }
 
 }  // namespace dia::cli

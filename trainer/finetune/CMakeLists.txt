@@ -17,6 +17,8 @@ if(TARGET dia_trainer AND TARGET dia_models)
     evaluate.cpp
     run_state.cpp
     ppo_update.cpp
+    q_update.cpp
+    probe.cpp
     finetune.cpp
     run_finetune.cpp
   )

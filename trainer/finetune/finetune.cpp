@@ -23,6 +23,7 @@
 #include "trainer/finetune/logprob.h"
 #include "trainer/finetune/ppo_math.h"
 #include "trainer/finetune/ppo_update.h"
+#include "trainer/finetune/q_update.h"
 #include "trainer/finetune/reward_scaler.h"
 #include "trainer/finetune/run_state.h"
 #include "trainer/nn/ddpm_mean.h"
@@ -35,7 +36,10 @@ namespace dia::finetune {
 namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
-constexpr uint64_t kStateMagic = 0x3154465f414944ull;  // "DIA_FT1"
+// Trainer state format. DIA_FT2 appends the VecEnv state (docs/FINETUNE.md, "Determinism
+// and exact resume"); DIA_FT1 files (no env state) are refused with a clear message.
+constexpr uint64_t kStateMagic = 0x3254465f414944ull;    // "DIA_FT2"
+constexpr uint64_t kStateMagicV1 = 0x3154465f414944ull;  // "DIA_FT1"
 
 using Clock = std::chrono::steady_clock;
 double seconds_since(Clock::time_point t0) {
@@ -59,11 +63,6 @@ std::string fmt(double v) {
   return buf;
 }
 std::string jnum(double v) { return std::isfinite(v) ? fmt(v) : "null"; }
-
-void shuffle(std::vector<int>& v, PhiloxStream& rng) {  // Fisher-Yates, as np.random.shuffle
-  for (int i = static_cast<int>(v.size()) - 1; i > 0; --i)
-    std::swap(v[i], v[rng.below(static_cast<uint32_t>(i + 1))]);
-}
 
 bool finite(double x) { return std::isfinite(x); }
 
@@ -148,6 +147,9 @@ struct Finetuner::Impl {
   std::optional<EvalResult> final_eval;
   std::unique_ptr<models::VecEnv> venv;
   std::vector<float> carry_obs_raw;  // env obs carried across iterations (no reset_at_iteration)
+  // Which envs auto-reset on the previous iteration's last step: their episodes start this
+  // iteration (DPPO: firsts_trajs[0] = done_venv when it does not reset).
+  std::vector<uint8_t> carry_done;
   bool envs_started = false;
 
   // Shapes.
@@ -287,6 +289,7 @@ RolloutBuffer Finetuner::Impl::rollout(IterationMetrics& m) {
     envs_started = true;
   } else {
     obs_raw = carry_obs_raw;
+    first_now = carry_done;
   }
   // Episode bookkeeping: only episodes that start and end inside this iteration count
   // (DPPO's firsts_trajs logic).
@@ -350,6 +353,7 @@ RolloutBuffer Finetuner::Impl::rollout(IterationMetrics& m) {
   }
   session_counter = sess.counter();
   carry_obs_raw = obs_raw;
+  carry_done = first_now;
   buf.last_obs.resize(static_cast<size_t>(N) * O);
   policy->normalize_obs(N, obs_raw.data(), buf.last_obs.data());
   m.env_steps = env_steps;
@@ -462,7 +466,6 @@ IterationMetrics Finetuner::Impl::iterate() {
 
   std::vector<float> adv;          // [B x K]: what each (decision, step) sample carries
   std::vector<float> qhat;         // [B] Qhat(s_t, a_t), pre-update
-  std::vector<float> q_targets;    // [B] TD targets y_t
   std::vector<float> vk_targets;   // V_k regression targets, [B x P] with P positions
   int vk_positions = K;
   MatF vk_obs, vk_x;
@@ -474,16 +477,6 @@ IterationMetrics Finetuner::Impl::iterate() {
     actions_norm.resize(static_cast<size_t>(B) * A);
     for (int b = 0; b < B; ++b) std::copy(buf.chain(b, K), buf.chain(b, K) + A, actions_norm.begin() + static_cast<size_t>(b) * A);
     qhat = critics->q_of(buf.obs.data(), actions_norm.data(), B, false);
-    // SPEC 6.1 TD targets from the target heads, the action the rollout took next; at the
-    // iteration's end bootstrap with the outer V.
-    const auto qnext = critics->q_of(buf.obs.data(), actions_norm.data(), B, true);
-    q_targets.resize(B);
-    for (int t = 0; t < T; ++t)
-      for (int e = 0; e < N; ++e) {
-        const int b = t * N + e;
-        const double next = (t == T - 1) ? gin.last_values[e] : qnext[b + N];
-        q_targets[b] = static_cast<float>(rewards[b] + cfg.gamma * (buf.dones[b] ? 0.0 : 1.0) * next);
-      }
     // V_k at every chain position (k = 0..K-1), plus position K for the gae_return and
     // flat ablations where V_K is the network too.
     vk_positions = (cfg.inner_target == InnerTarget::kGaeReturn && !cfg.flat_gae) ? K + 1 : K;
@@ -547,7 +540,7 @@ IterationMetrics Finetuner::Impl::iterate() {
   int steps = 0;
   bool stop = false;
   for (int epoch = 0; epoch < cfg.update_epochs && !stop; ++epoch) {
-    shuffle(inds, ppo_rng);
+    shuffle_indices(inds, ppo_rng);
     for (int mb = 0; mb < num_batch; ++mb) {
       const int* idx = inds.data() + static_cast<size_t>(mb) * M;
       build_step_batch(buf, idx, M, X, XN, OBS, tcol);
@@ -605,42 +598,24 @@ IterationMetrics Finetuner::Impl::iterate() {
   m.explained_variance = explained_variance(gin.values, outer.returns);
   m.t_update = seconds_since(t0);
 
-  // 4. DIA critics: Q heads on the TD targets, then the target copy; V_k on its targets.
+  // 4. DIA critics: the Q heads on their TD targets (trainer/finetune/q_update.h), then V_k.
   t0 = Clock::now();
   if (critics->has_dia) {
-    const int in = O + A;
-    MatF Qx(in, M);
-    double ql = 0;
-    int qn = 0;
-    for (int epoch = 0; epoch < cfg.q_update_epochs; ++epoch) {
-      shuffle(inds, q_rng);
-      for (int mb = 0; mb < num_batch; ++mb) {
-        const int* idx = inds.data() + static_cast<size_t>(mb) * M;
-        for (int i = 0; i < M; ++i) {
-          std::copy(buf.obs.data() + static_cast<size_t>(idx[i]) * O, buf.obs.data() + static_cast<size_t>(idx[i] + 1) * O, Qx.col(i).data());
-          std::copy(actions_norm.data() + static_cast<size_t>(idx[i]) * A, actions_norm.data() + static_cast<size_t>(idx[i] + 1) * A, Qx.col(i).data() + O);
-        }
-        for (size_t h = 0; h < critics->q.size(); ++h) {
-          const MatF& q = critics->q[h].forward(Qx);
-          MatF dq(1, M);
-          double l = 0;
-          for (int i = 0; i < M; ++i) {
-            const double diff = q(0, i) - q_targets[idx[i]];
-            l += diff * diff;
-            dq(0, i) = static_cast<float>(2.0 * diff / M);
-          }
-          l /= M;
-          if (!finite(l)) throw NonFiniteError("non-finite Q loss at iteration " + std::to_string(itr));
-          critics->q[h].zero_grad();
-          critics->q[h].backward(dq);
-          critics->q_opt[h].step();
-          ql += l;
-          ++qn;
-        }
-      }
-    }
-    critics->update_q_targets(cfg.q_tau);
-    m.q_loss = ql / qn;
+    TdData td;
+    td.n_steps = T;
+    td.n_envs = N;
+    td.obs = buf.obs.data();
+    td.actions = actions_norm.data();
+    td.rewards = rewards.data();
+    td.dones = buf.dones.data();
+    td.last_values = gin.last_values.data();
+    td.gamma = cfg.gamma;
+    QUpdateOptions qo;
+    qo.epochs = cfg.q_update_epochs;
+    qo.minibatch = M;
+    qo.target_update = cfg.q_target_update;
+    qo.tau = cfg.q_tau;
+    m.q_loss = update_q_ensemble(*critics, td, qo, inds, q_rng, itr);
     // V_k: loss = mean over decisions of sum over positions of (V_k - target)^2 (SPEC 6.2).
     const int P = vk_positions;
     MatF vx(A, static_cast<Eigen::Index>(M) * P), vo(O, static_cast<Eigen::Index>(M) * P);
@@ -648,7 +623,7 @@ IterationMetrics Finetuner::Impl::iterate() {
     double vkl = 0;
     int vkn = 0;
     for (int epoch = 0; epoch < cfg.vk_update_epochs; ++epoch) {
-      shuffle(inds, vk_rng);
+      shuffle_indices(inds, vk_rng);
       for (int mb = 0; mb < num_batch; ++mb) {
         const int* idx = inds.data() + static_cast<size_t>(mb) * M;
         for (int i = 0; i < M; ++i)
@@ -715,11 +690,16 @@ std::vector<uint8_t> Finetuner::Impl::state_bytes() const {
   w.sched(critic_sched.state());
   w.u64(envs_started ? 1 : 0);
   w.f32s(carry_obs_raw);
+  w.f32s(std::vector<float>(carry_done.begin(), carry_done.end()));
   w.u64(rows.size());
   for (const auto& r : rows) {
     w.str(r.csv_row());
     w.str(r.json());
   }
+  // The environments (every env's simulation and task state, the VecEnv's seed and episode
+  // indices): without reset_at_iteration the next iteration continues these episodes.
+  const std::vector<uint8_t> env_state = venv->save_state();
+  w.str(std::string(env_state.begin(), env_state.end()));
   return w.bytes();
 }
 
@@ -786,7 +766,11 @@ std::unique_ptr<Finetuner> Finetuner::resume(const std::string& run_dir) {
 
 void Finetuner::Impl::load_state(const std::vector<uint8_t>& bytes) {
   ByteReader r(bytes);
-  if (r.u64() != kStateMagic) throw std::runtime_error("trainer state: bad magic");
+  const uint64_t magic = r.u64();
+  if (magic == kStateMagicV1)
+    throw std::runtime_error("trainer state: format DIA_FT1 (written by an older dia, without the "
+                             "environments' state) cannot be resumed by this version; restart the run");
+  if (magic != kStateMagic) throw std::runtime_error("trainer state: bad magic (not a DIA_FT2 state file)");
   itr = static_cast<int>(r.i64());
   env_steps = r.i64();
   session_counter = r.u64();
@@ -810,11 +794,11 @@ void Finetuner::Impl::load_state(const std::vector<uint8_t>& bytes) {
   critic_sched.set_state(r.sched());
   envs_started = r.u64() != 0;
   carry_obs_raw = r.f32s();
-  if (!cfg.reset_at_iteration && envs_started) {
-    // The env's internal state is not part of the trainer state: without
-    // reset_at_iteration a resumed run restarts its episodes (docs/FINETUNE.md).
-    envs_started = false;
-  }
+  const std::vector<float> done_f = r.f32s();
+  carry_done.assign(done_f.begin(), done_f.end());
+  if (envs_started && (carry_done.size() != static_cast<size_t>(cfg.n_envs) ||
+                       carry_obs_raw.size() != static_cast<size_t>(cfg.n_envs) * venv->obs_dim()))
+    throw std::runtime_error("trainer state: carried env observations do not match env.n_envs");
   const uint64_t n = r.u64();
   rows.clear();
   // Rows come back as text; only what later code needs (plots, progress) is re-parsed.
@@ -842,6 +826,18 @@ void Finetuner::Impl::load_state(const std::vector<uint8_t>& bytes) {
                     &m.t_critics, &m.t_eval, &m.t_total};
     for (double* f : f3) *f = v[j++];
     rows.push_back(m);
+  }
+  // The environments, restored into this run's fresh VecEnv (same task, env count and
+  // episode length, from config.yaml). With reset_at_iteration the next rollout resets
+  // them anyway; without it, its episodes continue exactly where the saved run was.
+  const std::string env_state = r.str();
+  if (!r.at_end()) throw std::runtime_error("trainer state: trailing bytes");
+  if (envs_started) {
+    try {
+      venv->restore_state(reinterpret_cast<const uint8_t*>(env_state.data()), env_state.size());
+    } catch (const std::invalid_argument& e) {
+      throw std::runtime_error(std::string("trainer state: ") + e.what());
+    }
   }
 }
 

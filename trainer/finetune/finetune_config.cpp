@@ -127,6 +127,8 @@ FinetuneConfig load_finetune_config(config::Config& c) {
   f.q_weight_decay = c.get_double("dia.q_weight_decay", 0, Range::at_least(0));
   f.q_heads = static_cast<int>(c.get_int("dia.q_heads", 2, Range::closed(1, 64)));
   f.q_tau = c.get_double("dia.q_tau", 1.0, Range::closed(0, 1));
+  f.q_target_update = c.get_string("dia.q_target_update", "iteration", {"iteration", "step"}) == "iteration"
+                          ? QTargetUpdate::kIteration : QTargetUpdate::kStep;
   f.q_update_epochs = static_cast<int>(c.get_int("dia.q_update_epochs", f.update_epochs, Range::at_least(1)));
   f.q_network = read_network(c, "dia.q_network", f.critic, false);
   f.vk_lr = c.get_double("dia.vk_lr", 1e-3, Range::at_least(0));

@@ -18,6 +18,7 @@ namespace dia::finetune {
 enum class Method { kDppo, kDia };
 enum class InnerTarget { kQ, kGaeReturn };      // dia.inner_target: q | gae_return
 enum class InnerDeltas { kTd, kGaussian };      // dia.inner_deltas: td | gaussian
+enum class QTargetUpdate { kIteration, kStep }; // dia.q_target_update (trainer/finetune/q_update.h)
 
 struct LrSchedule {  // train.*_lr_scheduler (DPPO's CosineAnnealingWarmupRestarts)
   int64_t first_cycle_steps = 100;
@@ -86,6 +87,7 @@ struct FinetuneConfig {
   double q_lr = 3e-4, q_weight_decay = 0;
   int q_heads = 2;
   double q_tau = 1.0;
+  QTargetUpdate q_target_update = QTargetUpdate::kIteration;  // SPEC 6.1: tau once per iteration
   int q_update_epochs = 10;
   nn::NetworkConfig q_network{{256, 256, 256}, 16, Activation::kMish, true};
   double vk_lr = 1e-3, vk_weight_decay = 0;

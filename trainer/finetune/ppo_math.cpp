@@ -7,6 +7,11 @@
 
 namespace dia::finetune {
 
+void shuffle_indices(std::vector<int>& v, PhiloxStream& rng) {
+  for (int i = static_cast<int>(v.size()) - 1; i > 0; --i)
+    std::swap(v[i], v[rng.below(static_cast<uint32_t>(i + 1))]);
+}
+
 std::vector<float> denoising_discount(int k_ft, double gamma_denoising) {
   std::vector<float> d(k_ft);
   for (int j = 0; j < k_ft; ++j) d[j] = static_cast<float>(std::pow(gamma_denoising, k_ft - 1 - j));

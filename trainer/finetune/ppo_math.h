@@ -5,7 +5,13 @@
 
 #include <vector>
 
+#include "runtime/rng.h"
+
 namespace dia::finetune {
+
+// Fisher-Yates over the existing order of v, as np.random.shuffle: the result depends on
+// v's order on entry, so minibatch sequences are reproducible only with the same history.
+void shuffle_indices(std::vector<int>& v, PhiloxStream& rng);
 
 // SPEC 5.2: gamma_denoising^(K_ft - 1 - j), j = 0..K_ft-1; the earliest step is
 // attenuated most (DPPO: [gamma**i for i in reversed(range(K_ft))]).
