@@ -110,6 +110,23 @@ std::vector<uint8_t> Reader::bytes() {
   return b;
 }
 
+bool Reader::flag(const char* what) {
+  const uint64_t v = u64();
+  if (v > 1) fail(std::string("bad ") + what + " flag");
+  return v != 0;
+}
+
+Reader::EpisodeHeader Reader::episode_header(int64_t max_steps) {
+  const int64_t saved = i64();
+  if (saved != max_steps)
+    fail("the state's episode length is " + std::to_string(saved) + ", this env's " + std::to_string(max_steps));
+  EpisodeHeader h;
+  h.started = flag("started");
+  h.done = flag("done");
+  if (h.done && !h.started) fail("done without started");
+  return h;
+}
+
 void Reader::expect_end() {
   if (pos_ != end_) fail(std::to_string(end_ - pos_) + " unexpected trailing bytes");
 }

@@ -48,6 +48,14 @@ class Reader {
   // Reads a count-prefixed array that must hold exactly `n` values.
   std::vector<double> f64s(std::size_t n, const char* field);
   std::vector<uint8_t> bytes();
+  // A 0/1 field; anything else fails naming `what`.
+  bool flag(const char* what);
+  // The common header of a task's state: its episode length (must equal `max_steps`), then
+  // the started and done flags (done implies started).
+  struct EpisodeHeader {
+    bool started = false, done = false;
+  };
+  EpisodeHeader episode_header(int64_t max_steps);
   // Throws unless every payload byte was read.
   void expect_end();
   [[noreturn]] void fail(const std::string& msg) const;

@@ -2,12 +2,20 @@
 """Writes docs/RESULTS.md (stdout) from a bench/finetune/run_results.sh output directory.
 
 Usage: make_results.py OUT ITERS LABEL SEED [SEED ...]
+Environment: VARIANTS="name=KEY=VALUE[,KEY=VALUE];..." as run_results.sh takes it: extra DIA
+runs OUT/<name>_s<seed> shown next to DPPO and DIA.
 Every figure printed here is read from the run files; nothing is typed in by hand.
 """
 import csv, json, math, os, shutil, subprocess, sys
 
 out, iters, label, seeds = sys.argv[1], int(sys.argv[2]), sys.argv[3], sys.argv[4:]
 methods = ["dppo", "dia"]
+label_of = {"dppo": "DPPO", "dia": "DIA"}
+for v in filter(None, os.environ.get("VARIANTS", "").split(";")):
+    name, overrides = v.split("=", 1)
+    methods.append(name)
+    label_of[name] = f"DIA, {overrides.replace(',', ' ')}"
+core = ["dppo", "dia"]  # the timing pass and the wall-time comparison are about these two
 
 
 def mean_sd(xs):
@@ -40,13 +48,14 @@ with open(curve, "w") as f:
         vals = []
         for m in methods:
             vals.append(mean_sd([fnum(r[i], "train_return") for r in per[m]])[0])
-        f.write(f"{i} {vals[0]} {vals[1]}\n")
+        f.write(f"{i} " + " ".join(str(v) for v in vals) + "\n")
 png = os.path.join(out, "learning_curves.png")
+more_curves = "".join(f"'' using 1:{j + 2} with lines lw 2 title '{label_of[m]}', " for j, m in enumerate(methods) if j > 0)
 gp = f"""set terminal pngcairo size 900,500
 set output '{png}'
 set title 'Avoid M1: train return (exploring sampler), mean over {len(seeds)} seed(s)'
 set xlabel 'iteration'; set ylabel 'episode return'; set grid; set key bottom right
-plot '{curve}' using 1:2 with lines lw 2 title 'DPPO', '' using 1:3 with lines lw 2 title 'DIA', {bc['mean_return']} with lines dt 2 title 'BC (deterministic eval)'
+plot '{curve}' using 1:2 with lines lw 2 title 'DPPO', {more_curves}{bc['mean_return']} with lines dt 2 title 'BC (deterministic eval)'
 """
 subprocess.run(["gnuplot"], input=gp.encode(), check=False)
 
@@ -92,7 +101,7 @@ for m in methods:
     r = mean_sd([e["mean_return"] for e in final[m]])
     s = mean_sd([e["success_rate"] for e in final[m]])
     per_seed = ", ".join(f"{e['mean_return']:.2f}" for e in final[m])
-    print(f"| {m.upper()} | {r[0]:.2f} ± {r[1]:.2f} | {s[0]:.2f} ± {s[1]:.2f} | {per_seed} |")
+    print(f"| {label_of[m]} | {r[0]:.2f} ± {r[1]:.2f} | {s[0]:.2f} ± {s[1]:.2f} | {per_seed} |")
 print()
 d, p = wall["dia"], wall["dppo"]
 print("## Wall time per iteration (evaluation excluded)\n")
@@ -101,14 +110,14 @@ print("|---|---|---|---|---|---|")
 for m in methods:
     w = wall[m]
     sp = split[m]
-    print(f"| {m.upper()} | {w[0]:.2f} ± {w[1]:.2f} | {sp['t_rollout']:.2f} | {sp['t_advantage']:.2f} | "
+    print(f"| {label_of[m]} | {w[0]:.2f} ± {w[1]:.2f} | {sp['t_rollout']:.2f} | {sp['t_advantage']:.2f} | "
           f"{sp['t_update']:.2f} | {sp['t_critics']:.2f} |")
 print(f"\nDIA / DPPO over the training runs above: {d[0] / p[0]:.3f}. The paper reports 1.02-1.05 on a GPU.")
-print("These runs shared a 2-core machine with other engineers' builds and tests, so their")
-print("per-iteration times are dominated by load. The timing pass below tries to control for that.\n")
+print("The study runs one after another on a shared 2-core machine; other jobs ran during some of")
+print("them, so these per-iteration times include load. The timing pass below tries to control for that.\n")
 # Timing pass (ABAB, 4 iterations each, iterations 1-3 used).
 tp = {}
-for m in methods:
+for m in core:
     ts = []
     for rnd in (1, 2):
         path = os.path.join(out, f"timing_{m}_r{rnd}", "metrics.csv")
@@ -122,12 +131,11 @@ if tp["dppo"][2] and tp["dia"][2]:
     print("same BC policy and seed; the iterations after the critic warm-up:\n")
     print("| method | s/iteration (mean ± sd) | iterations |")
     print("|---|---|---|")
-    for m in methods:
-        print(f"| {m.upper()} | {tp[m][0]:.2f} ± {tp[m][1]:.2f} | {tp[m][2]} |")
-    # The actor+V update is the same work in both methods; its time shows the machine load.
+    for m in core:
+        print(f"| {label_of[m]} | {tp[m][0]:.2f} ± {tp[m][1]:.2f} | {tp[m][2]} |")
     upd = {}
     extra = []
-    for m in methods:
+    for m in core:
         u = []
         for rnd in (1, 2):
             path = os.path.join(out, f"timing_{m}_r{rnd}", "metrics.csv")
@@ -138,9 +146,15 @@ if tp["dppo"][2] and tp["dia"][2]:
                         if m == "dia":
                             extra.append(fnum(r, "t_critics") / (fnum(r, "t_total") - fnum(r, "t_critics")))
         upd[m] = mean_sd(u)[0]
-    print(f"\nDIA / DPPO (timing pass): {tp['dia'][0] / tp['dppo'][0]:.3f}. **Not a measure of DIA's cost.** The actor+V")
-    print(f"update is the same work in both methods, yet it took {upd['dppo']:.2f} s per iteration in the DPPO runs and")
-    print(f"{upd['dia']:.2f} s in the DIA runs: the machine's load changed between runs.")
+    # The actor+V update is identical work in both methods: if its time differs by more than
+    # 15% between them, the load changed and the ratio says nothing about DIA's cost.
+    load_changed = abs(upd["dia"] / upd["dppo"] - 1) > 0.15
+    print(f"\nDIA / DPPO (timing pass): {tp['dia'][0] / tp['dppo'][0]:.3f}. The actor+V update, the same work in")
+    print(f"both methods, took {upd['dppo']:.2f} s per iteration in the DPPO runs and {upd['dia']:.2f} s in the DIA runs", end="")
+    if load_changed:
+        print(":\n**the machine's load changed between runs, so this ratio is not a measure of DIA's cost.**")
+    else:
+        print(" (within 15%),\nso the load was comparable and the ratio does measure DIA's cost on this machine.")
     em = mean_sd(extra)
     print(f"Measured inside the DIA iterations themselves, the Q-ensemble and V_k updates add")
     print(f"**{100 * em[0]:.0f}% ± {100 * em[1]:.0f}%** to the rest of the iteration (t_critics / (t_total - t_critics)).")
@@ -152,7 +166,7 @@ print("## End-effector paths (deterministic, 50 episodes)\n")
 print(f"BC: ![BC paths]({publish(os.path.join(out, 'paths_bc.png'), 'paths_bc.png')})\n")
 for m in methods:
     img = publish(os.path.join(out, f"{m}_s{seeds[0]}", "paths.png"), f"paths_{m}_s{seeds[0]}.png")
-    print(f"{m.upper()} seed {seeds[0]}: ![{m} paths]({img})\n")
+    print(f"{label_of[m]} seed {seeds[0]}: ![{m} paths]({img})\n")
 print("## Reading\n")
 dm = mean_sd([e["mean_return"] for e in final["dia"]])[0]
 pm = mean_sd([e["mean_return"] for e in final["dppo"]])[0]
@@ -164,14 +178,16 @@ for m in methods:
         tr = [fnum(r, "train_return") for r in rows(m, sd)]
         peak.append((max(tr), tr.index(max(tr)), tr[-1]))
     desc = "; ".join(f"seed {sd}: peak {p[0]:.1f} at iteration {p[1]}, last {p[2]:.1f}" for sd, p in zip(seeds, peak))
-    print(f"\n{m.upper()} train return (exploring sampler): {desc}.")
-print("\nThe DIA runs follow DPPO for the first iterations and then fall back on some seeds, while")
-print("every DPPO run climbs steadily. This is one reduced run of the paper's protocol, on dia's own")
-print("MuJoCo Avoid with a briefly pre-trained BC policy. It does not reproduce the paper's Avoid")
-print("gain (paper: DPPO 94.5, DIA 99.4 after 51 iterations).")
-print("docs/FINETUNE.md (\"The demo config\") isolates the cause on the small demo setup. With Gaussian")
-print("deltas at the same scale (the paper's control) DIA matches DPPO; with the V_k-derived deltas")
-print("it does not, for either sign of alpha. The V_k-based inner advantage itself is what hurts here.")
+    print(f"\n{label_of[m]} train return (exploring sampler): {desc}.")
+print("\nThis is dia's own MuJoCo Avoid with a BC policy pre-trained for far fewer epochs than DPPO's,")
+print("so the absolute numbers are not the paper's (paper, Avoid after 51 iterations: DPPO 94.5, DIA 99.4).")
+print("The comparison between the two methods is like for like: the same BC policy, seeds, configuration")
+print("and code path (`FinetuneLoop.AlphaZeroIsDppo`).")
+if dm <= pm:
+    print("DIA does not reproduce the paper's gain here. docs/FINETUNE.md (\"Open question\") shows the")
+    print("same on the small demo setup over 5 seeds. With Gaussian deltas at the same scale (the paper's")
+    print("control) DIA matches DPPO; with the V_k-derived deltas it does not. Per-step Q targets")
+    print("(`dia.q_target_update: step`) narrow the gap without closing it.")
 if len(seeds) < 3:
     print("With fewer than 3 seeds this is no evidence either way; the spread between seeds on this")
     print("task is of the same order as the gap.")

@@ -160,19 +160,7 @@ std::vector<uint8_t> AvoidEnv::save_state() const {
 
 void AvoidEnv::restore_state(const uint8_t* data, std::size_t size) {
   state::Reader r(data, size, state::kEnvMagic, name_, "avoid: restore_state");
-  const int64_t max_steps = r.i64();
-  if (max_steps != max_steps_) {
-    r.fail("the state's episode length is " + std::to_string(max_steps) + ", this env's " +
-           std::to_string(max_steps_));
-  }
-  auto flag = [&](const char* what) {
-    const uint64_t v = r.u64();
-    if (v > 1) r.fail(std::string("bad ") + what + " flag");
-    return v != 0;
-  };
-  const bool started = flag("started");
-  const bool done = flag("done");
-  if (done && !started) r.fail("done without started");
+  const auto [started, done] = r.episode_header(max_steps_);
   const state::MjState mj = state::read_mj_state(r, model_.get());
   std::array<double, 2> desired{};
   for (auto& v : desired) {
@@ -180,9 +168,9 @@ void AvoidEnv::restore_state(const uint8_t* data, std::size_t size) {
     if (!std::isfinite(v)) r.fail("desired position is not finite");
   }
   StepInfo info;
-  info.success = flag("success");
-  info.collision = flag("collision");
-  info.collided = flag("collided");
+  info.success = r.flag("success");
+  info.collision = r.flag("collision");
+  info.collided = r.flag("collided");
   for (int row = 0; row < 3; ++row) {
     const int64_t m = r.i64();
     // Row 0 latches 0/1, row 1 2..4, row 2 5..8 (mode_of).

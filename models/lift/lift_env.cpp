@@ -266,19 +266,7 @@ std::vector<uint8_t> LiftEnv::save_state() const {
 
 void LiftEnv::restore_state(const uint8_t* data, std::size_t size) {
   state::Reader r(data, size, state::kEnvMagic, name_, "lift: restore_state");
-  const int64_t max_steps = r.i64();
-  if (max_steps != max_steps_) {
-    r.fail("the state's episode length is " + std::to_string(max_steps) + ", this env's " +
-           std::to_string(max_steps_));
-  }
-  auto flag = [&](const char* what) {
-    const uint64_t v = r.u64();
-    if (v > 1) r.fail(std::string("bad ") + what + " flag");
-    return v != 0;
-  };
-  const bool started = flag("started");
-  const bool done = flag("done");
-  if (done && !started) r.fail("done without started");
+  const auto [started, done] = r.episode_header(max_steps_);
   const int64_t elapsed = r.i64();
   if (elapsed < 0 || elapsed > max_steps_) r.fail("bad elapsed step count " + std::to_string(elapsed));
   auto positive = [&](double v, const char* what) {

@@ -1,6 +1,7 @@
 // `dia eval --checkpoint F --task T --episodes N [--deterministic]`: return, success rate
 // and time to first success of a checkpoint (trainer/finetune/evaluate.h); --paths-png
-// draws the Avoid end-effector paths.
+// draws the Avoid end-effector paths; for Avoid it also counts the episodes per latched mode
+// (row 1: which side of the first obstacle, as the paper's appendix counts per checkpoint).
 #include <cmath>
 #include <cstdio>
 #include <memory>
@@ -49,14 +50,32 @@ void add_eval_command(CLI::App& app) {
                 std::isnan(r.mean_time_to_first_success)
                     ? "n/a"
                     : (std::to_string(r.mean_time_to_first_success) + " env steps").c_str());
+    // Avoid: which way the episodes went (the paper's appendix counts row 1: left/right).
+    const auto counts = finetune::mode_counts(r);
+    std::string modes_line, modes_json;
+    for (int row = 0; row < 3; ++row) {
+      std::string line, js;
+      for (int k = 0; k < 9; ++k) {
+        if (!counts[row][k]) continue;
+        line += " mode " + std::to_string(k) + (row == 0 ? (k == 0 ? " (left)" : " (right)") : "") + ": " +
+                std::to_string(counts[row][k]) + ",";
+        js += std::string(js.empty() ? "" : ", ") + "\"" + std::to_string(k) + "\": " + std::to_string(counts[row][k]);
+      }
+      if (line.empty()) continue;
+      line.pop_back();
+      modes_line += std::string(modes_line.empty() ? "" : " |") + " row " + std::to_string(row + 1) + ":" + line;
+      modes_json += std::string(modes_json.empty() ? "" : ", ") + "\"row" + std::to_string(row + 1) + "\": {" + js + "}";
+    }
+    if (!modes_line.empty()) std::printf("episodes per latched mode:%s\n", modes_line.c_str());
     if (!a->json.empty()) {
       FILE* f = std::fopen(a->json.c_str(), "w");
       if (!f) throw std::runtime_error("cannot write " + a->json);
       std::fprintf(f, "{\"episodes\": %d, \"mean_return\": %.9g, \"sd_return\": %.9g, \"success_rate\": %.9g, "
-                      "\"mean_time_to_first_success\": %s}\n",
+                      "\"mean_time_to_first_success\": %s, \"modes\": {%s}}\n",
                    r.episodes, r.mean_return, r.sd_return, r.success_rate,
                    std::isnan(r.mean_time_to_first_success) ? "null"
-                                                            : std::to_string(r.mean_time_to_first_success).c_str());
+                                                            : std::to_string(r.mean_time_to_first_success).c_str(),
+                   modes_json.c_str());
       std::fclose(f);
     }
     if (!a->paths_png.empty()) {

@@ -47,6 +47,7 @@ EvalResult evaluate_policy(const PolicyModel& model, const EvalOptions& opt) {
     std::vector<uint8_t> finished(n_envs, 0);
     std::vector<std::vector<float>> paths(n_envs);
     std::vector<uint8_t> collided(n_envs, 0);
+    std::vector<std::array<int8_t, 3>> modes(n_envs, {{-1, -1, -1}});
     for (int d = 0; d < max_decisions; ++d) {
       const char* msg = nullptr;
       if (sess.act_batch(n_envs, obs.data(), actions.data(), nullptr, &msg) != Status::kOk)
@@ -62,6 +63,7 @@ EvalResult evaluate_policy(const PolicyModel& model, const EvalOptions& opt) {
         best[e] = std::max(best[e], cr.reward[e] / act_steps);  // DPPO: best chunk reward / act_steps
         for (const auto& info : cr.infos[e]) {
           if (info.success && first[e] < 0) first[e] = info.elapsed_steps;
+          modes[e] = info.modes;  // latched: the last step's are the episode's
           if (opt.record_paths) {
             paths[e].push_back(info.eef_x);
             paths[e].push_back(info.eef_y);
@@ -79,6 +81,7 @@ EvalResult evaluate_policy(const PolicyModel& model, const EvalOptions& opt) {
       r.returns.push_back(ret[e]);
       r.success.push_back(best[e] >= threshold ? 1 : 0);
       r.first_success_step.push_back(first[e]);
+      r.modes.push_back(modes[e]);
       if (opt.record_paths) {
         r.paths.push_back(std::move(paths[e]));
         r.collided.push_back(collided[e]);
@@ -91,7 +94,9 @@ EvalResult evaluate_policy(const PolicyModel& model, const EvalOptions& opt) {
   for (int i = 0; i < r.episodes; ++i) {
     s += r.returns[i];
     succ += r.success[i];
-    if (r.first_success_step[i] >= 0) {
+    // Only episodes that succeed by the DPPO criterion above, so that the time to first
+    // success and the success rate describe the same episodes.
+    if (r.success[i] && r.first_success_step[i] >= 0) {
       tfs += r.first_success_step[i];
       ++n_tfs;
     }
@@ -102,6 +107,14 @@ EvalResult evaluate_policy(const PolicyModel& model, const EvalOptions& opt) {
   r.success_rate = succ / r.episodes;
   r.mean_time_to_first_success = n_tfs ? tfs / n_tfs : std::numeric_limits<double>::quiet_NaN();
   return r;
+}
+
+std::array<std::array<int, 9>, 3> mode_counts(const EvalResult& r) {
+  std::array<std::array<int, 9>, 3> c{};
+  for (const auto& m : r.modes)
+    for (int row = 0; row < 3; ++row)
+      if (m[row] >= 0 && m[row] < 9) ++c[row][m[row]];
+  return c;
 }
 
 }  // namespace dia::finetune

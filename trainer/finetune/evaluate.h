@@ -3,6 +3,7 @@
 // controller (runtime Session), one episode per environment per round.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -27,15 +28,23 @@ struct EvalResult {
   int episodes = 0;
   double mean_return = 0, sd_return = 0;
   double success_rate = 0;
-  // Mean over successful episodes of the env step at which the task's success condition
-  // first held (NaN when no episode succeeded).
+  // Mean over successful episodes (the DPPO criterion of success_rate) of the env step at
+  // which the task's per-step success condition first held (NaN when none succeeded).
   double mean_time_to_first_success = 0;
   std::vector<double> returns;
   std::vector<uint8_t> success;
   std::vector<int> first_success_step;  // -1 = never
   std::vector<std::vector<float>> paths;  // per episode: x0, y0, x1, y1, ... (record_paths)
   std::vector<uint8_t> collided;          // per episode: any collision (record_paths)
+  // Per episode, the mode each row latched by its end (StepInfo::modes; -1 = never, and
+  // always -1 for tasks without modes). Avoid: row 1 is 0 = passed obstacle 1 on the left
+  // (x < 0.5), 1 = on the right; row 3's mode 5 is the rewarded goal.
+  std::vector<std::array<int8_t, 3>> modes;
 };
+
+// Episodes per latched mode of each row (modes 0..8, Avoid's numbering); all zero for
+// tasks without modes.
+std::array<std::array<int, 9>, 3> mode_counts(const EvalResult& r);
 
 EvalResult evaluate_policy(const PolicyModel& model, const EvalOptions& opt);
 
