@@ -172,3 +172,20 @@ TEST(FlatGae, RewardOnlyOnChainBoundaryAndLambdaOneTelescopes) {
   EXPECT_NEAR(r0.advantages[0], v[1] - v[0], 1e-6);
   EXPECT_NEAR(r0.advantages[2], 1.0f + v[3] - v[2], 1e-6);
 }
+
+TEST(InnerOuterCorrelation, SignAndScaleOfTheChainSum) {
+  // Per decision b, an inner advantage whose chain sum is 2 A_out + 3: correlation 1; its
+  // negation: -1; no spread: NaN.
+  const int B = 6, K = 3;
+  const std::vector<float> out = {0.5f, -1.f, 2.f, 0.f, 1.5f, -0.25f};
+  std::vector<float> in(B * K), neg(B * K), flat(B * K, 0.1f);
+  for (int b = 0; b < B; ++b)
+    for (int k = 0; k < K; ++k) {
+      in[b * K + k] = (2.f * out[b] + 3.f) / K;
+      neg[b * K + k] = -in[b * K + k];
+    }
+  EXPECT_NEAR(inner_outer_correlation(out, in), 1.0, 1e-6);
+  EXPECT_NEAR(inner_outer_correlation(out, neg), -1.0, 1e-6);
+  EXPECT_TRUE(std::isnan(inner_outer_correlation(out, flat)));
+  EXPECT_THROW(inner_outer_correlation(out, std::vector<float>(B * K + 1)), std::invalid_argument);
+}

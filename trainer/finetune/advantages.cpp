@@ -1,6 +1,7 @@
 #include "trainer/finetune/advantages.h"
 
 #include <cmath>
+#include <limits>
 #include <stdexcept>
 
 namespace dia::finetune {
@@ -86,6 +87,29 @@ double sample_sd(const std::vector<float>& x) {
   double ss = 0.0;
   for (float v : x) ss += (v - mean) * (v - mean);
   return std::sqrt(ss / static_cast<double>(x.size() - 1));
+}
+
+double inner_outer_correlation(const std::vector<float>& outer_adv, const std::vector<float>& inner_adv) {
+  const size_t B = outer_adv.size();
+  if (B < 2 || inner_adv.size() % B != 0) throw std::invalid_argument("inner_outer_correlation: sizes");
+  const size_t K = inner_adv.size() / B;
+  std::vector<double> in(B, 0.0);
+  double mi = 0, mo = 0;
+  for (size_t b = 0; b < B; ++b) {
+    for (size_t k = 0; k < K; ++k) in[b] += inner_adv[b * K + k];
+    mi += in[b];
+    mo += outer_adv[b];
+  }
+  mi /= B;
+  mo /= B;
+  double sio = 0, sii = 0, soo = 0;
+  for (size_t b = 0; b < B; ++b) {
+    sio += (in[b] - mi) * (outer_adv[b] - mo);
+    sii += (in[b] - mi) * (in[b] - mi);
+    soo += (outer_adv[b] - mo) * (outer_adv[b] - mo);
+  }
+  if (!(sii > 0) || !(soo > 0)) return std::numeric_limits<double>::quiet_NaN();
+  return sio / std::sqrt(sii * soo);
 }
 
 double scale_match(const std::vector<float>& outer_adv, const std::vector<float>& inner_adv) {

@@ -63,6 +63,13 @@ std::vector<float> inner_gae_gaussian(int n_decisions, int k_ft, double lambda_i
 // Standard deviation with the n-1 denominator (torch.std's default), in double.
 double sample_sd(const std::vector<float>& x);
 
+// Diagnostic (not in SPEC): the Pearson correlation over decisions between the inner
+// advantage summed along each chain, sum_k A_in[b, k], and the outer A_out[b]. With
+// lambda_in = 1 the sum is Qhat - V_0, an estimate of the same advantage as A_out, so a
+// value near 0 or below says the inner term does not agree with the realised returns.
+// NaN if either has no spread. inner_adv: [B x K_ft].
+double inner_outer_correlation(const std::vector<float>& outer_adv, const std::vector<float>& inner_adv);
+
 // SPEC 6.4: c_B = sd(A_out) / sd(A_in) over the whole iteration batch (all t; all t,k).
 // 0 when A_in has no spread (nothing to match; A_comb is then A_out). `scale_match: false`
 // callers use 1 instead.

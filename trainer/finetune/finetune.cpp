@@ -73,7 +73,7 @@ bool finite(double x) { return std::isfinite(x); }
 std::string IterationMetrics::csv_header() {
   return "itr,env_steps,train_return,train_success,train_time_to_success,train_episodes,"
          "eval_return,eval_success,approx_kl,clipfrac,ratio,pg_loss,v_loss,explained_variance,"
-         "adv_out_std,adv_in_std,c_b,q_loss,vk_loss,minibatches,actor_lr,critic_lr,t_rollout,"
+         "adv_out_std,adv_in_std,c_b,adv_in_out_corr,q_loss,vk_loss,minibatches,actor_lr,critic_lr,t_rollout,"
          "t_advantage,t_update,t_critics,t_eval,t_total";
 }
 std::string IterationMetrics::csv_row() const {
@@ -82,7 +82,8 @@ std::string IterationMetrics::csv_row() const {
     << fmt(train_time_to_success) << "," << train_episodes << "," << fmt(eval_return) << ","
     << fmt(eval_success) << "," << fmt(approx_kl) << "," << fmt(clipfrac) << "," << fmt(ratio) << ","
     << fmt(pg_loss) << "," << fmt(v_loss) << "," << fmt(explained_variance) << ","
-    << fmt(adv_out_std) << "," << fmt(adv_in_std) << "," << fmt(c_b) << "," << fmt(q_loss) << ","
+    << fmt(adv_out_std) << "," << fmt(adv_in_std) << "," << fmt(c_b) << "," << fmt(adv_in_out_corr) << ","
+    << fmt(q_loss) << ","
     << fmt(vk_loss) << "," << minibatches << "," << fmt(actor_lr) << "," << fmt(critic_lr) << ","
     << fmt(t_rollout) << "," << fmt(t_advantage) << "," << fmt(t_update) << "," << fmt(t_critics)
     << "," << fmt(t_eval) << "," << fmt(t_total);
@@ -97,7 +98,8 @@ std::string IterationMetrics::json_without_times() const {
     << ",\"approx_kl\":" << jnum(approx_kl) << ",\"clipfrac\":" << jnum(clipfrac)
     << ",\"ratio\":" << jnum(ratio) << ",\"pg_loss\":" << jnum(pg_loss) << ",\"v_loss\":" << jnum(v_loss)
     << ",\"explained_variance\":" << jnum(explained_variance) << ",\"adv_out_std\":" << jnum(adv_out_std)
-    << ",\"adv_in_std\":" << jnum(adv_in_std) << ",\"c_b\":" << jnum(c_b) << ",\"q_loss\":" << jnum(q_loss)
+    << ",\"adv_in_std\":" << jnum(adv_in_std) << ",\"c_b\":" << jnum(c_b)
+    << ",\"adv_in_out_corr\":" << jnum(adv_in_out_corr) << ",\"q_loss\":" << jnum(q_loss)
     << ",\"vk_loss\":" << jnum(vk_loss) << ",\"minibatches\":" << minibatches
     << ",\"actor_lr\":" << jnum(actor_lr) << ",\"critic_lr\":" << jnum(critic_lr);
   return s.str();
@@ -462,7 +464,7 @@ IterationMetrics Finetuner::Impl::iterate() {
   const auto outer = outer_gae(gin, cfg.gamma, cfg.gae_lambda,
                                cfg.bootstrap_truncated ? TruncationMode::kBootstrapTruncated : TruncationMode::kDppo);
   m.adv_out_std = sample_sd(outer.advantages);
-  m.adv_in_std = m.c_b = m.q_loss = m.vk_loss = kNaN;
+  m.adv_in_std = m.c_b = m.adv_in_out_corr = m.q_loss = m.vk_loss = kNaN;
 
   std::vector<float> adv;          // [B x K]: what each (decision, step) sample carries
   std::vector<float> qhat;         // [B] Qhat(s_t, a_t), pre-update
@@ -511,6 +513,7 @@ IterationMetrics Finetuner::Impl::iterate() {
       const double c = cfg.scale_match ? scale_match(outer.advantages, a_in) : 1.0;
       m.adv_in_std = sample_sd(a_in);
       m.c_b = c;
+      m.adv_in_out_corr = inner_outer_correlation(outer.advantages, a_in);
       adv = combine_advantages(outer.advantages, a_in, K, cfg.alpha, c);
       vk_targets.resize(static_cast<size_t>(B) * P);
       for (int b = 0; b < B; ++b)
@@ -810,7 +813,7 @@ void Finetuner::Impl::load_state(const std::vector<uint8_t>& bytes) {
     std::stringstream ss2(csv);
     std::string cell;
     while (std::getline(ss2, cell, ',')) v.push_back(cell == "NaN" ? kNaN : std::stod(cell));
-    if (v.size() < 28) throw std::runtime_error("trainer state: bad metrics row");
+    if (v.size() != 29) throw std::runtime_error("trainer state: bad metrics row");
     int j = 0;
     m.itr = static_cast<int>(v[j++]);
     m.env_steps = static_cast<long long>(v[j++]);
@@ -819,7 +822,7 @@ void Finetuner::Impl::load_state(const std::vector<uint8_t>& bytes) {
     m.train_episodes = static_cast<int>(v[j++]);
     double* f2[] = {&m.eval_return, &m.eval_success, &m.approx_kl, &m.clipfrac, &m.ratio, &m.pg_loss,
                     &m.v_loss, &m.explained_variance, &m.adv_out_std, &m.adv_in_std, &m.c_b,
-                    &m.q_loss, &m.vk_loss};
+                    &m.adv_in_out_corr, &m.q_loss, &m.vk_loss};
     for (double* f : f2) *f = v[j++];
     m.minibatches = static_cast<int>(v[j++]);
     double* f3[] = {&m.actor_lr, &m.critic_lr, &m.t_rollout, &m.t_advantage, &m.t_update,

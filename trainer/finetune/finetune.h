@@ -39,6 +39,7 @@ struct IterationMetrics {
   double approx_kl = 0, clipfrac = 0, ratio = 0;
   double pg_loss = 0, v_loss = 0, explained_variance = 0;
   double adv_out_std = 0, adv_in_std = 0, c_b = 0;
+  double adv_in_out_corr = 0;       // corr over decisions of sum_k A_in and A_out (diagnostic)
   double q_loss = 0, vk_loss = 0;
   int minibatches = 0;              // PPO minibatch steps taken (target-KL stop shows here)
   double actor_lr = 0, critic_lr = 0;
