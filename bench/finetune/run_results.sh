@@ -7,7 +7,10 @@
 #
 # Usage: bench/finetune/run_results.sh [BUILD_DIR]
 # Environment (defaults = the paper's configuration):
-#   SEEDS="42 43 44"  ITERS=51  BC_EPOCHS=100  OUT=runs/results  LABEL=""  EXTRA=""
+#   SEEDS="42 43 44"  ITERS=51  BC_EPOCHS=100  OUT=runs/results  LABEL=""  EXTRA=""  VARIANTS=""
+# VARIANTS adds DIA runs with config overrides next to DPPO and DIA, as "name=KEY=VALUE[,KEY=VALUE];...",
+# e.g. VARIANTS="dia_qstep=dia.q_target_update=step". Runs already in OUT are kept, so a
+# variant can be added to a finished study.
 # A reduced run (fewer iterations/seeds, or EXTRA overrides) must set LABEL, which is
 # printed at the top of RESULTS.md, e.g. LABEL="REDUCED: 1 seed, 12 iterations".
 set -euo pipefail
@@ -20,6 +23,8 @@ BC_EPOCHS=${BC_EPOCHS:-100}
 OUT=${OUT:-runs/results}
 LABEL=${LABEL:-}
 EXTRA=${EXTRA:-}
+VARIANTS=${VARIANTS:-}
+export VARIANTS  # make_results.py reads it too
 mkdir -p "$OUT"
 
 # 1. Demonstrations and the BC policy (one, shared by every method and seed, as in the paper).
@@ -47,6 +52,25 @@ for seed in $SEEDS; do
   done
 done
 
+# 2b. The DIA variants, same seeds, BC policy and evaluation.
+variant_names=()
+IFS=';' read -ra variant_list <<< "$VARIANTS"
+for v in "${variant_list[@]}"; do
+  [ -n "$v" ] || continue
+  name=${v%%=*}; overrides=${v#*=}
+  variant_names+=("$name")
+  for seed in $SEEDS; do
+    run="$OUT/${name}_s$seed"
+    if [ ! -f "$run/final_eval.json" ]; then
+      rm -rf "$run"
+      # shellcheck disable=SC2086
+      "$DIA" finetune --config configs/avoid_m1/ft_dia.yaml -q base_policy_path="$BC" logdir="$run" \
+        seed="$seed" train.n_train_itr="$ITERS" train.val_freq="$ITERS" train.save_model_freq="$ITERS" \
+        ${overrides//,/ } $EXTRA
+    fi
+  done
+done
+
 # 3. A timing pass: DPPO and DIA alternate (ABAB), 4 iterations each, nothing else of
 # ours running; iterations 1-3 (after the critic warm-up iteration) are compared.
 for round in 1 2; do
@@ -64,7 +88,7 @@ done
 "$DIA" eval --checkpoint "$BC" --task avoid --episodes 50 --deterministic --json "$OUT/bc_eval.json" \
   --paths-png "$OUT/paths_bc.png" > /dev/null
 for seed in $SEEDS; do
-  for method in dppo dia; do
+  for method in dppo dia "${variant_names[@]}"; do
     run="$OUT/${method}_s$seed"
     "$DIA" eval --checkpoint "$run/checkpoint/policy_$ITERS.dia" --task avoid --episodes 50 --deterministic \
       --json "$run/eval.json" --paths-png "$run/paths.png" > /dev/null

@@ -75,6 +75,7 @@ dia:                          # SPEC 6; ignored by method: dppo except as docume
   q_lr: 3e-4
   q_heads: 2
   q_tau: 1.0
+  q_target_update: iteration   # SPEC 6.1 (once per iteration); step: after every Q gradient step (docs/FINETUNE.md)
   q_update_epochs: 10
   q_network: {mlp_dims: [256, 256, 256], activation_type: Mish, residual_style: true}
   vk_lr: 1e-3

@@ -64,6 +64,7 @@ dia:
   q_lr: 3e-4
   q_heads: 2
   q_tau: 1.0
+  q_target_update: iteration   # SPEC 6.1 (once per iteration); step: after every Q gradient step (docs/FINETUNE.md)
   q_update_epochs: 5
   q_network: {mlp_dims: [64, 64, 64]}
   vk_lr: 1e-3

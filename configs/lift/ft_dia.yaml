@@ -2,7 +2,9 @@
 # Layout: DPPO's cfg/robomimic/finetune/lift/ft_ppo_diffusion_mlp.yaml; values from the paper's
 # table "Training hyperparameters" (Lift column: 200 iterations, N_warm 2, actor lr 1e-4,
 # minibatch 7500 decisions = DPPO's value, gamma 0.999, denoising discount 0.99, clip
-# 0.001..0.01 rate 3). One iteration is 50 envs x 300 decisions: hours per iteration on a CPU.
+# 0.001..0.01 rate 3). One iteration is 50 envs x 300 decisions (60,000 env steps). On the 2-core
+# development machine, shared with another run, one iteration took 190 s with DPPO and 281 s with DIA
+# (rollout 20-23 s, actor+V update 167-174 s, DIA's Q and V_k 77 s), so 200 iterations take 10-16 h.
 method: dia
 name: lift_ft_dia_ta4_td20_tdf10
 logdir: runs/lift/ft_dia
@@ -74,6 +76,7 @@ dia:
   q_lr: 3e-4
   q_heads: 2
   q_tau: 1.0
+  q_target_update: iteration   # SPEC 6.1 (once per iteration); step: after every Q gradient step (docs/FINETUNE.md)
   q_update_epochs: 10
   q_network: {mlp_dims: [256, 256, 256], activation_type: Mish, residual_style: true}
   vk_lr: 1e-3
