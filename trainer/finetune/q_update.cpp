@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <stdexcept>
 #include <string>
 
 #include "trainer/finetune/finetune.h"
@@ -15,8 +16,8 @@ float td_target(const TdData& d, int b, double next) {
   return static_cast<float>(d.rewards[b] + d.gamma * (d.dones[b] ? 0.0 : 1.0) * next);
 }
 
-// Per-step schedule: y_b for the decisions in idx[0..n): Qbar_target at the next decision of the same env,
-// V(s_T) after the last step, nothing after an episode end.
+// Per-step schedule: y_b for the decisions in idx[0..n): Qbar_target at the same env's next
+// decision, V(s_T) after the last step, nothing after an episode end.
 void td_targets(Critics& critics, const TdData& d, const int* idx, int n, std::vector<float>& y) {
   const int N = d.n_envs, T = d.n_steps, O = critics.obs_size, A = critics.x_dim;
   std::vector<float> next_obs(static_cast<size_t>(n) * O), next_act(static_cast<size_t>(n) * A);
@@ -41,6 +42,8 @@ double update_q_ensemble(Critics& critics, const TdData& d, const QUpdateOptions
                          std::vector<int>& inds, PhiloxStream& rng, int64_t itr) {
   const int B = d.n_steps * d.n_envs, O = critics.obs_size, A = critics.x_dim;
   const int M = std::min(opt.minibatch, B);
+  if (M < 1 || static_cast<int>(inds.size()) != B)
+    throw std::invalid_argument("update_q_ensemble: minibatch must be >= 1 and inds must hold every decision");
   const int num_batch = std::max(1, B / M);
   const bool per_step = opt.target_update == QTargetUpdate::kStep;
 
