@@ -31,8 +31,13 @@ else()
 endif()
 
 # Warnings as errors on our code only: an interface target every dia target links.
+# -ffp-contract=off: GCC otherwise fuses a*b+c into an FMA wherever it sees fit, also inside
+# Eigen's vector expressions, so results depended on inlining decisions and a change to one
+# file could move the last bits of another's arithmetic (and, RL being chaotic, a run's
+# final return). Without contraction every expression rounds as written; the hand kernels'
+# FMAs are explicit intrinsics and unaffected.
 add_library(dia_warnings INTERFACE)
-target_compile_options(dia_warnings INTERFACE -Wall -Wextra -Werror ${DIA_SIMD_FLAGS})
+target_compile_options(dia_warnings INTERFACE -Wall -Wextra -Werror -ffp-contract=off ${DIA_SIMD_FLAGS})
 if(DIA_NATIVE AND CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
   # GCC 12 reports false maybe-uninitialized warnings inside Eigen's AVX-512 GEMM
   # kernels; keep them visible but not fatal in native builds.

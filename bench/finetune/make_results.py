@@ -93,7 +93,14 @@ print(f"  scripted M1 demonstrations (`configs/avoid_m1/pretrain.yaml`, shortene
 print(f"- Fine-tuning: `configs/avoid_m1/ft_dppo.yaml` and `ft_dia.yaml` (paper's Avoid column:")
 print(f"  50 envs, 25 decisions/env/iteration, K 20, K_ft 10, actor [512]^3), {iters} iterations,")
 print(f"  seeds {', '.join(seeds)}.")
-print(f"- Final figures: deterministic evaluation of the last checkpoint, 50 episodes each.\n")
+print(f"- Final figures: deterministic evaluation of the last checkpoint, 50 episodes each.")
+prov = os.path.join(out, "provenance.txt")
+if os.path.exists(prov):
+    print("- Code that made the runs (`" + out + "/provenance.txt`: run, commit, UTC time):")
+    for line in open(prov):
+        if line.strip():
+            print(f"  - `{line.strip()}`")
+print()
 print("| method | final return (mean ± sd over seeds) | success rate (mean ± sd) | per-seed returns |")
 print("|---|---|---|---|")
 print(f"| BC | {bc['mean_return']:.2f} (± {bc['sd_return']:.2f} over episodes) | {bc['success_rate']:.2f} | – |")

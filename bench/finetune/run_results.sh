@@ -26,6 +26,11 @@ EXTRA=${EXTRA:-}
 VARIANTS=${VARIANTS:-}
 export VARIANTS  # make_results.py reads it too
 mkdir -p "$OUT"
+# Which code made each run: RL amplifies last-bit differences between builds, so a run is
+# reproducible with its own commit (docs/FINETUNE.md, "Open question").
+rev=$(git rev-parse --short HEAD 2>/dev/null || echo unknown)
+git diff --quiet HEAD 2>/dev/null || rev="$rev+uncommitted"
+provenance() { echo "$1 $rev $(date -u +%Y-%m-%dT%H:%MZ)" >> "$OUT/provenance.txt"; }
 
 # 1. Demonstrations and the BC policy (one, shared by every method and seed, as in the paper).
 if [ ! -f "$OUT/bc/checkpoint/final.dia" ]; then
@@ -45,6 +50,7 @@ for seed in $SEEDS; do
     run="$OUT/${method}_s$seed"
     if [ ! -f "$run/final_eval.json" ]; then
       rm -rf "$run"
+      provenance "$run"
       # shellcheck disable=SC2086
       "$DIA" finetune --config "configs/avoid_m1/ft_$method.yaml" -q base_policy_path="$BC" logdir="$run" \
         seed="$seed" train.n_train_itr="$ITERS" train.val_freq="$ITERS" train.save_model_freq="$ITERS" $EXTRA
@@ -63,6 +69,7 @@ for v in "${variant_list[@]}"; do
     run="$OUT/${name}_s$seed"
     if [ ! -f "$run/final_eval.json" ]; then
       rm -rf "$run"
+      provenance "$run"
       # shellcheck disable=SC2086
       "$DIA" finetune --config configs/avoid_m1/ft_dia.yaml -q base_policy_path="$BC" logdir="$run" \
         seed="$seed" train.n_train_itr="$ITERS" train.val_freq="$ITERS" train.save_model_freq="$ITERS" \

@@ -196,7 +196,9 @@ TEST(FinetuneLoop, UnknownKeyIsAnError) {
 // config"): DIA seed 1 (the config's) 14.73 -> 31.36; DPPO (method=dppo) seed 1
 // 14.73 -> 105.16, and DPPO gained 72..90 on each of seeds 1, 2, 3, 42. DIA is seed-fragile
 // here (seed 2: 8.70 -> -5.30), so the DIA margin is 10 and the DPPO margin 30. The BC
-// policy, and so these numbers, move when the demonstrators or the BC code change.
+// policy, and so these numbers, move when the demonstrators or the BC code change. Since
+// the build passes -ffp-contract=off (session 2) this test printed DIA 14.73 -> 62.31 and
+// DPPO 14.73 -> 104.16.
 namespace {
 std::pair<double, double> demo_bc_and_final(const std::string& logdir, const std::string& method) {
   namespace fs = std::filesystem;
