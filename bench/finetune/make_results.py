@@ -51,7 +51,7 @@ with open(curve, "w") as f:
         f.write(f"{i} " + " ".join(str(v) for v in vals) + "\n")
 png = os.path.join(out, "learning_curves.png")
 more_curves = "".join(f"'' using 1:{j + 2} with lines lw 2 title '{label_of[m]}', " for j, m in enumerate(methods) if j > 0)
-gp = f"""set terminal pngcairo size 900,500
+gp = f"""set terminal pngcairo size 900,500 noenhanced
 set output '{png}'
 set title 'Avoid M1: train return (exploring sampler), mean over {len(seeds)} seed(s)'
 set xlabel 'iteration'; set ylabel 'episode return'; set grid; set key bottom right
