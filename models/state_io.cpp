@@ -42,6 +42,12 @@ void Writer::bytes(const std::vector<uint8_t>& b) {
   b_.insert(b_.end(), b.begin(), b.end());
 }
 
+void Writer::episode_header(int64_t max_steps, bool started, bool done) {
+  i64(max_steps);
+  u64(started ? 1 : 0);
+  u64(done ? 1 : 0);
+}
+
 std::vector<uint8_t> Writer::finish() {
   const uint64_t h = fnv1a64(b_.data(), b_.size());
   u64(h);

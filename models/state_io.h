@@ -29,6 +29,8 @@ class Writer {
   void f64(double v);
   void f64s(const double* v, std::size_t n);  // count, then the values
   void bytes(const std::vector<uint8_t>& b);  // count, then the bytes
+  // The common header of a task's state, read back by Reader::episode_header.
+  void episode_header(int64_t max_steps, bool started, bool done);
   // Appends the checksum and returns the buffer (the writer is spent).
   std::vector<uint8_t> finish();
 

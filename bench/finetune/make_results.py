@@ -123,16 +123,19 @@ print(f"\nDIA / DPPO over the training runs above: {d[0] / p[0]:.3f}. The paper 
 print("The study runs one after another on a shared 2-core machine; other jobs ran during some of")
 print("them, so these per-iteration times include load. The timing pass below tries to control for that.\n")
 # Timing pass (ABAB, 4 iterations each, iterations 1-3 used).
-tp = {}
-for m in core:
-    ts = []
+def timing_rows(method):
+    """The timing runs' iterations after the critic warm-up (the first row is skipped)."""
+    out_rows = []
     for rnd in (1, 2):
-        path = os.path.join(out, f"timing_{m}_r{rnd}", "metrics.csv")
+        path = os.path.join(out, f"timing_{method}_r{rnd}", "metrics.csv")
         if os.path.exists(path):
             with open(path) as f:
-                for r in list(csv.DictReader(f))[1:]:
-                    ts.append(fnum(r, "t_total"))
-    tp[m] = mean_sd(ts) + (len(ts),)
+                out_rows += list(csv.DictReader(f))[1:]
+    return out_rows
+
+
+timing = {m: timing_rows(m) for m in core}
+tp = {m: mean_sd([fnum(r, "t_total") for r in timing[m]]) + (len(timing[m]),) for m in core}
 if tp["dppo"][2] and tp["dia"][2]:
     print("Timing pass: DPPO and DIA alternating (DPPO, DIA, DPPO, DIA), 4 iterations each from the")
     print("same BC policy and seed; the iterations after the critic warm-up:\n")
@@ -140,19 +143,8 @@ if tp["dppo"][2] and tp["dia"][2]:
     print("|---|---|---|")
     for m in core:
         print(f"| {label_of[m]} | {tp[m][0]:.2f} ± {tp[m][1]:.2f} | {tp[m][2]} |")
-    upd = {}
-    extra = []
-    for m in core:
-        u = []
-        for rnd in (1, 2):
-            path = os.path.join(out, f"timing_{m}_r{rnd}", "metrics.csv")
-            if os.path.exists(path):
-                with open(path) as f:
-                    for r in list(csv.DictReader(f))[1:]:
-                        u.append(fnum(r, "t_update"))
-                        if m == "dia":
-                            extra.append(fnum(r, "t_critics") / (fnum(r, "t_total") - fnum(r, "t_critics")))
-        upd[m] = mean_sd(u)[0]
+    upd = {m: mean_sd([fnum(r, "t_update") for r in timing[m]])[0] for m in core}
+    extra = [fnum(r, "t_critics") / (fnum(r, "t_total") - fnum(r, "t_critics")) for r in timing["dia"]]
     # The actor+V update is identical work in both methods: if its time differs by more than
     # 15% between them, the load changed and the ratio says nothing about DIA's cost.
     load_changed = abs(upd["dia"] / upd["dppo"] - 1) > 0.15

@@ -192,17 +192,21 @@ void BM_Chain_Batch50(benchmark::State& state) {
 }
 
 // Streaming bound: every matrix of the step's actor once per step, K steps in chain order.
-void BM_Bound_GEMV(benchmark::State& state) {
-  Fixture& f = fixture(int(state.range(0)));
-  std::vector<Eigen::VectorXf> xs[2], ys[2];
+// Which actor denoising step k (in sampling order) runs: 1 = fine-tuned, 0 = pre-trained.
+int actor_of(const Fixture& f, int k) { return (f.K - 1 - k) < f.K_ft ? 1 : 0; }
+
+// Eigen's plain product over the chain's weights, K steps in chain order, each layer times
+// `cols` constant columns: cols = 1 is the GEMV streaming bound, kBatch the SGEMM reference.
+Times chain_matmul_times(benchmark::State& state, Fixture& f, int cols) {
+  std::vector<Eigen::MatrixXf> xs[2], ys[2];
   for (int a = 0; a < 2; ++a)
     for (const RowMat& w : f.mats[a]) {
-      xs[a].push_back(Eigen::VectorXf::Constant(w.cols(), 0.5f));
-      ys[a].push_back(Eigen::VectorXf::Zero(w.rows()));
+      xs[a].push_back(Eigen::MatrixXf::Constant(w.cols(), cols, 0.5f));
+      ys[a].push_back(Eigen::MatrixXf::Zero(w.rows(), cols));
     }
-  const auto times = timed_loop(state, [&] {
+  return timed_loop(state, [&] {
     for (int k = 0; k < f.K; ++k) {
-      const int a = (f.K - 1 - k) < f.K_ft ? 1 : 0;
+      const int a = actor_of(f, k);
       for (size_t i = 0; i < f.mats[a].size(); ++i) {
         ys[a][i].noalias() = f.mats[a][i] * xs[a][i];
         benchmark::DoNotOptimize(ys[a][i].data());
@@ -210,6 +214,11 @@ void BM_Bound_GEMV(benchmark::State& state) {
     }
     benchmark::ClobberMemory();
   });
+}
+
+void BM_Bound_GEMV(benchmark::State& state) {
+  Fixture& f = fixture(int(state.range(0)));
+  const auto times = chain_matmul_times(state, f, 1);
   Results& r = results()[int(state.range(0))];
   r.gemv_chain = percentile(times.wall, 0.5);
   r.gemv_cpu = percentile(times.cpu, 0.5);
@@ -223,8 +232,7 @@ void BM_Bound_Read(benchmark::State& state) {
   Fixture& f = fixture(int(state.range(0)));
   const auto times = timed_loop(state, [&] {
     for (int k = 0; k < f.K; ++k) {
-      const int a = (f.K - 1 - k) < f.K_ft ? 1 : 0;
-      for (const RowMat& w : f.mats[a]) {
+      for (const RowMat& w : f.mats[actor_of(f, k)]) {
         const Eigen::Map<const Eigen::ArrayXf> v(w.data(), w.size());
         float sum = v.sum();
         benchmark::DoNotOptimize(sum);
@@ -240,22 +248,7 @@ void BM_Bound_Read(benchmark::State& state) {
 // SGEMM throughput: the same matrices times 50 columns, K steps in chain order.
 void BM_Bound_SGEMM(benchmark::State& state) {
   Fixture& f = fixture(int(state.range(0)));
-  std::vector<Eigen::MatrixXf> xs[2], ys[2];
-  for (int a = 0; a < 2; ++a)
-    for (const RowMat& w : f.mats[a]) {
-      xs[a].push_back(Eigen::MatrixXf::Constant(w.cols(), kBatch, 0.5f));
-      ys[a].push_back(Eigen::MatrixXf::Zero(w.rows(), kBatch));
-    }
-  const auto times = timed_loop(state, [&] {
-    for (int k = 0; k < f.K; ++k) {
-      const int a = (f.K - 1 - k) < f.K_ft ? 1 : 0;
-      for (size_t i = 0; i < f.mats[a].size(); ++i) {
-        ys[a][i].noalias() = f.mats[a][i] * xs[a][i];
-        benchmark::DoNotOptimize(ys[a][i].data());
-      }
-    }
-    benchmark::ClobberMemory();
-  });
+  const auto times = chain_matmul_times(state, f, kBatch);
   Results& r = results()[int(state.range(0))];
   r.gemm_per_chain = percentile(times.wall, 0.5) / kBatch;
   r.gemm_cpu = percentile(times.cpu, 0.5) / kBatch;

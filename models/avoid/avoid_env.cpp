@@ -142,9 +142,7 @@ StepResult AvoidEnv::step(const float* action, std::size_t action_size) {
 
 std::vector<uint8_t> AvoidEnv::save_state() const {
   state::Writer w(state::kEnvMagic, name_);
-  w.i64(max_steps_);
-  w.u64(started_ ? 1 : 0);
-  w.u64(done_ ? 1 : 0);
+  w.episode_header(max_steps_, started_, done_);
   state::write_mj_state(w, model_.get(), data_.get());
   w.f64(desired_[0]);
   w.f64(desired_[1]);

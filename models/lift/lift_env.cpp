@@ -248,9 +248,7 @@ StepResult LiftEnv::step(const float* action, std::size_t action_size) {
 
 std::vector<uint8_t> LiftEnv::save_state() const {
   state::Writer w(state::kEnvMagic, name_);
-  w.i64(max_steps_);
-  w.u64(started_ ? 1 : 0);
-  w.u64(done_ ? 1 : 0);
+  w.episode_header(max_steps_, started_, done_);
   w.i64(elapsed_);
   // The per-episode cube, as reset() wrote it into this env's model copy.
   w.f64(half_size_);

@@ -8,25 +8,10 @@
 #include "models/avoid/avoid_demos.h"
 #include "runtime/checkpoint/checkpoint.h"
 #include "trainer/bc/bc.h"
+#include "trainer/dataset/from_demos.h"
 #include "trainer/dataset/sequence.h"
 
 namespace dia::fttest {
-
-inline data::DemoSet avoid_demo_set(const std::string& variant, int episodes, uint64_t seed) {
-  const auto demos = models::avoid::make_demos(variant, episodes, seed);
-  data::DemoSet set;
-  set.env_name = "avoid";
-  set.action_dim = demos.front().action_dim;
-  for (const auto& d : demos) {
-    data::DemoEpisode ep;
-    ep.num_samples = d.num_steps;
-    ep.obs["state"] = d.obs;
-    ep.obs_width["state"] = d.obs_dim;
-    ep.actions = d.actions;
-    set.episodes.push_back(std::move(ep));
-  }
-  return set;
-}
 
 // Tiny actor ([64]^3 ReLU residual, time_dim 16, K 10): BC on 40 M1 demonstrations.
 inline PolicyModel small_avoid_bc(int denoising_steps = 10, int n_epochs = 30) {
@@ -35,7 +20,7 @@ inline PolicyModel small_avoid_bc(int denoising_steps = 10, int n_epochs = 30) {
   PolicyModel m;
   std::string err;
   if (std::filesystem::exists(path) && checkpoint::read_file(path, &m, &err)) return m;
-  const auto set = avoid_demo_set("m1", 40, 7);
+  const auto set = data::demo_set_from("avoid", "", models::avoid::make_demos("m1", 40, 7));
   const std::vector<std::string> keys = {"state"};
   const Normalization norm = data::compute_normalization(set, keys);
   data::ChunkDataset ds(set, keys, 4, 1, norm);

@@ -1,6 +1,7 @@
 #include "trainer/finetune/critics.h"
 
 #include <Eigen/Core>
+#include <stdexcept>
 
 namespace dia::finetune {
 
@@ -60,6 +61,22 @@ std::unique_ptr<Critics> Critics::create(const FinetuneConfig& cfg, const Dimens
     c->q_opt.reserve(cfg.q_heads);
     for (auto& h : c->q) c->q_opt.emplace_back(h.params(), adam(cfg.q_lr, cfg.q_weight_decay));
     c->vk_opt = optim::AdamW(c->vk.params(), adam(cfg.vk_lr, cfg.vk_weight_decay));
+  }
+  return c;
+}
+
+std::unique_ptr<Critics> Critics::for_evaluation(const CriticWeights& saved, const Dimensions& dims) {
+  if (!saved.value) throw std::invalid_argument("checkpoint critics: no outer value V");
+  auto c = std::make_unique<Critics>();
+  c->x_dim = dims.horizon_steps * dims.action_dim;
+  c->obs_size = dims.cond_steps * dims.obs_dim;
+  c->value = nn::Mlp<float>::from_weights(*saved.value);
+  c->has_dia = !saved.q_heads.empty() && saved.inner_value.has_value();
+  if (c->has_dia) {
+    for (const auto& h : saved.q_heads) c->q.push_back(nn::Mlp<float>::from_weights(h));
+    for (const auto& h : saved.q_target_heads) c->q_target.push_back(nn::Mlp<float>::from_weights(h));
+    c->vk = nn::DiffusionMlp<float>::from_weights(*saved.inner_value, c->x_dim, c->obs_size,
+                                                  nn::InputOrder::kInnerValue);
   }
   return c;
 }

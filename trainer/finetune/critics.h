@@ -31,6 +31,10 @@ struct Critics {
   static std::unique_ptr<Critics> create(const FinetuneConfig& cfg, const Dimensions& dims,
                                          uint64_t seed, const CriticWeights* saved);
   CriticWeights to_weights() const;
+  // The networks of a saved checkpoint for evaluation only (no optimiser state; the probe).
+  // has_dia when V, the Q heads and V_k are all present. Throws std::invalid_argument if
+  // the outer V is missing.
+  static std::unique_ptr<Critics> for_evaluation(const CriticWeights& saved, const Dimensions& dims);
 
   // Batched evaluation, sample-major inputs mapped as [width x n] columns.
   std::vector<float> value_of(const float* obs, int n);

@@ -8,50 +8,40 @@
 
 namespace dia::finetune {
 
-using MatF = nn::Mat<float>;
-
 ProbeCritics::ProbeCritics(const PolicyModel& m) {
   if (!m.critics || !m.critics->inner_value || m.critics->q_heads.empty() || !m.critics->value)
     throw std::invalid_argument("no DIA critics (V, Q heads, V_k) to probe: the checkpoint is not from a DIA run");
   K_ = m.ddpm.ft_denoising_steps;
-  A_ = m.dims.horizon_steps * m.dims.action_dim;
-  O_ = m.dims.cond_steps * m.dims.obs_dim;
-  vk_ = nn::DiffusionMlp<float>::from_weights(*m.critics->inner_value, A_, O_, nn::InputOrder::kInnerValue);
-  value_ = nn::Mlp<float>::from_weights(*m.critics->value);
-  for (const auto& h : m.critics->q_heads) q_.push_back(nn::Mlp<float>::from_weights(h));
+  critics_ = Critics::for_evaluation(*m.critics, m.dims);
 }
 
-double ProbeCritics::value(const float* obs_n) {
-  MatF vo(O_, 1);
-  std::copy(obs_n, obs_n + O_, vo.col(0).data());
-  return value_.forward(vo)(0, 0);
-}
+double ProbeCritics::value(const float* obs_n) { return critics_->value_of(obs_n, 1)[0]; }
 
 std::vector<double> ProbeCritics::read_chains(const float* obs_n, const float* chains, int n) {
-  const size_t clen = static_cast<size_t>(K_ + 1) * A_;
-  MatF vo(O_, static_cast<Eigen::Index>(n) * K_), vx(A_, static_cast<Eigen::Index>(n) * K_), qx(O_ + A_, n);
+  const int A = critics_->x_dim, O = critics_->obs_size;
+  const size_t clen = static_cast<size_t>(K_ + 1) * A;
+  MatF vo(O, static_cast<Eigen::Index>(n) * K_), vx(A, static_cast<Eigen::Index>(n) * K_);
   std::vector<int> kk(static_cast<size_t>(n) * K_);
+  std::vector<float> obs_rep(static_cast<size_t>(n) * O), last(static_cast<size_t>(n) * A);
   for (int i = 0; i < n; ++i) {
     const float* c = chains + i * clen;
     for (int k = 0; k < K_; ++k) {
       const int col = i * K_ + k;
-      std::copy(obs_n, obs_n + O_, vo.col(col).data());
-      std::copy(c + static_cast<size_t>(k) * A_, c + static_cast<size_t>(k + 1) * A_, vx.col(col).data());
+      std::copy(obs_n, obs_n + O, vo.col(col).data());
+      std::copy(c + static_cast<size_t>(k) * A, c + static_cast<size_t>(k + 1) * A, vx.col(col).data());
       kk[col] = k;
     }
-    std::copy(obs_n, obs_n + O_, qx.col(i).data());
-    std::copy(c + static_cast<size_t>(K_) * A_, c + clen, qx.col(i).data() + O_);
+    std::copy(obs_n, obs_n + O, obs_rep.begin() + static_cast<size_t>(i) * O);
+    std::copy(c + static_cast<size_t>(K_) * A, c + clen, last.begin() + static_cast<size_t>(i) * A);
   }
-  std::vector<double> out(static_cast<size_t>(n) * (K_ + 1), 0.0);
+  std::vector<double> out(static_cast<size_t>(n) * (K_ + 1));
   if (K_ > 0) {
-    const MatF& v = vk_.forward(vx, kk, vo);
+    const auto v = critics_->vk_of(vo, vx, kk);
     for (int i = 0; i < n; ++i)
-      for (int k = 0; k < K_; ++k) out[static_cast<size_t>(i) * (K_ + 1) + k] = v(0, i * K_ + k);
+      for (int k = 0; k < K_; ++k) out[static_cast<size_t>(i) * (K_ + 1) + k] = v[static_cast<size_t>(i) * K_ + k];
   }
-  for (auto& h : q_) {  // Qhat = mean over heads (SPEC 6.1)
-    const MatF& y = h.forward(qx);
-    for (int i = 0; i < n; ++i) out[static_cast<size_t>(i) * (K_ + 1) + K_] += y(0, i) / q_.size();
-  }
+  const auto qhat = critics_->q_of(obs_rep.data(), last.data(), n, false);  // mean over heads
+  for (int i = 0; i < n; ++i) out[static_cast<size_t>(i) * (K_ + 1) + K_] = qhat[i];
   return out;
 }
 

@@ -3,19 +3,21 @@
 // - read_chains: V_k(s, x_k) for k = 0..K_ft-1 along recorded chains, and V_{K_ft} :=
 //   Qhat(s, a) with a the chain's last entry (SPEC 6.2), plus V(s).
 // - shared_latent_chains: N chains at one state that all start from the same latent at
-//   fine-tuned position k = 0, so all divergence comes from the fine-tuned steps' noise
+//   fine-tuned position 0, so all divergence comes from the fine-tuned steps' noise
 //   (appendix "V_k reacts as the chain denoises").
 #pragma once
 
 #include <cstdint>
+#include <memory>
 #include <vector>
 
 #include "runtime/model.h"
 #include "runtime/policy.h"
-#include "trainer/nn/networks.h"
+#include "trainer/finetune/critics.h"
 
 namespace dia::finetune {
 
+// The saved critics (trainer/finetune/critics.h), evaluated the way fine-tuning does.
 class ProbeCritics {
  public:
   // Throws std::invalid_argument if the model carries no V, Q heads or V_k.
@@ -27,10 +29,8 @@ class ProbeCritics {
   double value(const float* obs_n);  // V(s)
 
  private:
-  int K_ = 0, A_ = 0, O_ = 0;
-  nn::DiffusionMlp<float> vk_;
-  nn::Mlp<float> value_;
-  std::vector<nn::Mlp<float>> q_;
+  int K_ = 0;
+  std::unique_ptr<Critics> critics_;
 };
 
 // n chains from x_0 (normalised, action_size floats) through the K_ft fine-tuned steps of
