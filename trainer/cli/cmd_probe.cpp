@@ -12,7 +12,6 @@
 #include <cstdio>
 #include <memory>
 #include <numeric>
-#include <sstream>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -27,26 +26,9 @@ namespace dia::cli {
 
 namespace {
 
-std::vector<int> parse_list(const std::string& s) {
-  std::vector<int> v;
-  std::stringstream ss(s);
-  std::string cell;
-  while (std::getline(ss, cell, ',')) {
-    size_t used = 0;
-    int t = -1;
-    try {
-      t = std::stoi(cell, &used);
-    } catch (const std::exception&) {
-      used = 0;
-    }
-    if (used != cell.size() || t < 0) throw std::invalid_argument("--states: '" + cell + "' is not a decision index >= 0");
-    v.push_back(t);
-  }
-  return v;
-}
-
 struct Args {
-  std::string checkpoint, task = "avoid", states = "0,3,6,9,12,15,18,21,24", csv;
+  std::string checkpoint, task = "avoid", csv;
+  std::vector<int> states{0, 3, 6, 9, 12, 15, 18, 21, 24};
   int chains = 16, shared_latent = -1, shared_chains = 400, commit_dim = 0;
   unsigned long long seed = 0;
 };
@@ -106,7 +88,7 @@ void run_probe(const Args& a) {
   if (a.commit_dim < 0 || a.commit_dim >= Da)
     throw std::invalid_argument("--commit-dim must be in [0, " + std::to_string(Da) + ")");
   if (policy->cond_steps() != 1) throw std::runtime_error("probe: cond_steps != 1 is not supported");
-  const auto states = parse_list(a.states);
+  const auto& states = a.states;
   int last = a.shared_latent;
   for (int t : states) last = std::max(last, t);
 
@@ -178,13 +160,15 @@ void add_probe_command(CLI::App& app) {
   auto* cmd = app.add_subcommand("probe", "Read the saved V_k along sampled denoising chains (paper appendix C)");
   cmd->add_option("--checkpoint", a->checkpoint, ".dia file with DIA critics")->required()->check(CLI::ExistingFile);
   cmd->add_option("--task", a->task, "avoid or lift");
-  cmd->add_option("--states", a->states, "decision indices t of the rollout to probe, comma separated");
+  cmd->add_option("--states", a->states, "decision indices t of the rollout to probe, comma separated")
+      ->delimiter(',')
+      ->check(CLI::Range(0, 1000000));
   cmd->add_option("--chains", a->chains, "chains sampled per state (default 16)")->check(CLI::PositiveNumber);
   cmd->add_option("--seed", a->seed, "sampler and reset seed");
   cmd->add_option("--csv", a->csv, "also write every chain's V_0..V_K to this CSV");
   cmd->add_option("--shared-latent", a->shared_latent,
                   "decision t at which to draw chains from one shared latent (appendix: V_k reacts as the chain denoises)")
-      ->check(CLI::NonNegativeNumber);
+      ->check(CLI::Range(0, 1000000));
   cmd->add_option("--shared-chains", a->shared_chains, "chains drawn from the shared latent (default 400)")
       ->check(CLI::Range(2, 100000));
   cmd->add_option("--commit-dim", a->commit_dim, "action dimension whose chunk mean splits the groups (default 0, Avoid's x)");
