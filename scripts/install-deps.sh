@@ -6,7 +6,7 @@ pkgs=(
   build-essential cmake ninja-build pkg-config
   libeigen3-dev libflatbuffers-dev flatbuffers-compiler      # runtime
   libgtest-dev libbenchmark-dev                              # tests, bench
-  libmujoco-dev libhdf5-dev libyaml-cpp-dev libcli11-dev     # trainer, tasks
+  libmujoco-dev libgl-dev libhdf5-dev libyaml-cpp-dev libcli11-dev  # trainer, tasks (MuJoCo's CMake config needs OpenGL)
   gnuplot-nox                                                # path and learning-curve plots
   python3 python3-numpy python3-flatbuffers                  # the ctypes binding; reading .dia from the schema alone
 )
