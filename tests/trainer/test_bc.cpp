@@ -93,6 +93,45 @@ TEST(Bc, LossFallsClearly) {
   EXPECT_EQ(r.model.actor_pretrained.mlp.layers[0].weight, r.model.actor_finetuned.mlp.layers[0].weight);
 }
 
+TEST(Bc, EmaCadenceCountsMinibatches) {
+  // SPEC 3 / DPPO: the EMA moves after optimiser steps 0, f, 2f, ... (0-based, counted over
+  // all epochs), copying while the 1-based epoch < epoch_start_ema. The first version
+  // counted epochs instead, so a short run never moved its EMA at all.
+  bc::BcConfig c = small_config();
+  c.update_ema_freq = 10;
+  c.epoch_start_ema = 20;
+  EXPECT_EQ(bc::ema_step(0, 1, c), bc::EmaStep::kCopy);
+  EXPECT_EQ(bc::ema_step(1, 1, c), bc::EmaStep::kNone);
+  EXPECT_EQ(bc::ema_step(9, 1, c), bc::EmaStep::kNone);
+  EXPECT_EQ(bc::ema_step(10, 1, c), bc::EmaStep::kCopy);
+  EXPECT_EQ(bc::ema_step(190, 19, c), bc::EmaStep::kCopy);
+  EXPECT_EQ(bc::ema_step(200, 20, c), bc::EmaStep::kAverage);
+  EXPECT_EQ(bc::ema_step(205, 20, c), bc::EmaStep::kNone);
+}
+
+TEST(Bc, EmaMovesWithinOneEpoch) {
+  // One epoch of 8 minibatches with update_ema_freq 10 > n_epochs: the EMA still copies the
+  // weights after the first step, so the shipped actor is trained, not the initial weights.
+  bc::BcConfig cfg = small_config();
+  cfg.n_epochs = 1;
+  cfg.first_cycle_steps = 1;
+  cfg.warmup_steps = 0;
+  cfg.update_ema_freq = 10;
+  cfg.epoch_start_ema = 20;
+  const data::DemoSet set = deterministic_set(8, 64, 3);
+  const Normalization norm = data::compute_normalization(set, {});
+  const data::ChunkDataset ds(set, {}, cfg.dims.horizon_steps, cfg.dims.cond_steps, norm);
+  bc::BcOptions opt;
+  opt.progress = false;
+  const bc::BcResult r = bc::train_bc(cfg, ds, norm, opt);
+  PhiloxStream init_rng(cfg.seed, 0);  // train_bc's initialisation stream
+  auto init = nn::make_actor<float>(cfg.dims, cfg.network);
+  init.init_pytorch(init_rng);
+  const auto w0 = init.to_weights();
+  EXPECT_EQ(w0.mlp.layers[0].weight.size(), r.model.actor_pretrained.mlp.layers[0].weight.size());
+  EXPECT_NE(w0.mlp.layers[0].weight, r.model.actor_pretrained.mlp.layers[0].weight);
+}
+
 TEST(Bc, LossGradientMatchesFiniteDifferences) {
   // The SPEC 3 loss and its 2 (pred - eps) / (B Ta Da) gradient, end to end through the
   // actor: replaying the same noise (a copy of the stream) makes the loss a deterministic

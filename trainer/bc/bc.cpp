@@ -209,6 +209,11 @@ double bc_loss_step(nn::DiffusionMlp<float>& actor, const StepCoefficients& coef
   return loss;
 }
 
+EmaStep ema_step(int64_t cnt_batch, int64_t epoch, const BcConfig& cfg) {
+  if (cnt_batch % cfg.update_ema_freq != 0) return EmaStep::kNone;
+  return epoch < cfg.epoch_start_ema ? EmaStep::kCopy : EmaStep::kAverage;
+}
+
 BcResult train_bc(const BcConfig& cfg, const data::ChunkDataset& dataset, const Normalization& norm,
                   const BcOptions& opt) {
   if (dataset.obs_dim() != cfg.dims.obs_dim || dataset.action_dim() != cfg.dims.action_dim ||
@@ -240,12 +245,6 @@ BcResult train_bc(const BcConfig& cfg, const data::ChunkDataset& dataset, const 
                                               cfg.warmup_steps, 1.0});
   optim::AdamW adam(params, {sched.lr(), 0.9, 0.999, 1e-8, cfg.weight_decay});
   optim::Ema ema(params, cfg.ema_decay);  // DPPO reset_parameters(): ema := model at start
-  if (cfg.n_epochs < cfg.update_ema_freq)
-    std::fprintf(stderr,
-                 "dia pretrain: warning: n_epochs %lld < train.update_ema_freq %lld: the EMA never updates and "
-                 "the checkpoint holds the initial weights (DPPO semantics)\n",
-                 static_cast<long long>(cfg.n_epochs), static_cast<long long>(cfg.update_ema_freq));
-
   std::ofstream csv;
   if (!opt.metrics_csv.empty()) {
     csv.open(opt.metrics_csv);
@@ -264,6 +263,7 @@ BcResult train_bc(const BcConfig& cfg, const data::ChunkDataset& dataset, const 
   const auto t0 = std::chrono::steady_clock::now();
   std::vector<uint32_t> perm(dataset.size()), batch;
   nn::Mat<float> x0, obs;
+  int64_t cnt_batch = 0;  // optimiser steps so far, over all epochs (DPPO's cnt_batch)
   for (int64_t epoch = 1; epoch <= cfg.n_epochs; ++epoch) {
     // Shuffle (Fisher-Yates; DataLoader shuffle=True, last partial batch kept).
     std::iota(perm.begin(), perm.end(), 0u);
@@ -281,15 +281,16 @@ BcResult train_bc(const BcConfig& cfg, const data::ChunkDataset& dataset, const 
         throw std::runtime_error("pretrain: non-finite loss at epoch " + std::to_string(epoch) +
                                  "; lower train.learning_rate");
       adam.step();
+      switch (ema_step(cnt_batch, epoch, cfg)) {  // SPEC 3: the EMA cadence counts minibatches
+        case EmaStep::kCopy: ema.reset(params); break;
+        case EmaStep::kAverage: ema.update(params); break;
+        case EmaStep::kNone: break;
+      }
+      ++cnt_batch;
       loss_sum += loss;
       ++n_batches;
     }
     sched.step();
-    // DPPO step_ema(): copy before epoch_start_ema, else average; every update_ema_freq.
-    if (epoch % cfg.update_ema_freq == 0) {
-      if (epoch < cfg.epoch_start_ema) ema.reset(params);
-      else ema.update(params);
-    }
     EpochStats s{epoch, loss_sum / static_cast<double>(n_batches), lr,
                  std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count()};
     res.epochs.push_back(s);

@@ -1,9 +1,10 @@
 // Behaviour-cloning pre-training of the diffusion actor (SPEC 3), as DPPO's
 // agent/pretrain/train_diffusion_agent.py: per epoch, shuffled minibatches of chunks,
 // loss = MSE(net(x_t, t, obs), eps) with t ~ U{0..K-1}, eps ~ N(0, I),
-// x_t = sqrt(abar_t) x0 + sqrt(1 - abar_t) eps; AdamW; after the epoch the LR scheduler
-// steps and, every update_ema_freq epochs, the EMA updates (copying before
-// epoch_start_ema). The result is a PolicyModel whose two actors hold the EMA weights.
+// x_t = sqrt(abar_t) x0 + sqrt(1 - abar_t) eps; AdamW; after every update_ema_freq-th
+// optimiser step the EMA moves (a copy while epoch < epoch_start_ema; ema_step below);
+// after the epoch the LR scheduler steps. The result is a PolicyModel whose two actors hold
+// the EMA weights.
 #pragma once
 
 #include <cstdint>
@@ -74,6 +75,12 @@ struct BcResult {
   PolicyModel model;  // both actors = EMA weights; normalization, schedule, metadata filled
   std::vector<EpochStats> epochs;
 };
+
+// DPPO's EMA cadence (agent/pretrain/train_diffusion_agent.py, SPEC 3): after the optimiser
+// step with 0-based global index cnt_batch, the EMA moves when cnt_batch % update_ema_freq
+// == 0 (the first step included), copying while the 1-based epoch < epoch_start_ema.
+enum class EmaStep { kNone, kCopy, kAverage };
+EmaStep ema_step(int64_t cnt_batch, int64_t epoch, const BcConfig& cfg);
 
 // Trains on an already-built dataset (its normalisation goes into the model).
 BcResult train_bc(const BcConfig& cfg, const data::ChunkDataset& dataset, const Normalization& norm,
