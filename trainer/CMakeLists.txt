@@ -11,6 +11,8 @@ add_library(dia_trainer STATIC
   dataset/robomimic_hdf5.cpp
   dataset/sequence.cpp
   bc/bc.cpp
+  bc/bc_state.cpp
+  finetune/run_state.cpp  # byte codec and atomic writes, shared by the BC and fine-tuning states
 )
 target_include_directories(dia_trainer PUBLIC ${PROJECT_SOURCE_DIR})
 target_include_directories(dia_trainer SYSTEM PUBLIC ${HDF5_INCLUDE_DIRS})

@@ -25,7 +25,7 @@ train:
     warmup_steps: 2
     min_lr: 1e-4
   epoch_start_ema: 5
-  update_ema_freq: 1
+  update_ema_freq: 10   # optimiser steps (SPEC 3); ~32 steps per epoch here
   save_model_freq: 0
 
 model:
@@ -38,7 +38,7 @@ model:
     residual_style: true
 
 ema:
-  decay: 0.95
+  decay: 0.99           # horizon ~100 updates = ~1000 steps = ~30 of the 60 epochs
 
 train_dataset:
   obs_keys: [state]

@@ -114,6 +114,12 @@ std::vector<std::string> resume_equals_uninterrupted(const std::string& tag, std
 
 TEST(FinetuneLoop, ResumeEqualsUninterrupted) { resume_equals_uninterrupted("", {}); }
 
+// The Q replay (dia.q_replay_iterations) is part of the trainer state: a run resumed after
+// iteration 2 replays the same two earlier iterations as the uninterrupted one.
+TEST(FinetuneLoop, ResumeEqualsUninterruptedWithQReplay) {
+  resume_equals_uninterrupted("_replay", {"dia.q_replay_iterations=3"});
+}
+
 // Without reset_at_iteration the envs' episodes carry over from one iteration to the next,
 // so the trainer state must hold the environments (VecEnv::save_state). 30-step episodes
 // and 100 env steps per iteration: episodes straddle iterations, and the state saved after
@@ -176,7 +182,8 @@ TEST(FinetuneLoop, ResumeRejectsOldOrDamagedState) {
 TEST(FinetuneLoop, AblationSwitchesRunAndDiffer) {
   const auto base = run_rows(small_yaml("dia", "ft_run_abl0"), {"train.n_train_itr=2"});
   for (const char* ov : {"dia.flat_gae=true", "dia.inner_target=gae_return", "dia.inner_deltas=gaussian",
-                         "dia.scale_match=false", "dia.q_target_update=step"}) {
+                         "dia.scale_match=false", "dia.q_target_update=iteration", "dia.q_target=gae_return",
+                         "dia.q_replay_iterations=2", "dia.q_batch_size=64"}) {
     const auto rows = run_rows(small_yaml("dia", std::string("ft_run_abl_") + ov), {"train.n_train_itr=2", ov});
     ASSERT_EQ(rows.size(), 2u) << ov;
     EXPECT_NE(rows[1], base[1]) << ov;

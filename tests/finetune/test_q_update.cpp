@@ -87,10 +87,8 @@ double update(Critics& cr, const Chain& c, QTargetUpdate mode, int epochs) {
   o.minibatch = 40;
   o.target_update = mode;
   o.tau = 1.0;
-  std::vector<int> inds(kT * kN);
-  std::iota(inds.begin(), inds.end(), 0);
   PhiloxStream rng(4, 0);
-  return update_q_ensemble(cr, c.td(), o, inds, rng, 0);
+  return update_q_ensemble(cr, {c.td()}, o, rng, 0);
 }
 
 }  // namespace
@@ -130,6 +128,147 @@ TEST(QUpdate, StepScheduleBacksUpEveryGradientStep) {
   std::printf("RMS error to the true Q after 400 gradient steps: iteration %.3f, step %.3f\n", e_it, e_st);
   EXPECT_LT(e_st, 0.3 * e_it) << "iteration " << e_it << ", step " << e_st;
   EXPECT_LT(e_st, 0.5);  // the truth spans 1 .. 4.46
+}
+
+// An Avoid-sized iteration (25 decisions x 50 envs, gamma 0.99, one reward per decision,
+// nothing ends, V(s_T) = 0): Q(s_t, .) = (1 - gamma^(T-t)) / (1 - gamma), 1 .. 22.2.
+struct AvoidSizedChain {
+  static constexpr int T = 25, N = 50, O = 4, Da = 2, Ta = 4;
+  static constexpr double gamma = 0.99;
+  std::vector<float> obs, actions, rewards, last_values, returns;
+  std::vector<uint8_t> dones;
+  AvoidSizedChain() {
+    PhiloxStream rng(5, 0);
+    const int B = T * N;
+    obs.resize(static_cast<size_t>(B) * O);
+    actions.resize(static_cast<size_t>(B) * Ta * Da);
+    for (int b = 0; b < B; ++b) {
+      obs[static_cast<size_t>(b) * O] = 2.f * static_cast<float>(b / N) / T - 1.f;  // time, scaled to [-1, 1)
+      for (int i = 1; i < O; ++i) obs[static_cast<size_t>(b) * O + i] = 0.3f * rng.normal();
+    }
+    for (auto& a : actions) a = 0.5f * rng.normal();
+    rewards.assign(B, 1.f);
+    dones.assign(B, 0);
+    last_values.assign(N, 0.f);
+    for (int b = 0; b < B; ++b) returns.push_back(static_cast<float>(true_q(b)));
+  }
+  double true_q(int b) const { return (1 - std::pow(gamma, T - b / N)) / (1 - gamma); }
+  TdData td() const {
+    TdData d;
+    d.n_steps = T;
+    d.n_envs = N;
+    d.obs = obs.data();
+    d.actions = actions.data();
+    d.rewards = rewards.data();
+    d.dones = dones.data();
+    d.last_values = last_values.data();
+    d.returns = returns.data();
+    d.gamma = gamma;
+    return d;
+  }
+};
+
+// The critics and Q options exactly as a DIA config without dia.q_* keys builds them.
+std::unique_ptr<Critics> default_critics(FinetuneConfig& cfg) {
+  cfg.method = Method::kDia;
+  Dimensions d;
+  d.obs_dim = AvoidSizedChain::O;
+  d.action_dim = AvoidSizedChain::Da;
+  d.horizon_steps = AvoidSizedChain::Ta;
+  d.act_steps = AvoidSizedChain::Ta;
+  return Critics::create(cfg, d, 11, nullptr);
+}
+QUpdateOptions default_q_options(const FinetuneConfig& cfg) {
+  QUpdateOptions o;
+  o.epochs = cfg.q_update_epochs;
+  o.minibatch = cfg.q_batch_size;
+  o.target = cfg.q_target;
+  o.target_update = cfg.q_target_update;
+  o.tau = cfg.q_tau;
+  return o;
+}
+
+double rms_to_truth(Critics& cr, const AvoidSizedChain& c, double* sd_truth) {
+  const int B = c.T * c.N;
+  const auto q = cr.q_of(c.obs.data(), c.actions.data(), B, false);
+  double s = 0, m = 0, v = 0;
+  for (int b = 0; b < B; ++b) m += c.true_q(b) / B;
+  for (int b = 0; b < B; ++b) {
+    s += (q[b] - c.true_q(b)) * (q[b] - c.true_q(b));
+    v += (c.true_q(b) - m) * (c.true_q(b) - m);
+  }
+  *sd_truth = std::sqrt(v / B);
+  return std::sqrt(s / B);
+}
+
+TEST(QUpdate, DefaultsTrackTheTrueQWithinOneIteration) {
+  // SPEC 6.1 (revised): one iteration's Q updates with the default schedule bring Qhat
+  // within 10% of sd(Q) of the true Q. The first schedule (targets copied once per
+  // iteration, the PPO minibatch reused) fitted one Bellman backup and fails this.
+  const AvoidSizedChain c;
+  FinetuneConfig cfg;
+  auto cr = default_critics(cfg);
+  PhiloxStream rng(4, 0);
+  const double loss = update_q_ensemble(*cr, {c.td()}, default_q_options(cfg), rng, 0);
+  EXPECT_TRUE(std::isfinite(loss));
+  double sd = 0;
+  const double err = rms_to_truth(*cr, c, &sd);
+  std::printf("defaults: RMS error %.3f, sd(Q) %.3f (%.1f%%)\n", err, sd, 100 * err / sd);
+  EXPECT_LT(err, 0.1 * sd);
+
+  FinetuneConfig old_cfg;  // the first SPEC 6.1: iteration schedule, PPO minibatch (625), 10 epochs
+  old_cfg.q_target_update = QTargetUpdate::kIteration;
+  old_cfg.q_batch_size = 625;
+  old_cfg.q_update_epochs = 10;
+  auto old_cr = default_critics(old_cfg);
+  PhiloxStream rng2(4, 0);
+  update_q_ensemble(*old_cr, {c.td()}, default_q_options(old_cfg), rng2, 0);
+  const double old_err = rms_to_truth(*old_cr, c, &sd);
+  std::printf("first SPEC 6.1 schedule: RMS error %.3f (%.1f%% of sd)\n", old_err, 100 * old_err / sd);
+  EXPECT_GT(old_err, 0.3 * sd);
+}
+
+TEST(QUpdate, GaeReturnRegressesTheGivenReturnsAndReplayAddsBlocks) {
+  // gae_return: targets are the block's R_t, whatever the target heads say. Two blocks (a
+  // replayed iteration and this one) are both fitted: the second block's returns are the
+  // first's plus 5, told apart by an observation column.
+  AvoidSizedChain a, b;
+  for (size_t i = 0; i < b.returns.size(); ++i) b.returns[i] += 5.f;
+  for (size_t r = 0; r < b.obs.size() / AvoidSizedChain::O; ++r) {
+    a.obs[r * AvoidSizedChain::O + 1] = -1.f;
+    b.obs[r * AvoidSizedChain::O + 1] = 1.f;
+  }
+  FinetuneConfig cfg;
+  cfg.q_target = QTarget::kGaeReturn;
+  auto cr = default_critics(cfg);
+  PhiloxStream rng(4, 0);
+  update_q_ensemble(*cr, {a.td(), b.td()}, default_q_options(cfg), rng, 0);
+  const int B = a.T * a.N;
+  const auto qa = cr->q_of(a.obs.data(), a.actions.data(), B, false);
+  const auto qb = cr->q_of(b.obs.data(), b.actions.data(), B, false);
+  double ea = 0, eb = 0;
+  for (int i = 0; i < B; ++i) {
+    ea += (qa[i] - a.returns[i]) * (qa[i] - a.returns[i]) / B;
+    eb += (qb[i] - b.returns[i]) * (qb[i] - b.returns[i]) / B;
+  }
+  EXPECT_LT(std::sqrt(ea), 1.0);
+  EXPECT_LT(std::sqrt(eb), 1.0);
+  // A block without returns is refused under gae_return.
+  TdData no_ret = a.td();
+  no_ret.returns = nullptr;
+  EXPECT_THROW(update_q_ensemble(*cr, {no_ret}, default_q_options(cfg), rng, 0), std::invalid_argument);
+}
+
+TEST(QUpdate, HealthFigures) {
+  // corr and sd ratio worked by hand: q = 2 r + 1 -> corr 1, ratio 2; q = -r -> corr -1.
+  const std::vector<float> r = {1, 2, 3, 4};
+  const auto h = q_health({3, 5, 7, 9}, r);
+  EXPECT_NEAR(h.return_corr, 1.0, 1e-12);
+  EXPECT_NEAR(h.sd_ratio, 2.0, 1e-12);
+  const auto g = q_health({-1, -2, -3, -4}, r);
+  EXPECT_NEAR(g.return_corr, -1.0, 1e-12);
+  EXPECT_NEAR(g.sd_ratio, 1.0, 1e-12);
+  EXPECT_TRUE(std::isnan(q_health({1, 1, 1, 1}, r).return_corr));  // no spread in Qhat
 }
 
 TEST(QUpdate, NonFiniteRewardThrows) {

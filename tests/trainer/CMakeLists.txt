@@ -10,7 +10,7 @@ add_executable(test_trainer
 target_link_libraries(test_trainer PRIVATE dia_trainer GTest::gtest_main dia_warnings)
 gtest_discover_tests(test_trainer TEST_PREFIX "trainer." DISCOVERY_TIMEOUT 60)
 
-add_executable(test_bc test_bc.cpp)
+add_executable(test_bc test_bc.cpp test_bc_resume.cpp)
 target_link_libraries(test_bc PRIVATE dia_trainer GTest::gtest_main dia_warnings)
 target_compile_definitions(test_bc PRIVATE DIA_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gtest_discover_tests(test_bc TEST_PREFIX "trainer." DISCOVERY_TIMEOUT 60)

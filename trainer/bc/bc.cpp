@@ -12,7 +12,9 @@
 
 #include "runtime/checkpoint/checkpoint.h"
 #include "runtime/ddpm.h"
+#include "trainer/bc/bc_state.h"
 #include "trainer/dataset/robomimic_hdf5.h"
+#include "trainer/finetune/run_state.h"
 #include "trainer/optim/adamw.h"
 #include "trainer/optim/scheduler.h"
 
@@ -251,6 +253,51 @@ BcResult train_bc(const BcConfig& cfg, const data::ChunkDataset& dataset, const 
     if (!csv) throw std::runtime_error("cannot write metrics file '" + opt.metrics_csv + "'");
     csv << "epoch,loss,lr,seconds\n";
   }
+  int64_t first_epoch = 1;
+  int64_t cnt_batch = 0;  // optimiser steps so far, over all epochs (DPPO's cnt_batch)
+  double seconds_before = 0;  // wall time of the epochs before a resume
+  if (opt.resume) {  // continue exactly where the saved state left off (bc_state.h)
+    const BcState& st = *opt.resume;
+    if (st.epoch >= cfg.n_epochs)
+      throw std::runtime_error("pretrain --resume: the saved state is at epoch " + std::to_string(st.epoch) +
+                               ", nothing left of train.n_epochs " + std::to_string(cfg.n_epochs));
+    if (st.weights.size() != static_cast<size_t>(nn::param_count(params)) || st.ema_shadow.size() != st.weights.size())
+      throw std::runtime_error("pretrain --resume: the saved actor has " + std::to_string(st.weights.size()) +
+                               " parameters, the config's " + std::to_string(nn::param_count(params)));
+    size_t off = 0;
+    for (const auto& p : params) {
+      std::copy_n(st.weights.begin() + static_cast<std::ptrdiff_t>(off), p.size, p.value);
+      off += static_cast<size_t>(p.size);
+    }
+    adam.set_state(st.adam);
+    ema.set_shadow(st.ema_shadow);
+    sched.set_state(st.sched);
+    shuffle_rng.set_state(st.shuffle_rng);
+    noise_rng.set_state(st.noise_rng);
+    first_epoch = st.epoch + 1;
+    cnt_batch = st.cnt_batch;
+    for (size_t i = 0; i < st.rows.size(); i += 4) {
+      const EpochStats e{static_cast<int64_t>(st.rows[i]), st.rows[i + 1], st.rows[i + 2], st.rows[i + 3]};
+      res.epochs.push_back(e);
+      if (csv.is_open()) csv << e.epoch << "," << e.loss << "," << e.lr << "," << e.seconds << "\n";
+    }
+    if (!res.epochs.empty()) seconds_before = res.epochs.back().seconds;
+  }
+  auto save_state = [&](int64_t epoch, const std::filesystem::path& dir) {
+    BcState st;
+    st.epoch = epoch;
+    st.cnt_batch = cnt_batch;
+    st.shuffle_rng = shuffle_rng.state();
+    st.noise_rng = noise_rng.state();
+    for (const auto& p : params) st.weights.insert(st.weights.end(), p.value, p.value + p.size);
+    st.adam = adam.state();
+    st.ema_shadow = ema.shadow();
+    st.sched = sched.state();
+    for (const auto& e : res.epochs) st.rows.insert(st.rows.end(), {static_cast<double>(e.epoch), e.loss, e.lr, e.seconds});
+    finetune::write_file_atomic_bytes((dir / bc_state_file(epoch)).string(), encode_bc_state(st));
+    // The pointer last: a crash before it leaves the previous state in charge.
+    finetune::write_text_atomic((dir / "latest").string(), std::to_string(epoch) + "\n");
+  };
   auto save = [&](const std::string& path) {
     nn::DiffusionMlp<float> ema_actor = actor;
     ema.copy_to(ema_actor.params());
@@ -263,8 +310,7 @@ BcResult train_bc(const BcConfig& cfg, const data::ChunkDataset& dataset, const 
   const auto t0 = std::chrono::steady_clock::now();
   std::vector<uint32_t> perm(dataset.size()), batch;
   nn::Mat<float> x0, obs;
-  int64_t cnt_batch = 0;  // optimiser steps so far, over all epochs (DPPO's cnt_batch)
-  for (int64_t epoch = 1; epoch <= cfg.n_epochs; ++epoch) {
+  for (int64_t epoch = first_epoch; epoch <= cfg.n_epochs; ++epoch) {
     // Shuffle (Fisher-Yates; DataLoader shuffle=True, last partial batch kept).
     std::iota(perm.begin(), perm.end(), 0u);
     for (size_t i = perm.size(); i > 1; --i) std::swap(perm[i - 1], perm[shuffle_rng.below(static_cast<uint32_t>(i))]);
@@ -292,7 +338,7 @@ BcResult train_bc(const BcConfig& cfg, const data::ChunkDataset& dataset, const 
     }
     sched.step();
     EpochStats s{epoch, loss_sum / static_cast<double>(n_batches), lr,
-                 std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count()};
+                 seconds_before + std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count()};
     res.epochs.push_back(s);
     if (csv.is_open()) {
       csv << s.epoch << "," << s.loss << "," << s.lr << "," << s.seconds << "\n";
@@ -302,6 +348,7 @@ BcResult train_bc(const BcConfig& cfg, const data::ChunkDataset& dataset, const 
         epoch != cfg.n_epochs) {
       const std::filesystem::path p(opt.checkpoint_path);
       save((p.parent_path() / ("state_" + std::to_string(epoch) + ".dia")).string());
+      save_state(epoch, p.parent_path());
     }
     progress.update(s);
     if (opt.on_epoch) opt.on_epoch(s);
@@ -311,7 +358,7 @@ BcResult train_bc(const BcConfig& cfg, const data::ChunkDataset& dataset, const 
 }
 
 BcResult run_pretrain(const BcConfig& cfg, const std::string& config_text, std::string* checkpoint_path,
-                      bool progress) {
+                      bool progress, const BcState* resume) {
   data::DemoSet set = data::read_robomimic_hdf5(cfg.train_dataset_path, cfg.obs_keys);
   if (cfg.max_n_episodes > 0 && set.episodes.size() > static_cast<size_t>(cfg.max_n_episodes))
     set.episodes.resize(static_cast<size_t>(cfg.max_n_episodes));  // DPPO: the first max_n_episodes
@@ -324,7 +371,9 @@ BcResult run_pretrain(const BcConfig& cfg, const std::string& config_text, std::
     throw std::runtime_error(cfg.train_dataset_path + ": actions are " + std::to_string(ds.action_dim()) +
                              " wide, config action_dim is " + std::to_string(cfg.dims.action_dim));
   std::filesystem::create_directories(std::filesystem::path(cfg.logdir) / "checkpoint");
+  if (!resume) finetune::write_text_atomic((std::filesystem::path(cfg.logdir) / "config.yaml").string(), config_text);
   BcOptions opt;
+  opt.resume = resume;
   opt.metrics_csv = (std::filesystem::path(cfg.logdir) / "metrics.csv").string();
   opt.checkpoint_path = (std::filesystem::path(cfg.logdir) / "checkpoint" / "final.dia").string();
   opt.config_text = config_text;
@@ -336,6 +385,24 @@ BcResult run_pretrain(const BcConfig& cfg, const std::string& config_text, std::
   BcResult r = train_bc(cfg, ds, norm, opt);
   if (checkpoint_path) *checkpoint_path = opt.checkpoint_path;
   return r;
+}
+
+BcResult resume_pretrain(const std::string& run_dir, std::string* checkpoint_path, bool progress) {
+  const std::filesystem::path dir(run_dir), ck = dir / "checkpoint";
+  std::ifstream lf(ck / "latest");
+  int64_t epoch = 0;
+  if (!(lf >> epoch))
+    throw std::runtime_error(run_dir + ": no checkpoint/latest (nothing to resume; was train.save_model_freq > 0?)");
+  const auto text_bytes = finetune::read_file_bytes((dir / "config.yaml").string());
+  const std::string text(text_bytes.begin(), text_bytes.end());
+  config::Config c = config::Config::from_string(text, {}, (dir / "config.yaml").string());
+  BcConfig cfg = load_bc_config(c);
+  cfg.logdir = run_dir;
+  const BcState st = decode_bc_state(finetune::read_file_bytes((ck / bc_state_file(epoch)).string()));
+  if (st.epoch != epoch) throw std::runtime_error(run_dir + ": checkpoint/latest and the BC state disagree");
+  std::fprintf(stderr, "dia pretrain: resuming %s after epoch %lld of %lld\n", run_dir.c_str(),
+               static_cast<long long>(epoch), static_cast<long long>(cfg.n_epochs));
+  return run_pretrain(cfg, text, checkpoint_path, progress, &st);
 }
 
 }  // namespace dia::bc

@@ -63,12 +63,15 @@ struct EpochStats {
   double seconds; // wall time since the start
 };
 
+struct BcState;  // bc_state.h
+
 struct BcOptions {
   bool progress = true;           // progress bar on stderr (plain lines when not a TTY)
   std::string metrics_csv;        // per-epoch metrics; empty = none
   std::string checkpoint_path;    // final .dia; empty = do not write
   std::string config_text;        // stored in the checkpoint metadata
   std::function<void(const EpochStats&)> on_epoch;  // optional observer (tests)
+  const BcState* resume = nullptr;  // continue from this state (bc_state.h); must match cfg
 };
 
 struct BcResult {
@@ -86,10 +89,17 @@ EmaStep ema_step(int64_t cnt_batch, int64_t epoch, const BcConfig& cfg);
 BcResult train_bc(const BcConfig& cfg, const data::ChunkDataset& dataset, const Normalization& norm,
                   const BcOptions& opt = {});
 
-// Reads cfg.train_dataset_path, builds the dataset, trains, writes logdir/metrics.csv and
-// logdir/checkpoint/final.dia (the path is returned in *checkpoint_path if given).
+// Reads cfg.train_dataset_path, builds the dataset, trains, writes logdir/config.yaml,
+// logdir/metrics.csv and logdir/checkpoint/final.dia (the path is returned in
+// *checkpoint_path if given). With train.save_model_freq > 0, every save_model_freq epochs
+// also checkpoint/state_<epoch>.dia (the EMA policy), checkpoint/bc_state_<epoch>.bin (the
+// trainer state) and checkpoint/latest.
 BcResult run_pretrain(const BcConfig& cfg, const std::string& config_text, std::string* checkpoint_path = nullptr,
-                      bool progress = true);
+                      bool progress = true, const BcState* resume = nullptr);
+
+// `dia pretrain --resume RUN_DIR`: the run's config.yaml and its latest BC state; continues
+// to train.n_epochs and ends as the uninterrupted run would have, bit for bit.
+BcResult resume_pretrain(const std::string& run_dir, std::string* checkpoint_path = nullptr, bool progress = true);
 
 // The SPEC 3 loss on one minibatch: fills x_t, eps, t from rng; returns the loss and, if
 // backward, accumulates dLoss/dparams into the actor. Exposed for tests and the bench.

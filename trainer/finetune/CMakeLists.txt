@@ -15,7 +15,6 @@ if(TARGET dia_trainer AND TARGET dia_models)
     finetune_config.cpp
     critics.cpp
     evaluate.cpp
-    run_state.cpp
     ppo_update.cpp
     q_update.cpp
     probe.cpp

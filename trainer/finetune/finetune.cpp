@@ -6,6 +6,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <deque>
 #include <filesystem>
 #include <fstream>
 #include <limits>
@@ -36,9 +37,10 @@ namespace dia::finetune {
 namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
-// Trainer state format. DIA_FT2 appends the VecEnv state (docs/FINETUNE.md, "Determinism
-// and exact resume"); DIA_FT1 files (no env state) are refused with a clear message.
-constexpr uint64_t kStateMagic = 0x3254465f414944ull;    // "DIA_FT2"
+// Trainer state format. DIA_FT2 appended the VecEnv state (docs/FINETUNE.md, "Determinism
+// and exact resume"), DIA_FT3 the Q replay; older files are refused with a clear message.
+constexpr uint64_t kStateMagic = 0x3354465f414944ull;    // "DIA_FT3"
+constexpr uint64_t kStateMagicV2 = 0x3254465f414944ull;  // "DIA_FT2"
 constexpr uint64_t kStateMagicV1 = 0x3154465f414944ull;  // "DIA_FT1"
 
 using Clock = std::chrono::steady_clock;
@@ -73,7 +75,7 @@ bool finite(double x) { return std::isfinite(x); }
 std::string IterationMetrics::csv_header() {
   return "itr,env_steps,train_return,train_success,train_time_to_success,train_episodes,"
          "eval_return,eval_success,approx_kl,clipfrac,ratio,pg_loss,v_loss,explained_variance,"
-         "adv_out_std,adv_in_std,c_b,adv_in_out_corr,q_loss,vk_loss,minibatches,actor_lr,critic_lr,t_rollout,"
+         "adv_out_std,adv_in_std,c_b,adv_in_out_corr,q_return_corr,q_sd_ratio,q_loss,vk_loss,minibatches,actor_lr,critic_lr,t_rollout,"
          "t_advantage,t_update,t_critics,t_eval,t_total";
 }
 std::string IterationMetrics::csv_row() const {
@@ -83,6 +85,7 @@ std::string IterationMetrics::csv_row() const {
     << fmt(eval_success) << "," << fmt(approx_kl) << "," << fmt(clipfrac) << "," << fmt(ratio) << ","
     << fmt(pg_loss) << "," << fmt(v_loss) << "," << fmt(explained_variance) << ","
     << fmt(adv_out_std) << "," << fmt(adv_in_std) << "," << fmt(c_b) << "," << fmt(adv_in_out_corr) << ","
+    << fmt(q_return_corr) << "," << fmt(q_sd_ratio) << ","
     << fmt(q_loss) << ","
     << fmt(vk_loss) << "," << minibatches << "," << fmt(actor_lr) << "," << fmt(critic_lr) << ","
     << fmt(t_rollout) << "," << fmt(t_advantage) << "," << fmt(t_update) << "," << fmt(t_critics)
@@ -99,7 +102,8 @@ std::string IterationMetrics::json_without_times() const {
     << ",\"ratio\":" << jnum(ratio) << ",\"pg_loss\":" << jnum(pg_loss) << ",\"v_loss\":" << jnum(v_loss)
     << ",\"explained_variance\":" << jnum(explained_variance) << ",\"adv_out_std\":" << jnum(adv_out_std)
     << ",\"adv_in_std\":" << jnum(adv_in_std) << ",\"c_b\":" << jnum(c_b)
-    << ",\"adv_in_out_corr\":" << jnum(adv_in_out_corr) << ",\"q_loss\":" << jnum(q_loss)
+    << ",\"adv_in_out_corr\":" << jnum(adv_in_out_corr) << ",\"q_return_corr\":" << jnum(q_return_corr)
+    << ",\"q_sd_ratio\":" << jnum(q_sd_ratio) << ",\"q_loss\":" << jnum(q_loss)
     << ",\"vk_loss\":" << jnum(vk_loss) << ",\"minibatches\":" << minibatches
     << ",\"actor_lr\":" << jnum(actor_lr) << ",\"critic_lr\":" << jnum(critic_lr);
   return s.str();
@@ -129,6 +133,15 @@ struct RolloutBuffer {
   }
 };
 
+// One iteration's Q-regression data kept for dia.q_replay_iterations > 1 (SPEC 6.1): the
+// targets are recomputed from it with the networks as they are when it is replayed.
+struct QReplayItem {
+  int n_steps = 0, n_envs = 0;
+  std::vector<float> obs, actions, rewards;  // [B x O], [B x A] normalised, [B] scaled
+  std::vector<uint8_t> dones, terminated, truncated;
+  std::vector<float> last_obs, final_obs;    // [N x O], [B x O] (bootstrap_truncated)
+};
+
 struct Finetuner::Impl {
   FinetuneConfig cfg;
   std::string config_text;
@@ -153,6 +166,7 @@ struct Finetuner::Impl {
   // iteration (DPPO: firsts_trajs[0] = done_venv when it does not reset).
   std::vector<uint8_t> carry_done;
   bool envs_started = false;
+  std::deque<QReplayItem> q_replay;  // the last q_replay_iterations - 1 iterations, oldest first
 
   // Shapes.
   int K = 0, A = 0, O = 0, Ta = 0, Da = 0, act_steps = 0;
@@ -160,6 +174,7 @@ struct Finetuner::Impl {
 
   void init(FinetuneConfig c, PolicyModel base, std::string text, const CriticWeights* saved);
   IterationMetrics iterate();
+  TdData replay_block(const QReplayItem& it, std::vector<float>& last_values, std::vector<float>& returns);
   RolloutBuffer rollout(IterationMetrics& m);
   void old_logprobs(const RolloutBuffer& buf, std::vector<float>& out);
   void build_step_batch(const RolloutBuffer& buf, const int* idx, int M, MatF& X, MatF& XN,
@@ -424,6 +439,37 @@ void Finetuner::Impl::old_logprobs(const RolloutBuffer& buf, std::vector<float>&
   }
 }
 
+TdData Finetuner::Impl::replay_block(const QReplayItem& it, std::vector<float>& last_values,
+                                     std::vector<float>& returns) {
+  const int B = it.n_steps * it.n_envs;
+  last_values = critics->value_of(it.last_obs.data(), it.n_envs);
+  if (cfg.q_target == QTarget::kGaeReturn) {  // R_t = A_out + V(s_t) with the current V
+    OuterGaeInput g;
+    g.n_steps = it.n_steps;
+    g.n_envs = it.n_envs;
+    g.rewards = it.rewards;
+    g.values = critics->value_of(it.obs.data(), B);
+    g.last_values = last_values;
+    g.terminated = it.terminated;
+    g.truncated = it.truncated;
+    if (cfg.bootstrap_truncated) g.truncation_values = critics->value_of(it.final_obs.data(), B);
+    returns = outer_gae(g, cfg.gamma, cfg.gae_lambda,
+                        cfg.bootstrap_truncated ? TruncationMode::kBootstrapTruncated : TruncationMode::kDppo)
+                  .returns;
+  }
+  TdData d;
+  d.n_steps = it.n_steps;
+  d.n_envs = it.n_envs;
+  d.obs = it.obs.data();
+  d.actions = it.actions.data();
+  d.rewards = it.rewards.data();
+  d.dones = it.dones.data();
+  d.last_values = last_values.data();
+  d.returns = returns.empty() ? nullptr : returns.data();
+  d.gamma = cfg.gamma;
+  return d;
+}
+
 IterationMetrics Finetuner::Impl::iterate() {
   const auto t_start = Clock::now();
   IterationMetrics m;
@@ -465,6 +511,7 @@ IterationMetrics Finetuner::Impl::iterate() {
                                cfg.bootstrap_truncated ? TruncationMode::kBootstrapTruncated : TruncationMode::kDppo);
   m.adv_out_std = sample_sd(outer.advantages);
   m.adv_in_std = m.c_b = m.adv_in_out_corr = m.q_loss = m.vk_loss = kNaN;
+  m.q_return_corr = m.q_sd_ratio = kNaN;
 
   std::vector<float> adv;          // [B x K]: what each (decision, step) sample carries
   std::vector<float> qhat;         // [B] Qhat(s_t, a_t), pre-update
@@ -479,6 +526,9 @@ IterationMetrics Finetuner::Impl::iterate() {
     actions_norm.resize(static_cast<size_t>(B) * A);
     for (int b = 0; b < B; ++b) std::copy(buf.chain(b, K), buf.chain(b, K) + A, actions_norm.begin() + static_cast<size_t>(b) * A);
     qhat = critics->q_of(buf.obs.data(), actions_norm.data(), B, false);
+    const QHealth health = q_health(qhat, outer.returns);  // SPEC 6.1: does Qhat track R_t?
+    m.q_return_corr = health.return_corr;
+    m.q_sd_ratio = health.sd_ratio;
     // V_k at every chain position (k = 0..K-1), plus position K for the gae_return and
     // flat ablations where V_K is the network too.
     vk_positions = (cfg.inner_target == InnerTarget::kGaeReturn && !cfg.flat_gae) ? K + 1 : K;
@@ -613,12 +663,34 @@ IterationMetrics Finetuner::Impl::iterate() {
     td.dones = buf.dones.data();
     td.last_values = gin.last_values.data();
     td.gamma = cfg.gamma;
+    td.returns = outer.returns.data();
     QUpdateOptions qo;
     qo.epochs = cfg.q_update_epochs;
-    qo.minibatch = M;
+    qo.minibatch = cfg.q_batch_size;
+    qo.target = cfg.q_target;
     qo.target_update = cfg.q_target_update;
     qo.tau = cfg.q_tau;
-    m.q_loss = update_q_ensemble(*critics, td, qo, inds, q_rng, itr);
+    // Replayed iterations first (their targets from the networks as they are now), then this one.
+    std::vector<TdData> blocks;
+    std::vector<std::vector<float>> replay_last(q_replay.size()), replay_returns(q_replay.size());
+    for (size_t i = 0; i < q_replay.size(); ++i) blocks.push_back(replay_block(q_replay[i], replay_last[i], replay_returns[i]));
+    blocks.push_back(td);
+    m.q_loss = update_q_ensemble(*critics, blocks, qo, q_rng, itr);
+    if (cfg.q_replay_iterations > 1) {
+      QReplayItem it;
+      it.n_steps = T;
+      it.n_envs = N;
+      it.obs = buf.obs;
+      it.actions = actions_norm;
+      it.rewards = rewards;
+      it.dones = buf.dones;
+      it.terminated = buf.terminated;
+      it.truncated = buf.truncated;
+      it.last_obs = buf.last_obs;
+      if (cfg.bootstrap_truncated) it.final_obs = buf.final_obs;
+      q_replay.push_back(std::move(it));
+      while (static_cast<int>(q_replay.size()) > cfg.q_replay_iterations - 1) q_replay.pop_front();
+    }
     // V_k: loss = mean over decisions of sum over positions of (V_k - target)^2 (SPEC 6.2).
     const int P = vk_positions;
     MatF vx(A, static_cast<Eigen::Index>(M) * P), vo(O, static_cast<Eigen::Index>(M) * P);
@@ -699,6 +771,15 @@ std::vector<uint8_t> Finetuner::Impl::state_bytes() const {
     w.str(r.csv_row());
     w.str(r.json());
   }
+  // DIA_FT3: the Q replay (dia.q_replay_iterations).
+  auto bytes_f = [](const std::vector<uint8_t>& v) { return std::vector<float>(v.begin(), v.end()); };
+  w.u64(q_replay.size());
+  for (const auto& q : q_replay) {
+    w.i64(q.n_steps);
+    w.i64(q.n_envs);
+    for (const auto* v : {&q.obs, &q.actions, &q.rewards, &q.last_obs, &q.final_obs}) w.f32s(*v);
+    for (const auto* v : {&q.dones, &q.terminated, &q.truncated}) w.f32s(bytes_f(*v));
+  }
   // The environments (every env's simulation and task state, the VecEnv's seed and episode
   // indices): without reset_at_iteration the next iteration continues these episodes.
   const std::vector<uint8_t> env_state = venv->save_state();
@@ -773,7 +854,10 @@ void Finetuner::Impl::load_state(const std::vector<uint8_t>& bytes) {
   if (magic == kStateMagicV1)
     throw std::runtime_error("trainer state: format DIA_FT1 (written by an older dia, without the "
                              "environments' state) cannot be resumed by this version; restart the run");
-  if (magic != kStateMagic) throw std::runtime_error("trainer state: bad magic (not a DIA_FT2 state file)");
+  if (magic == kStateMagicV2)
+    throw std::runtime_error("trainer state: format DIA_FT2 (written by an older dia, without the Q "
+                             "replay) cannot be resumed by this version; restart the run");
+  if (magic != kStateMagic) throw std::runtime_error("trainer state: bad magic (not a DIA_FT3 state file)");
   itr = static_cast<int>(r.i64());
   env_steps = r.i64();
   session_counter = r.u64();
@@ -813,7 +897,7 @@ void Finetuner::Impl::load_state(const std::vector<uint8_t>& bytes) {
     std::stringstream ss2(csv);
     std::string cell;
     while (std::getline(ss2, cell, ',')) v.push_back(cell == "NaN" ? kNaN : std::stod(cell));
-    if (v.size() != 29) throw std::runtime_error("trainer state: bad metrics row");
+    if (v.size() != 31) throw std::runtime_error("trainer state: bad metrics row");
     int j = 0;
     m.itr = static_cast<int>(v[j++]);
     m.env_steps = static_cast<long long>(v[j++]);
@@ -822,13 +906,34 @@ void Finetuner::Impl::load_state(const std::vector<uint8_t>& bytes) {
     m.train_episodes = static_cast<int>(v[j++]);
     double* f2[] = {&m.eval_return, &m.eval_success, &m.approx_kl, &m.clipfrac, &m.ratio, &m.pg_loss,
                     &m.v_loss, &m.explained_variance, &m.adv_out_std, &m.adv_in_std, &m.c_b,
-                    &m.adv_in_out_corr, &m.q_loss, &m.vk_loss};
+                    &m.adv_in_out_corr, &m.q_return_corr, &m.q_sd_ratio, &m.q_loss, &m.vk_loss};
     for (double* f : f2) *f = v[j++];
     m.minibatches = static_cast<int>(v[j++]);
     double* f3[] = {&m.actor_lr, &m.critic_lr, &m.t_rollout, &m.t_advantage, &m.t_update,
                     &m.t_critics, &m.t_eval, &m.t_total};
     for (double* f : f3) *f = v[j++];
     rows.push_back(m);
+  }
+  const uint64_t n_replay = r.u64();
+  if (n_replay > static_cast<uint64_t>(cfg.q_replay_iterations))
+    throw std::runtime_error("trainer state: more replayed Q iterations than dia.q_replay_iterations");
+  q_replay.clear();
+  for (uint64_t i = 0; i < n_replay; ++i) {
+    QReplayItem q;
+    q.n_steps = static_cast<int>(r.i64());
+    q.n_envs = static_cast<int>(r.i64());
+    for (auto* v : {&q.obs, &q.actions, &q.rewards, &q.last_obs, &q.final_obs}) *v = r.f32s();
+    for (auto* v : {&q.dones, &q.terminated, &q.truncated}) {
+      const auto f = r.f32s();
+      v->assign(f.begin(), f.end());
+    }
+    const size_t B = static_cast<size_t>(q.n_steps) * q.n_envs;
+    if (q.n_envs != cfg.n_envs || q.obs.size() != B * O || q.actions.size() != B * A || q.rewards.size() != B ||
+        q.dones.size() != B || q.terminated.size() != B || q.truncated.size() != B ||
+        q.last_obs.size() != static_cast<size_t>(q.n_envs) * O ||
+        (cfg.bootstrap_truncated && q.final_obs.size() != B * O))
+      throw std::runtime_error("trainer state: a replayed Q iteration has inconsistent sizes");
+    q_replay.push_back(std::move(q));
   }
   // The environments, restored into this run's fresh VecEnv (same task, env count and
   // episode length, from config.yaml). With reset_at_iteration the next rollout resets
@@ -892,6 +997,9 @@ void Finetuner::run(const FinetuneOptions& opt) {
     const auto csv = (fs::path(s.cfg.logdir) / "metrics.csv").string();
     if (!plot_learning_curve(csv, (fs::path(s.cfg.logdir) / "learning_curve.png").string(), s.cfg.name, &err))
       std::fprintf(stderr, "dia: warning: %s\n", err.c_str());
+    if (s.critics->has_dia &&
+        !plot_critic_health(csv, (fs::path(s.cfg.logdir) / "critics.png").string(), s.cfg.name, &err))
+      std::fprintf(stderr, "dia: warning: %s\n", err.c_str());
   }
 }
 
@@ -904,6 +1012,30 @@ bool plot_learning_curve(const std::string& metrics_csv, const std::string& png,
     << "set title '" << title << "' noenhanced\nset xlabel 'iteration'\nset ylabel 'episode return'\n"
     << "set grid\nplot '" << metrics_csv << "' using 1:3 with linespoints title 'train (exploring)', "
     << "'' using 1:7 with points pt 7 title 'eval (deterministic)'\n";
+  g.close();
+  const std::string cmd = "gnuplot '" + gp + "' 2>/dev/null";
+  if (std::system(cmd.c_str()) != 0) {
+    if (error) *error = "gnuplot failed on " + gp;
+    return false;
+  }
+  return true;
+}
+
+bool plot_critic_health(const std::string& metrics_csv, const std::string& png, const std::string& title,
+                        std::string* error) {
+  // Columns by name (gnuplot 5 reads the CSV header), so a new metric column moves nothing.
+  const std::string gp = png + ".gp";
+  std::ofstream g(gp);
+  g << "set terminal pngcairo size 900,700\nset output '" << png << "'\n"
+    << "set datafile separator ','\nset datafile missing 'NaN'\nset key noenhanced bottom right\n"
+    << "set multiplot layout 2,1 title '" << title << ": critic health (SPEC 6.1)' noenhanced\n"
+    << "set grid\nset ylabel 'correlation / ratio'\nset yrange [-1:*]\n"
+    << "plot '" << metrics_csv << "' using 1:'q_return_corr' with linespoints title 'corr(Qhat, R_t)', "
+    << "'' using 1:'q_sd_ratio' with linespoints title 'sd(Qhat)/sd(R_t)', "
+    << "'' using 1:'adv_in_out_corr' with linespoints title 'corr(sum A_in, A_out)'\n"
+    << "set yrange [*:*]\nset xlabel 'iteration'\nset ylabel 'c_B'\n"
+    << "plot '" << metrics_csv << "' using 1:'c_b' with linespoints title 'c_B = sd(A_out)/sd(A_in)'\n"
+    << "unset multiplot\n";
   g.close();
   const std::string cmd = "gnuplot '" + gp + "' 2>/dev/null";
   if (std::system(cmd.c_str()) != 0) {

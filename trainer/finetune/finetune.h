@@ -40,6 +40,8 @@ struct IterationMetrics {
   double pg_loss = 0, v_loss = 0, explained_variance = 0;
   double adv_out_std = 0, adv_in_std = 0, c_b = 0;
   double adv_in_out_corr = 0;       // corr over decisions of sum_k A_in and A_out (diagnostic)
+  double q_return_corr = 0;         // SPEC 6.1 health: corr(Qhat(s_t, a_t), R_t), pre-update Qhat
+  double q_sd_ratio = 0;            // sd(Qhat) / sd(R_t)
   double q_loss = 0, vk_loss = 0;
   int minibatches = 0;              // PPO minibatch steps taken (target-KL stop shows here)
   double actor_lr = 0, critic_lr = 0;
@@ -100,5 +102,9 @@ std::string run_finetune_from_config(const std::string& config_path,
 // Learning curve (train and eval return per iteration) from a run's metrics.csv to png.
 bool plot_learning_curve(const std::string& metrics_csv, const std::string& png,
                          const std::string& title, std::string* error);
+// The DIA critics' health over iterations (critics.png): q_return_corr, q_sd_ratio and
+// adv_in_out_corr in one panel, c_B in the other. Same contract as plot_learning_curve.
+bool plot_critic_health(const std::string& metrics_csv, const std::string& png, const std::string& title,
+                        std::string* error);
 
 }  // namespace dia::finetune

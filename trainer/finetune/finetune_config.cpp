@@ -127,9 +127,13 @@ FinetuneConfig load_finetune_config(config::Config& c) {
   f.q_weight_decay = c.get_double("dia.q_weight_decay", 0, Range::at_least(0));
   f.q_heads = static_cast<int>(c.get_int("dia.q_heads", 2, Range::closed(1, 64)));
   f.q_tau = c.get_double("dia.q_tau", 1.0, Range::closed(0, 1));
-  f.q_target_update = c.get_string("dia.q_target_update", "iteration", {"iteration", "step"}) == "iteration"
+  f.q_target_update = c.get_string("dia.q_target_update", "step", {"iteration", "step"}) == "iteration"
                           ? QTargetUpdate::kIteration : QTargetUpdate::kStep;
-  f.q_update_epochs = static_cast<int>(c.get_int("dia.q_update_epochs", f.update_epochs, Range::at_least(1)));
+  f.q_target = c.get_string("dia.q_target", "td0", {"td0", "gae_return"}) == "td0" ? QTarget::kTd0
+                                                                                    : QTarget::kGaeReturn;
+  f.q_batch_size = static_cast<int>(c.get_int("dia.q_batch_size", f.q_batch_size, Range::at_least(1)));
+  f.q_update_epochs = static_cast<int>(c.get_int("dia.q_update_epochs", f.q_update_epochs, Range::at_least(1)));
+  f.q_replay_iterations = static_cast<int>(c.get_int("dia.q_replay_iterations", 1, Range::closed(1, 1000)));
   f.q_network = read_network(c, "dia.q_network", f.critic, false);
   f.vk_lr = c.get_double("dia.vk_lr", 1e-3, Range::at_least(0));
   f.vk_weight_decay = c.get_double("dia.vk_weight_decay", 0, Range::at_least(0));

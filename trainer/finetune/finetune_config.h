@@ -19,6 +19,7 @@ enum class Method { kDppo, kDia };
 enum class InnerTarget { kQ, kGaeReturn };      // dia.inner_target: q | gae_return
 enum class InnerDeltas { kTd, kGaussian };      // dia.inner_deltas: td | gaussian
 enum class QTargetUpdate { kIteration, kStep }; // dia.q_target_update (trainer/finetune/q_update.h)
+enum class QTarget { kTd0, kGaeReturn };        // dia.q_target: td0 | gae_return (SPEC 6.1)
 
 struct LrSchedule {  // train.*_lr_scheduler (DPPO's CosineAnnealingWarmupRestarts)
   int64_t first_cycle_steps = 100;
@@ -87,8 +88,13 @@ struct FinetuneConfig {
   double q_lr = 3e-4, q_weight_decay = 0;
   int q_heads = 2;
   double q_tau = 1.0;
-  QTargetUpdate q_target_update = QTargetUpdate::kIteration;  // SPEC 6.1: tau once per iteration
-  int q_update_epochs = 10;
+  // SPEC 6.1 (revised): Polyak after every gradient step, hundreds of steps per head per
+  // iteration. The defaults were chosen by the Q-default sweep (docs/FINETUNE.md).
+  QTargetUpdate q_target_update = QTargetUpdate::kStep;
+  QTarget q_target = QTarget::kTd0;
+  int q_batch_size = 128;        // decisions per Q minibatch
+  int q_update_epochs = 20;
+  int q_replay_iterations = 1;   // iterations of decisions the Q heads fit (1 = this one only)
   nn::NetworkConfig q_network{{256, 256, 256}, 16, Activation::kMish, true};
   double vk_lr = 1e-3, vk_weight_decay = 0;
   int vk_update_epochs = 10;

@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
+#include <numeric>
 #include <stdexcept>
 #include <string>
 
@@ -11,71 +13,93 @@
 namespace dia::finetune {
 namespace {
 
+// A decision of one block: (block, b).
+struct Ref {
+  int block, b;
+};
+
 // SPEC 6.1: y_t = r_t + gamma (1 - done_t) next, next = Qbar_target(s_{t+1}, a_{t+1}) or V(s_T).
 float td_target(const TdData& d, int b, double next) {
   return static_cast<float>(d.rewards[b] + d.gamma * (d.dones[b] ? 0.0 : 1.0) * next);
 }
 
-// Per-step schedule: y_b for the decisions in idx[0..n): Qbar_target at the same env's next
-// decision, V(s_T) after the last step, nothing after an episode end.
-void td_targets(Critics& critics, const TdData& d, const int* idx, int n, std::vector<float>& y) {
-  const int N = d.n_envs, T = d.n_steps, O = critics.obs_size, A = critics.x_dim;
-  std::vector<float> next_obs(static_cast<size_t>(n) * O), next_act(static_cast<size_t>(n) * A);
+// td0 targets of the decisions refs[0..n): Qbar_target at the same env's next decision of the
+// same block, V(s_T) after the block's last step, nothing after an episode end.
+void td0_targets(Critics& critics, const std::vector<TdData>& blocks, const Ref* refs, int n,
+                 std::vector<float>& next_obs, std::vector<float>& next_act, std::vector<float>& y) {
+  const int O = critics.obs_size, A = critics.x_dim;
+  next_obs.resize(static_cast<size_t>(n) * O);
+  next_act.resize(static_cast<size_t>(n) * A);
   for (int i = 0; i < n; ++i) {
+    const TdData& d = blocks[refs[i].block];
     // For t = T-1 the row is unused (V bootstrap); copying row b keeps the batch dense.
-    const int b = idx[i], src = (b / N == T - 1) ? b : b + N;
-    std::copy(d.obs + static_cast<size_t>(src) * O, d.obs + static_cast<size_t>(src + 1) * O, next_obs.begin() + static_cast<size_t>(i) * O);
-    std::copy(d.actions + static_cast<size_t>(src) * A, d.actions + static_cast<size_t>(src + 1) * A, next_act.begin() + static_cast<size_t>(i) * A);
+    const int b = refs[i].b, src = (b / d.n_envs == d.n_steps - 1) ? b : b + d.n_envs;
+    std::copy_n(d.obs + static_cast<size_t>(src) * O, O, next_obs.begin() + static_cast<size_t>(i) * O);
+    std::copy_n(d.actions + static_cast<size_t>(src) * A, A, next_act.begin() + static_cast<size_t>(i) * A);
   }
   const auto qnext = critics.q_of(next_obs.data(), next_act.data(), n, true);
   y.resize(n);
   for (int i = 0; i < n; ++i) {
-    const int b = idx[i], t = b / N, e = b % N;
-    const double next = (t == T - 1) ? d.last_values[e] : qnext[i];
-    y[i] = td_target(d, b, next);
+    const TdData& d = blocks[refs[i].block];
+    const int b = refs[i].b, t = b / d.n_envs, e = b % d.n_envs;
+    y[i] = td_target(d, b, t == d.n_steps - 1 ? d.last_values[e] : qnext[i]);
   }
 }
 
 }  // namespace
 
-double update_q_ensemble(Critics& critics, const TdData& d, const QUpdateOptions& opt,
-                         std::vector<int>& inds, PhiloxStream& rng, int64_t itr) {
-  const int B = d.n_steps * d.n_envs, O = critics.obs_size, A = critics.x_dim;
-  const int M = std::min(opt.minibatch, B);
-  if (M < 1 || static_cast<int>(inds.size()) != B)
-    throw std::invalid_argument("update_q_ensemble: minibatch must be >= 1 and inds must hold every decision");
-  const int num_batch = std::max(1, B / M);
-  const bool per_step = opt.target_update == QTargetUpdate::kStep;
-
-  std::vector<float> y_all;  // iteration schedule: every decision's target, fixed
-  if (!per_step) {
-    // Qbar_target over the whole batch in buffer order; decision b reads b + N.
-    const auto qnext = critics.q_of(d.obs, d.actions, B, true);
-    y_all.resize(B);
-    for (int b = 0; b < B; ++b) {
-      const int t = b / d.n_envs, e = b % d.n_envs;
-      const double next = (t == d.n_steps - 1) ? d.last_values[e] : qnext[b + d.n_envs];
-      y_all[b] = td_target(d, b, next);
+double update_q_ensemble(Critics& critics, const std::vector<TdData>& blocks, const QUpdateOptions& opt,
+                         PhiloxStream& rng, int64_t itr) {
+  const int O = critics.obs_size, A = critics.x_dim;
+  std::vector<Ref> all;
+  for (int k = 0; k < static_cast<int>(blocks.size()); ++k) {
+    if (opt.target == QTarget::kGaeReturn && !blocks[k].returns)
+      throw std::invalid_argument("update_q_ensemble: dia.q_target gae_return needs every block's returns");
+    for (int b = 0; b < blocks[k].size(); ++b) all.push_back({k, b});
+  }
+  const int D = static_cast<int>(all.size());
+  const int M = std::min(opt.minibatch, D);
+  if (M < 1) throw std::invalid_argument("update_q_ensemble: minibatch must be >= 1 and the data non-empty");
+  const int num_batch = std::max(1, D / M);
+  // Targets that stay fixed for the whole update: gae_return always, td0 under the
+  // iteration schedule (computed once from the target heads). Indexed like `all`.
+  const bool per_step_td0 = opt.target == QTarget::kTd0 && opt.target_update == QTargetUpdate::kStep;
+  std::vector<float> y_fixed, y, next_obs, next_act;
+  if (!per_step_td0) {
+    y_fixed.resize(D);
+    if (opt.target == QTarget::kGaeReturn) {
+      for (int i = 0; i < D; ++i) y_fixed[i] = blocks[all[i].block].returns[all[i].b];
+    } else {
+      for (int s = 0; s < D; s += 4096) {  // bounded batches for the target heads' forward
+        const int n = std::min(4096, D - s);
+        td0_targets(critics, blocks, all.data() + s, n, next_obs, next_act, y);
+        std::copy(y.begin(), y.end(), y_fixed.begin() + s);
+      }
     }
   }
+  std::vector<int> order(D);
+  std::iota(order.begin(), order.end(), 0);
+  std::vector<Ref> mb_refs(M);
   MatF x(O + A, M), dq(1, M);
-  std::vector<float> y;
   double loss_sum = 0;
   int n_losses = 0;
   for (int epoch = 0; epoch < opt.epochs; ++epoch) {
-    shuffle_indices(inds, rng);
+    shuffle_indices(order, rng);
     for (int mb = 0; mb < num_batch; ++mb) {
-      const int* idx = inds.data() + static_cast<size_t>(mb) * M;
-      if (per_step) td_targets(critics, d, idx, M, y);
+      const int* idx = order.data() + static_cast<size_t>(mb) * M;
       for (int i = 0; i < M; ++i) {
-        std::copy(d.obs + static_cast<size_t>(idx[i]) * O, d.obs + static_cast<size_t>(idx[i] + 1) * O, x.col(i).data());
-        std::copy(d.actions + static_cast<size_t>(idx[i]) * A, d.actions + static_cast<size_t>(idx[i] + 1) * A, x.col(i).data() + O);
+        const Ref r = all[idx[i]];
+        const TdData& d = blocks[r.block];
+        mb_refs[i] = r;
+        std::copy_n(d.obs + static_cast<size_t>(r.b) * O, O, x.col(i).data());
+        std::copy_n(d.actions + static_cast<size_t>(r.b) * A, A, x.col(i).data() + O);
       }
+      if (per_step_td0) td0_targets(critics, blocks, mb_refs.data(), M, next_obs, next_act, y);
       for (size_t h = 0; h < critics.q.size(); ++h) {
         const MatF& q = critics.q[h].forward(x);
         double l = 0;
         for (int i = 0; i < M; ++i) {
-          const double diff = q(0, i) - (per_step ? y[i] : y_all[idx[i]]);
+          const double diff = q(0, i) - (per_step_td0 ? y[i] : y_fixed[idx[i]]);
           l += diff * diff;
           dq(0, i) = static_cast<float>(2.0 * diff / M);
         }
@@ -87,11 +111,34 @@ double update_q_ensemble(Critics& critics, const TdData& d, const QUpdateOptions
         loss_sum += l;
         ++n_losses;
       }
-      if (per_step) critics.update_q_targets(opt.tau);
+      if (opt.target_update == QTargetUpdate::kStep) critics.update_q_targets(opt.tau);
     }
   }
-  if (!per_step) critics.update_q_targets(opt.tau);
+  if (opt.target_update == QTargetUpdate::kIteration) critics.update_q_targets(opt.tau);
   return loss_sum / n_losses;
+}
+
+QHealth q_health(const std::vector<float>& qhat, const std::vector<float>& returns) {
+  const size_t n = std::min(qhat.size(), returns.size());
+  double mq = 0, mr = 0;
+  for (size_t i = 0; i < n; ++i) {
+    mq += qhat[i];
+    mr += returns[i];
+  }
+  mq /= static_cast<double>(n);
+  mr /= static_cast<double>(n);
+  double sqq = 0, srr = 0, sqr = 0;
+  for (size_t i = 0; i < n; ++i) {
+    const double a = qhat[i] - mq, b = returns[i] - mr;
+    sqq += a * a;
+    srr += b * b;
+    sqr += a * b;
+  }
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  QHealth h;
+  h.return_corr = (sqq > 0 && srr > 0) ? sqr / std::sqrt(sqq * srr) : nan;
+  h.sd_ratio = srr > 0 ? std::sqrt(sqq / srr) : nan;
+  return h;
 }
 
 }  // namespace dia::finetune
