@@ -76,9 +76,9 @@ dia:                          # SPEC 6; ignored by method: dppo except as docume
   q_heads: 2
   q_tau: 1.0
   q_target_update: step       # SPEC 6.1 (revised): Polyak with q_tau after every Q gradient step; iteration = the first SPEC (ablation)
-  q_target: td0               # td0: r + gamma Qbar_target(s', a'); gae_return: the outer TD(lambda) return R_t
-  q_batch_size: 128           # decisions per Q minibatch (its own, not the PPO minibatch)
-  q_update_epochs: 20         # ~180 gradient steps per head per iteration on 1250 decisions
+  q_target: gae_return        # the outer TD(lambda) return R_t; td0: r + gamma Qbar_target(s', a') (docs/FINETUNE.md sweep)
+  q_batch_size: 64            # decisions per Q minibatch (its own, not the PPO minibatch)
+  q_update_epochs: 50         # ~950 gradient steps per head per iteration on Avoid's 1250 decisions
   q_replay_iterations: 1      # 1 = this iteration's decisions only
   q_network: {mlp_dims: [256, 256, 256], activation_type: Mish, residual_style: true}
   vk_lr: 1e-3

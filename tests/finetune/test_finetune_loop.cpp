@@ -2,6 +2,8 @@
 // resume continues exactly, the ablation switches run, and a short run improves on BC.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -181,12 +183,24 @@ TEST(FinetuneLoop, ResumeRejectsOldOrDamagedState) {
 
 TEST(FinetuneLoop, AblationSwitchesRunAndDiffer) {
   const auto base = run_rows(small_yaml("dia", "ft_run_abl0"), {"train.n_train_itr=2"});
-  for (const char* ov : {"dia.flat_gae=true", "dia.inner_target=gae_return", "dia.inner_deltas=gaussian",
-                         "dia.scale_match=false", "dia.q_target_update=iteration", "dia.q_target=gae_return",
-                         "dia.q_replay_iterations=2", "dia.q_batch_size=64"}) {
-    const auto rows = run_rows(small_yaml("dia", std::string("ft_run_abl_") + ov), {"train.n_train_itr=2", ov});
-    ASSERT_EQ(rows.size(), 2u) << ov;
-    EXPECT_NE(rows[1], base[1]) << ov;
+  // The Q target schedule only matters for td0 targets (gae_return's are fixed), so that
+  // ablation is run with td0.
+  const std::vector<std::vector<std::string>> switches = {
+      {"dia.flat_gae=true"}, {"dia.inner_target=gae_return"}, {"dia.inner_deltas=gaussian"},
+      {"dia.scale_match=false"}, {"dia.q_target=td0"}, {"dia.q_target=td0", "dia.q_target_update=iteration"},
+      {"dia.q_replay_iterations=2"}, {"dia.q_batch_size=32"}};
+  const auto td0 = run_rows(small_yaml("dia", "ft_run_abl_td0"), {"train.n_train_itr=2", "dia.q_target=td0"});
+  for (const auto& sw : switches) {
+    std::string tag;
+    for (const auto& o : sw) tag += o + " ";
+    std::vector<std::string> ov = {"train.n_train_itr=2"};
+    ov.insert(ov.end(), sw.begin(), sw.end());
+    const auto rows = run_rows(small_yaml("dia", "ft_run_abl_" + std::to_string(&sw - switches.data())), ov);
+    ASSERT_EQ(rows.size(), 2u) << tag;
+    EXPECT_NE(rows[1], base[1]) << tag;
+    if (sw.size() == 2) {
+      EXPECT_NE(rows[1], td0[1]) << tag;  // iteration differs from step under td0
+    }
   }
 }
 
@@ -199,52 +213,84 @@ TEST(FinetuneLoop, UnknownKeyIsAnError) {
 // End to end: the demo config (configs/demo/ft_dia.yaml, the lead's `dia demo`) generates
 // M1 demonstrations, pre-trains a small BC policy and fine-tunes it for 25 iterations. The
 // final policy's deterministic return must beat the BC policy's (evaluated identically at
-// iteration 0) by a margin. Measured on the tree of 17:40 UTC (docs/FINETUNE.md, "The demo
-// config"): DIA seed 1 (the config's) 14.73 -> 31.36; DPPO (method=dppo) seed 1
-// 14.73 -> 105.16, and DPPO gained 72..90 on each of seeds 1, 2, 3, 42. DIA is seed-fragile
-// here (seed 2: 8.70 -> -5.30), so the DIA margin is 10 and the DPPO margin 30. The BC
-// policy, and so these numbers, move when the demonstrators or the BC code change. Since
-// the build passes -ffp-contract=off (session 2) this test printed DIA 14.73 -> 62.31 and
-// DPPO 14.73 -> 104.16.
+// iteration 0) by a margin, and DIA's Q ensemble must track the returns (SPEC 6.1 health).
+// The BC policy, and so these numbers, move when the demonstrators or the BC code change;
+// the figures this test printed are in docs/FINETUNE.md ("The demo config").
 namespace {
-std::pair<double, double> demo_bc_and_final(const std::string& logdir, const std::string& method) {
+struct DemoRun {
+  double bc_return = 0, final_return = 0;
+  std::vector<double> q_return_corr;  // per iteration
+};
+
+// One column of a run's metrics.csv, by name.
+std::vector<double> metric_column(const std::string& csv_path, const std::string& name) {
+  std::ifstream csv(csv_path);
+  std::string line;
+  std::getline(csv, line);
+  auto split = [](const std::string& l) {
+    std::vector<std::string> cells;
+    std::stringstream ss(l);
+    for (std::string c; std::getline(ss, c, ',');) cells.push_back(c);
+    return cells;
+  };
+  const auto header = split(line);
+  const auto it = std::find(header.begin(), header.end(), name);
+  if (it == header.end()) throw std::runtime_error("no column " + name + " in " + csv_path);
+  const size_t col = static_cast<size_t>(it - header.begin());
+  std::vector<double> out;
+  while (std::getline(csv, line)) {
+    const auto cells = split(line);
+    out.push_back(cells.at(col) == "NaN" ? std::nan("") : std::stod(cells.at(col)));
+  }
+  return out;
+}
+
+double median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  return v.empty() ? std::nan("") : (v[(v.size() - 1) / 2] + v[v.size() / 2]) / 2;
+}
+
+DemoRun demo_run(const std::string& logdir, const std::vector<std::string>& overrides) {
   namespace fs = std::filesystem;
   fs::remove_all(logdir);
   const std::string src = DIA_SOURCE_DIR;
   FinetuneOptions o;
   o.progress = false;
   o.plot = false;
-  const std::string dir = run_finetune_from_config(
-      src + "/configs/demo/ft_dia.yaml",
-      {"logdir=" + logdir, "bootstrap.pretrain_config=" + src + "/configs/demo/pretrain.yaml",
-       "train.val_freq=25", "method=" + method},
-      o);
-  std::ifstream csv(dir + "/metrics.csv");
-  std::string header, row0;
-  std::getline(csv, header);
-  std::getline(csv, row0);
-  std::vector<std::string> cells;
-  std::stringstream ss(row0);
-  for (std::string c; std::getline(ss, c, ',');) cells.push_back(c);
-  const double bc_return = std::stod(cells.at(6));  // eval_return of iteration 0 = the BC policy
+  std::vector<std::string> ov = {"logdir=" + logdir, "bootstrap.pretrain_config=" + src + "/configs/demo/pretrain.yaml",
+                                 "train.val_freq=25"};
+  ov.insert(ov.end(), overrides.begin(), overrides.end());
+  const std::string dir = run_finetune_from_config(src + "/configs/demo/ft_dia.yaml", ov, o);
+  DemoRun r;
+  r.bc_return = metric_column(dir + "/metrics.csv", "eval_return").at(0);  // iteration 0 = the BC policy
+  r.q_return_corr = metric_column(dir + "/metrics.csv", "q_return_corr");
   std::ifstream fj(dir + "/final_eval.json");
   const std::string j((std::istreambuf_iterator<char>(fj)), std::istreambuf_iterator<char>());
   const auto p = j.find("\"mean_return\": ");
   if (p == std::string::npos) throw std::runtime_error("no mean_return in " + j);
-  const double final_return = std::stod(j.substr(p + 15));
-  std::printf("%s: BC deterministic return %.3f, after fine-tuning %.3f\n", method.c_str(), bc_return, final_return);
-  return {bc_return, final_return};
+  r.final_return = std::stod(j.substr(p + 15));
+  std::printf("%s: BC deterministic return %.3f, after fine-tuning %.3f, median q_return_corr %.3f\n",
+              logdir.c_str(), r.bc_return, r.final_return, median(r.q_return_corr));
+  return r;
 }
 }  // namespace
 
 TEST(FinetuneLoop, EndToEndDemoBeatsBc) {
-  const auto [bc, final_return] = demo_bc_and_final("ft_run_e2e", "dia");
-  EXPECT_GT(final_return, bc + 10.0);
+  const DemoRun r = demo_run("ft_run_e2e", {});
+  EXPECT_GT(r.final_return, r.bc_return + 10.0);
+  // SPEC 6.1 (revised): with the default Q training, Qhat tracks R_t. The first schedule
+  // (target copied once per iteration, ~5 steps per head here) fails the same bound.
+  EXPECT_GT(median(r.q_return_corr), 0.5);
+  const DemoRun old = demo_run("ft_run_e2e_first_spec", {"dia.q_target_update=iteration", "dia.q_target=td0",
+                                                          "dia.q_batch_size=625", "dia.q_update_epochs=5",
+                                                          "train.n_train_itr=12"});
+  EXPECT_LT(median(old.q_return_corr), 0.5);
 }
 
 TEST(FinetuneLoop, EndToEndDemoDppoBeatsBc) {
-  const auto [bc, final_return] = demo_bc_and_final("ft_run_e2e_dppo", "dppo");
-  EXPECT_GT(final_return, bc + 30.0);
+  const DemoRun r = demo_run("ft_run_e2e_dppo", {"method=dppo"});
+  EXPECT_GT(r.final_return, r.bc_return + 30.0);
+  for (double c : r.q_return_corr) EXPECT_TRUE(std::isnan(c));  // DPPO has no Q ensemble
 }
 
 // A non-finite advantage stops the run with NonFiniteError and leaves the last good

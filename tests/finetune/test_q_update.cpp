@@ -216,7 +216,18 @@ TEST(QUpdate, DefaultsTrackTheTrueQWithinOneIteration) {
   std::printf("defaults: RMS error %.3f, sd(Q) %.3f (%.1f%%)\n", err, sd, 100 * err / sd);
   EXPECT_LT(err, 0.1 * sd);
 
-  FinetuneConfig old_cfg;  // the first SPEC 6.1: iteration schedule, PPO minibatch (625), 10 epochs
+  // td0 with the same amount of fitting (the sweep's runner-up) bootstraps its way there too.
+  FinetuneConfig td_cfg;
+  td_cfg.q_target = QTarget::kTd0;
+  auto td_cr = default_critics(td_cfg);
+  PhiloxStream rng_td(4, 0);
+  update_q_ensemble(*td_cr, {c.td()}, default_q_options(td_cfg), rng_td, 0);
+  const double td_err = rms_to_truth(*td_cr, c, &sd);
+  std::printf("td0: RMS error %.3f (%.1f%% of sd)\n", td_err, 100 * td_err / sd);
+  EXPECT_LT(td_err, 0.1 * sd);
+
+  FinetuneConfig old_cfg;  // the first SPEC 6.1: td0, iteration schedule, PPO minibatch (625), 10 epochs
+  old_cfg.q_target = QTarget::kTd0;
   old_cfg.q_target_update = QTargetUpdate::kIteration;
   old_cfg.q_batch_size = 625;
   old_cfg.q_update_epochs = 10;

@@ -129,7 +129,7 @@ FinetuneConfig load_finetune_config(config::Config& c) {
   f.q_tau = c.get_double("dia.q_tau", 1.0, Range::closed(0, 1));
   f.q_target_update = c.get_string("dia.q_target_update", "step", {"iteration", "step"}) == "iteration"
                           ? QTargetUpdate::kIteration : QTargetUpdate::kStep;
-  f.q_target = c.get_string("dia.q_target", "td0", {"td0", "gae_return"}) == "td0" ? QTarget::kTd0
+  f.q_target = c.get_string("dia.q_target", "gae_return", {"td0", "gae_return"}) == "td0" ? QTarget::kTd0
                                                                                     : QTarget::kGaeReturn;
   f.q_batch_size = static_cast<int>(c.get_int("dia.q_batch_size", f.q_batch_size, Range::at_least(1)));
   f.q_update_epochs = static_cast<int>(c.get_int("dia.q_update_epochs", f.q_update_epochs, Range::at_least(1)));

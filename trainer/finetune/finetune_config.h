@@ -91,9 +91,9 @@ struct FinetuneConfig {
   // SPEC 6.1 (revised): Polyak after every gradient step, hundreds of steps per head per
   // iteration. The defaults were chosen by the Q-default sweep (docs/FINETUNE.md).
   QTargetUpdate q_target_update = QTargetUpdate::kStep;
-  QTarget q_target = QTarget::kTd0;
-  int q_batch_size = 128;        // decisions per Q minibatch
-  int q_update_epochs = 20;
+  QTarget q_target = QTarget::kGaeReturn;
+  int q_batch_size = 64;         // decisions per Q minibatch
+  int q_update_epochs = 50;
   int q_replay_iterations = 1;   // iterations of decisions the Q heads fit (1 = this one only)
   nn::NetworkConfig q_network{{256, 256, 256}, 16, Activation::kMish, true};
   double vk_lr = 1e-3, vk_weight_decay = 0;
