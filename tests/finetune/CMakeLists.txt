@@ -33,3 +33,11 @@ if(TARGET dia AND TARGET dia_finetune)
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/lift_cli.sh $<TARGET_FILE:dia> ${PROJECT_SOURCE_DIR})
   set_tests_properties(finetune.LiftConfigsCli PROPERTIES TIMEOUT 600)
 endif()
+
+if(TARGET dia_finetune)
+  # Its own binary: it replaces operator new and malloc (alloc_hooks.h).
+  add_executable(test_finetune_alloc test_finetune_alloc.cpp)
+  target_link_libraries(test_finetune_alloc PRIVATE dia_finetune GTest::gtest_main dia_warnings)
+  gtest_discover_tests(test_finetune_alloc TEST_PREFIX "finetune." DISCOVERY_TIMEOUT 60
+                       PROPERTIES TIMEOUT 300)
+endif()

@@ -112,6 +112,23 @@ std::vector<std::string> resume_equals_uninterrupted(const std::string& tag, std
 }
 }  // namespace
 
+// Issue 10: the trainer's threads split every batch into fixed chunks whose results are
+// combined in chunk order, so the metric rows (every column but the wall times) are the
+// same bits with 1 and 2 trainer threads, for DPPO and for DIA (whose Q heads also run in
+// parallel). The configuration has more decisions per minibatch (25) than chunks.
+TEST(FinetuneLoop, MetricRowsIndependentOfTrainerThreadCount) {
+  for (const std::string method : {"dppo", "dia"}) {
+    const std::string dir = (std::filesystem::temp_directory_path() / ("dia_ft_threads_" + method)).string();
+    const std::string yaml = small_yaml(method, dir, method == "dia" ? "  alpha: 0.5\n" : "");
+    const auto one = run_rows(yaml, {"train.n_threads=1"});
+    const auto two = run_rows(yaml, {"train.n_threads=2"});
+    ASSERT_EQ(one.size(), 3u);
+    ASSERT_EQ(one.size(), two.size());
+    for (size_t i = 0; i < one.size(); ++i) EXPECT_EQ(one[i], two[i]) << method << " row " << i;
+    std::filesystem::remove_all(dir);
+  }
+}
+
 TEST(FinetuneLoop, ResumeEqualsUninterrupted) { resume_equals_uninterrupted("", {}); }
 
 // Without reset_at_iteration the envs' episodes carry over from one iteration to the next,

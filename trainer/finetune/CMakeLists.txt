@@ -17,6 +17,7 @@ if(TARGET dia_trainer AND TARGET dia_models)
     evaluate.cpp
     run_state.cpp
     ppo_update.cpp
+    chunk_pool.h
     q_update.cpp
     probe.cpp
     finetune.cpp

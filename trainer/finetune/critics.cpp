@@ -1,6 +1,7 @@
 #include "trainer/finetune/critics.h"
 
 #include <Eigen/Core>
+#include <algorithm>
 #include <stdexcept>
 
 namespace dia::finetune {
@@ -12,7 +13,6 @@ optim::AdamWConfig adam(double lr, double wd) {
   c.weight_decay = wd;
   return c;
 }
-constexpr int kEvalChunk = 4096;  // columns per forward pass when evaluating a whole batch
 }  // namespace
 
 std::unique_ptr<Critics> Critics::create(const FinetuneConfig& cfg, const Dimensions& dims,
@@ -92,47 +92,96 @@ CriticWeights Critics::to_weights() const {
   return w;
 }
 
+void Critics::set_eval_widths(int v_and_q, int vk) {
+  if (v_and_q < 1 || vk < 1) throw std::invalid_argument("Critics::set_eval_widths: widths must be >= 1");
+  width_vq_ = v_and_q;
+  width_vk_ = vk;
+}
+
+namespace {
+// The chunk width: the one set by set_eval_widths, else up to 4096 columns.
+int width_for(int set, int n) { return set > 0 ? set : std::max(1, std::min(4096, n)); }
+
+// Columns [s, s + m) of the sample-major array src (d floats per column) into the first m
+// columns of dst (d x w), the rest filled with copies of column s + m - 1.
+void gather_padded(const float* src, int d, int s, int m, MatF& dst, int row0 = 0) {
+  for (Eigen::Index j = 0; j < dst.cols(); ++j) {
+    const int col = s + std::min(static_cast<int>(j), m - 1);
+    std::copy(src + static_cast<size_t>(col) * d, src + static_cast<size_t>(col + 1) * d, dst.col(j).data() + row0);
+  }
+}
+}  // namespace
+
+void Critics::value_of(const float* obs, int n, std::vector<float>& out) {
+  const int d = value.in_dim(), w = width_for(width_vq_, n);
+  out.resize(static_cast<size_t>(n));
+  x_.resize(d, w);
+  for (int s = 0; s < n; s += w) {
+    const int m = std::min(w, n - s);
+    gather_padded(obs, d, s, m, x_);
+    const MatF& y = value.forward(x_);
+    for (int j = 0; j < m; ++j) out[s + j] = y(0, j);
+  }
+}
 std::vector<float> Critics::value_of(const float* obs, int n) {
-  const int d = value.in_dim();
-  std::vector<float> out(n);
-  for (int s = 0; s < n; s += kEvalChunk) {
-    const int m = std::min(kEvalChunk, n - s);
-    const MatF x = Eigen::Map<const MatF>(obs + static_cast<size_t>(s) * d, d, m);
-    const MatF& y = value.forward(x);
-    for (int j = 0; j < m; ++j) out[s + j] = y(0, j);
-  }
+  std::vector<float> out;
+  value_of(obs, n, out);
   return out;
 }
 
-std::vector<float> Critics::q_of(const float* obs, const float* chunks, int n, bool target) {
+void Critics::q_of(const float* obs, const float* chunks, int n, bool target, std::vector<float>& out) {
   auto& heads = target ? q_target : q;
-  const int in = heads.front().in_dim();
-  const int a = x_dim, o = obs_size;
-  std::vector<float> out(n, 0.0f);
-  for (int s = 0; s < n; s += kEvalChunk) {
-    const int m = std::min(kEvalChunk, n - s);
-    MatF x(in, m);
-    x.topRows(o) = Eigen::Map<const MatF>(obs + static_cast<size_t>(s) * o, o, m);
-    x.bottomRows(a) = Eigen::Map<const MatF>(chunks + static_cast<size_t>(s) * a, a, m);
-    std::vector<double> acc(m, 0.0);
-    for (auto& h : heads) {
-      const MatF& y = h.forward(x);
-      for (int j = 0; j < m; ++j) acc[j] += y(0, j);
+  const int a = x_dim, o = obs_size, w = width_for(width_vq_, n);
+  const int H = static_cast<int>(heads.size());
+  out.resize(static_cast<size_t>(n));
+  x_.resize(o + a, w);
+  head_out_.resize(heads.size());
+  for (int s = 0; s < n; s += w) {
+    const int m = std::min(w, n - s);
+    gather_padded(obs, o, s, m, x_);
+    gather_padded(chunks, a, s, m, x_, o);
+    auto head = [&](int h) {
+      const MatF& y = heads[static_cast<size_t>(h)].forward(x_);
+      auto& dst = head_out_[static_cast<size_t>(h)];
+      dst.resize(static_cast<size_t>(m));
+      for (int j = 0; j < m; ++j) dst[j] = y(0, j);
+    };
+    if (pool) {
+      pool->run(H, head);
+    } else {
+      for (int h = 0; h < H; ++h) head(h);
     }
-    for (int j = 0; j < m; ++j) out[s + j] = static_cast<float>(acc[j] / heads.size());
+    for (int j = 0; j < m; ++j) {  // the mean in head order, in double
+      double acc = 0.0;
+      for (int h = 0; h < H; ++h) acc += head_out_[static_cast<size_t>(h)][j];
+      out[s + j] = static_cast<float>(acc / H);
+    }
   }
+}
+std::vector<float> Critics::q_of(const float* obs, const float* chunks, int n, bool target) {
+  std::vector<float> out;
+  q_of(obs, chunks, n, target, out);
   return out;
 }
 
-std::vector<float> Critics::vk_of(const MatF& obs, const MatF& x, const std::vector<int>& k) {
-  const int n = static_cast<int>(x.cols());
-  std::vector<float> out(n);
-  for (int s = 0; s < n; s += kEvalChunk) {
-    const int m = std::min(kEvalChunk, n - s);
-    const std::vector<int> kk(k.begin() + s, k.begin() + s + m);
-    const MatF& y = vk.forward(x.middleCols(s, m), kk, obs.middleCols(s, m));
+void Critics::vk_of(const MatF& obs, const MatF& x, const std::vector<int>& k, std::vector<float>& out) {
+  const int n = static_cast<int>(x.cols()), w = width_for(width_vk_, n);
+  out.resize(static_cast<size_t>(n));
+  vo_.resize(obs.rows(), w);
+  vx_.resize(x.rows(), w);
+  kk_.resize(static_cast<size_t>(w));
+  for (int s = 0; s < n; s += w) {
+    const int m = std::min(w, n - s);
+    gather_padded(obs.data(), static_cast<int>(obs.rows()), s, m, vo_);
+    gather_padded(x.data(), static_cast<int>(x.rows()), s, m, vx_);
+    for (int j = 0; j < w; ++j) kk_[static_cast<size_t>(j)] = k[static_cast<size_t>(s + std::min(j, m - 1))];
+    const MatF& y = vk.forward(vx_, kk_, vo_);
     for (int j = 0; j < m; ++j) out[s + j] = y(0, j);
   }
+}
+std::vector<float> Critics::vk_of(const MatF& obs, const MatF& x, const std::vector<int>& k) {
+  std::vector<float> out;
+  vk_of(obs, x, k, out);
   return out;
 }
 

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "runtime/model.h"
+#include "trainer/finetune/chunk_pool.h"
 #include "trainer/finetune/finetune_config.h"
 #include "trainer/nn/networks.h"
 #include "trainer/optim/adamw.h"
@@ -36,14 +37,32 @@ struct Critics {
   // the outer V is missing.
   static std::unique_ptr<Critics> for_evaluation(const CriticWeights& saved, const Dimensions& dims);
 
-  // Batched evaluation, sample-major inputs mapped as [width x n] columns.
+  // Batched evaluation, sample-major inputs mapped as [width x n] columns. Each network is
+  // evaluated in chunks of exactly one width, the last chunk padded by repeating its last
+  // column (whose outputs are dropped): with set_eval_widths() giving the widths the
+  // updates train at, a network's workspaces keep one size and evaluating it allocates
+  // nothing after the first time (issue 10). The `out` forms reuse the caller's vector.
+  void value_of(const float* obs, int n, std::vector<float>& out);
   std::vector<float> value_of(const float* obs, int n);
-  // Qhat = mean over heads (target heads if `target`); chunks [n x Ta*Da].
+  // Qhat = mean over heads (target heads if `target`); chunks [n x Ta*Da]. The heads run in
+  // parallel on `pool` when it is set (each head is its own network: same bits).
+  void q_of(const float* obs, const float* chunks, int n, bool target, std::vector<float>& out);
   std::vector<float> q_of(const float* obs, const float* chunks, int n, bool target);
   // V_k(s, x, k) per column.
+  void vk_of(const MatF& obs, const MatF& x, const std::vector<int>& k, std::vector<float>& out);
   std::vector<float> vk_of(const MatF& obs, const MatF& x, const std::vector<int>& k);
+  // Columns per evaluation chunk: V and the Q heads (decisions), V_k (decision x position
+  // columns). Unset: chunks of up to 4096 columns.
+  void set_eval_widths(int v_and_q, int vk);
+  ChunkPool* pool = nullptr;  // the trainer's threads (not owned); nullptr = this thread
   // q_target := tau q + (1 - tau) q_target, parameter by parameter.
   void update_q_targets(double tau);
+
+ private:
+  int width_vq_ = 0, width_vk_ = 0;  // 0: not set
+  MatF x_, vo_, vx_;  // evaluation inputs, one chunk wide
+  std::vector<int> kk_;
+  std::vector<std::vector<float>> head_out_;  // per-head outputs of one chunk
 };
 
 }  // namespace dia::finetune

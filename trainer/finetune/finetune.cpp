@@ -18,6 +18,7 @@
 #include "runtime/ddpm.h"
 #include "runtime/policy.h"
 #include "trainer/finetune/advantages.h"
+#include "trainer/finetune/chunk_pool.h"
 #include "trainer/finetune/critics.h"
 #include "trainer/finetune/evaluate.h"
 #include "trainer/finetune/logprob.h"
@@ -153,10 +154,25 @@ struct Finetuner::Impl {
   // iteration (DPPO: firsts_trajs[0] = done_venv when it does not reset).
   std::vector<uint8_t> carry_done;
   bool envs_started = false;
+  std::function<void(Stage, bool)> on_stage;  // FinetuneOptions::on_stage
+  void stage(Stage st, bool begin) const {
+    if (on_stage) on_stage(st, begin);
+  }
 
   // Shapes.
   int K = 0, A = 0, O = 0, Ta = 0, Da = 0, act_steps = 0;
   std::vector<float> denoise_discount, clip_coef;
+
+  // Threads and workspaces (issue 10): the trainer's pool (train.n_threads), the actor
+  // split into fixed column chunks, and every per-minibatch buffer, sized by the first
+  // minibatch and reused, so later minibatches do no heap allocation.
+  std::unique_ptr<ChunkPool> pool;
+  std::unique_ptr<ChunkedActor> chunked_actor;
+  struct Workspace {
+    std::vector<float> old_lp, a_mb, old_mb, g;
+    std::vector<int> inds, idx_pad;
+    MatF v_obs, dv;
+  } ws;
 
   void init(FinetuneConfig c, PolicyModel base, std::string text, const CriticWeights* saved);
   IterationMetrics iterate();
@@ -164,8 +180,6 @@ struct Finetuner::Impl {
   void old_logprobs(const RolloutBuffer& buf, std::vector<float>& out);
   void build_step_batch(const RolloutBuffer& buf, const int* idx, int M, MatF& X, MatF& XN,
                         MatF& OBS, std::vector<int>& t) const;
-  std::vector<float> logprobs(const MatF& X, const MatF& XN, const MatF& OBS,
-                              const std::vector<int>& t, MatF* grad_mu, nn::DdpmMeanCache<float>* cache);
   LogprobSpec lp_spec() const;
   void save_checkpoint();
   std::vector<uint8_t> state_bytes() const;
@@ -208,7 +222,17 @@ void Finetuner::Impl::init(FinetuneConfig c, PolicyModel base, std::string text,
   ac.lr = cfg.actor_lr;
   ac.weight_decay = cfg.actor_weight_decay;
   actor_opt = optim::AdamW(actor.params(), ac);
+  pool = std::make_unique<ChunkPool>(cfg.train_n_threads);
+  chunked_actor = std::make_unique<ChunkedActor>(actor);
   critics = Critics::create(cfg, model.dims, cfg.seed, saved);
+  {
+    // The critics evaluate in chunks of the widths their updates train at (one workspace
+    // size each; trainer/finetune/critics.h), their Q heads on the trainer's threads.
+    const int M = std::min(cfg.decisions_per_minibatch(), cfg.n_steps * cfg.n_envs);
+    const int P = (cfg.inner_target == InnerTarget::kGaeReturn && !cfg.flat_gae) ? K + 1 : K;
+    critics->set_eval_widths(M, M * P);
+    critics->pool = pool.get();
+  }
   auto sched = [](double max_lr, const LrSchedule& s) {
     optim::CosineWarmupConfig sc;
     sc.first_cycle_steps = s.first_cycle_steps;
@@ -388,15 +412,6 @@ void Finetuner::Impl::build_step_batch(const RolloutBuffer& buf, const int* idx,
   }
 }
 
-// SPEC 4 log-probabilities of the fine-tuned actor on a batch of step columns; with
-// grad_mu, also d(logprob_c)/d(mu) per column (for the backward).
-std::vector<float> Finetuner::Impl::logprobs(const MatF& X, const MatF& XN, const MatF& OBS,
-                                             const std::vector<int>& t, MatF* grad_mu,
-                                             nn::DdpmMeanCache<float>* cache) {
-  StepBatch b{X, XN, OBS, t};
-  return actor_logprobs(actor, lp_spec(), b, grad_mu, cache);
-}
-
 LogprobSpec Finetuner::Impl::lp_spec() const {
   LogprobSpec sp;
   sp.coef = &coef;
@@ -408,19 +423,26 @@ LogprobSpec Finetuner::Impl::lp_spec() const {
   return sp;
 }
 
+// In groups of one minibatch (decisions_per_minibatch), each split into the update's fixed
+// chunks: the chunks then have the width they have in the update, so the actor's
+// workspaces keep their size (no reallocation) and each column's log-prob is computed by
+// the same products as in the update. The last group is padded to the full width by
+// repeating its last decision; the padding's log-probs are dropped.
 void Finetuner::Impl::old_logprobs(const RolloutBuffer& buf, std::vector<float>& out) {
   const int B = buf.B();
+  const int M = std::min(cfg.decisions_per_minibatch(), B);
   out.resize(static_cast<size_t>(B) * K);
-  const int chunk = std::max(1, std::min(cfg.logprob_batch_size, 2048));
-  std::vector<int> idx(B);
-  std::iota(idx.begin(), idx.end(), 0);
-  MatF X, XN, OBS;
-  std::vector<int> t;
-  for (int s = 0; s < B; s += chunk) {
-    const int M = std::min(chunk, B - s);
-    build_step_batch(buf, idx.data() + s, M, X, XN, OBS, t);
-    const auto lp = logprobs(X, XN, OBS, t, nullptr, nullptr);
-    std::copy(lp.begin(), lp.end(), out.begin() + static_cast<size_t>(s) * K);
+  ws.idx_pad.resize(M);
+  for (int s = 0; s < B; s += M) {
+    const int n = std::min(M, B - s);
+    for (int i = 0; i < M; ++i) ws.idx_pad[i] = s + std::min(i, n - 1);
+    auto fill = [&](int c, StepBatch& sb) {
+      const nn::Range r = nn::chunk_range(M, c, chunked_actor->n_chunks());
+      build_step_batch(buf, ws.idx_pad.data() + r.begin, r.size, sb.X, sb.XN, sb.OBS, sb.t);
+    };
+    chunked_actor->logprobs(*pool, lp_spec(), fill, false);
+    const auto& lp = chunked_actor->new_logprobs();
+    std::copy(lp.begin(), lp.begin() + static_cast<size_t>(n) * K, out.begin() + static_cast<size_t>(s) * K);
   }
 }
 
@@ -432,22 +454,27 @@ IterationMetrics Finetuner::Impl::iterate() {
 
   // 0. Deterministic evaluation of the policy as it enters this iteration.
   auto t0 = Clock::now();
+  stage(Stage::kEval, true);
   if (cfg.val_freq > 0 && itr % cfg.val_freq == 0) {
     const auto r = evaluate_now();
     m.eval_return = r.mean_return;
     m.eval_success = r.success_rate;
   }
   m.t_eval = seconds_since(t0);
+  stage(Stage::kEval, false);
 
   // 1. Rollout.
   t0 = Clock::now();
+  stage(Stage::kRollout, true);
   const RolloutBuffer buf = rollout(m);
   m.t_rollout = seconds_since(t0);
+  stage(Stage::kRollout, false);
 
   // 2. Advantages, with every critic as it was before this iteration's updates (SPEC 6.6).
   t0 = Clock::now();
+  stage(Stage::kAdvantages, true);
   const int N = cfg.n_envs, T = cfg.n_steps, B = buf.B();
-  std::vector<float> old_lp;
+  std::vector<float>& old_lp = ws.old_lp;
   old_logprobs(buf, old_lp);
   std::vector<float> rewards = buf.rewards;
   if (cfg.reward_scale_running) rewards = scaler(buf.rewards, buf.firsts, T);
@@ -525,9 +552,11 @@ IterationMetrics Finetuner::Impl::iterate() {
   for (float a : adv)
     if (!finite(a)) throw NonFiniteError("non-finite advantage at iteration " + std::to_string(itr));
   m.t_advantage = seconds_since(t0);
+  stage(Stage::kAdvantages, false);
 
   // 3. PPO update epochs (SPEC 5): actor from n_critic_warmup_itr on, V always.
   t0 = Clock::now();
+  stage(Stage::kUpdate, true);
   const bool actor_on = itr >= cfg.n_critic_warmup_itr;
   actor_opt.set_lr(actor_sched.lr());
   critics->value_opt.set_lr(critic_sched.lr());
@@ -535,10 +564,17 @@ IterationMetrics Finetuner::Impl::iterate() {
   m.critic_lr = critic_sched.lr();
   const int M = std::min(cfg.decisions_per_minibatch(), B);
   const int num_batch = std::max(1, B / M);  // DPPO: skip the last partial minibatch
-  std::vector<int> inds(B);
+  std::vector<int>& inds = ws.inds;
+  inds.resize(B);
   std::iota(inds.begin(), inds.end(), 0);
-  MatF X, XN, OBS, Vobs(O, M);
-  std::vector<int> tcol;
+  MatF& Vobs = ws.v_obs;
+  Vobs.resize(O, M);
+  MatF& dv = ws.dv;
+  dv.resize(1, M);
+  std::vector<float>&a_mb = ws.a_mb, &old_mb = ws.old_mb;
+  a_mb.resize(static_cast<size_t>(M) * K);
+  old_mb.resize(static_cast<size_t>(M) * K);
+  const LogprobSpec spec = lp_spec();
   double sum_pg = 0, sum_v = 0, sum_clip = 0, sum_ratio = 0, last_kl = 0;
   int steps = 0;
   bool stop = false;
@@ -546,8 +582,6 @@ IterationMetrics Finetuner::Impl::iterate() {
     shuffle_indices(inds, ppo_rng);
     for (int mb = 0; mb < num_batch; ++mb) {
       const int* idx = inds.data() + static_cast<size_t>(mb) * M;
-      build_step_batch(buf, idx, M, X, XN, OBS, tcol);
-      std::vector<float> a_mb(static_cast<size_t>(M) * K), old_mb(static_cast<size_t>(M) * K);
       for (int i = 0; i < M; ++i)
         for (int k = 0; k < K; ++k) {
           a_mb[static_cast<size_t>(i) * K + k] = adv[static_cast<size_t>(idx[i]) * K + k];
@@ -555,14 +589,20 @@ IterationMetrics Finetuner::Impl::iterate() {
         }
       normalize_advantages(a_mb);                        // SPEC 5.1
       apply_denoising_discount(a_mb, denoise_discount);  // SPEC 5.2
-      const StepBatch sb{X, XN, OBS, tcol};
-      // SPEC 5.3-5.5; the actor's gradient only once it is trained (after warm-up).
-      const auto st = actor_policy_loss(actor, lp_spec(), sb, a_mb, old_mb, clip_coef, K, actor_on);
+      // SPEC 5.3-5.5 over the minibatch's fixed chunks (trainer/finetune/ppo_update.h); the
+      // actor's gradient only once it is trained (after warm-up).
+      auto fill = [&](int c, StepBatch& sb) {
+        const nn::Range r = nn::chunk_range(M, c, chunked_actor->n_chunks());
+        build_step_batch(buf, idx + r.begin, r.size, sb.X, sb.XN, sb.OBS, sb.t);
+      };
+      chunked_actor->logprobs(*pool, spec, fill, actor_on);
+      const auto st = clipped_policy_loss(a_mb, chunked_actor->new_logprobs(), old_mb, clip_coef, K,
+                                          actor_on ? &ws.g : nullptr);
+      if (actor_on) chunked_actor->backward(*pool, spec, ws.g);
       // V(s) on the minibatch's decisions: 0.5 mean((V - return)^2), weighted by vf_coef.
       for (int i = 0; i < M; ++i)
         std::copy(buf.obs.data() + static_cast<size_t>(idx[i]) * O, buf.obs.data() + static_cast<size_t>(idx[i] + 1) * O, Vobs.col(i).data());
       const MatF& v = critics->value.forward(Vobs);
-      MatF dv(1, M);
       double vl = 0;
       for (int i = 0; i < M; ++i) {
         const double diff = v(0, i) - outer.returns[idx[i]];
@@ -600,9 +640,11 @@ IterationMetrics Finetuner::Impl::iterate() {
   m.approx_kl = last_kl;  // DPPO logs the last minibatch's value
   m.explained_variance = explained_variance(gin.values, outer.returns);
   m.t_update = seconds_since(t0);
+  stage(Stage::kUpdate, false);
 
   // 4. DIA critics: the Q heads on their TD targets (trainer/finetune/q_update.h), then V_k.
   t0 = Clock::now();
+  stage(Stage::kCritics, true);
   if (critics->has_dia) {
     TdData td;
     td.n_steps = T;
@@ -658,6 +700,7 @@ IterationMetrics Finetuner::Impl::iterate() {
     m.vk_loss = vkl / vkn;
   }
   m.t_critics = seconds_since(t0);
+  stage(Stage::kCritics, false);
 
   // Learning-rate schedules step once per iteration (DPPO: the actor's only after warm-up).
   if (actor_on) actor_sched.step();
@@ -849,6 +892,7 @@ void Finetuner::run(const FinetuneOptions& opt) {
   fs::create_directories(s.cfg.logdir);
   write_text_atomic((fs::path(s.cfg.logdir) / "config.yaml").string(), s.config_text);
   const bool tty = isatty(fileno(stderr));
+  s.on_stage = opt.on_stage;
   const auto t_run = Clock::now();
   int done_here = 0;
   while (s.itr < s.cfg.n_train_itr) {

@@ -52,12 +52,18 @@ struct IterationMetrics {
   std::string json_without_times() const;
 };
 
+// The stages of one iteration, in the order iterate() runs them.
+enum class Stage { kEval, kRollout, kAdvantages, kUpdate, kCritics };
+
 struct FinetuneOptions {
   bool progress = true;   // progress bar on stderr
   bool plot = true;       // learning-curve PNG at the end (gnuplot)
   // Stop (as if killed) after this many iterations of this call; < 0 = run to the end.
   int stop_after = -1;
   std::function<void(const IterationMetrics&)> on_iteration;
+  // Called as each stage of an iteration begins (begin = true) and ends, on the calling
+  // thread: tests count heap allocations per stage with it (tests/finetune, FinetuneAlloc).
+  std::function<void(Stage, bool begin)> on_stage;
 };
 
 class Finetuner {

@@ -45,6 +45,7 @@ struct FinetuneConfig {
   std::string env_name = "avoid";
   int n_envs = 50;
   int n_threads = 2;           // env.n_threads (ours): VecEnv worker threads
+  int train_n_threads = 2;     // train.n_threads (ours): the trainer's threads (update, advantages, critics)
   int max_episode_steps = 0;   // 0 = the task's own
   bool reset_at_iteration = true;
   std::optional<double> best_reward_threshold_for_success;  // default: the task's

@@ -87,19 +87,23 @@ PolicyLossStats clipped_policy_loss(const std::vector<float>& adv,
 
 double explained_variance(const std::vector<float>& pred, const std::vector<float>& y) {
   if (pred.size() != y.size() || y.empty()) return std::numeric_limits<double>::quiet_NaN();
-  auto var = [](const std::vector<double>& v) {
-    double m = 0;
-    for (double x : v) m += x;
-    m /= static_cast<double>(v.size());
-    double ss = 0;
-    for (double x : v) ss += (x - m) * (x - m);
-    return ss / static_cast<double>(v.size());
-  };
-  std::vector<double> yy(y.begin(), y.end()), res(y.size());
-  for (size_t i = 0; i < y.size(); ++i) res[i] = static_cast<double>(y[i]) - pred[i];
-  const double vy = var(yy);
+  // Two passes over the data in double, no copies (the update stage allocates nothing).
+  const double n = static_cast<double>(y.size());
+  double my = 0, mr = 0;
+  for (size_t i = 0; i < y.size(); ++i) {
+    my += y[i];
+    mr += static_cast<double>(y[i]) - pred[i];
+  }
+  my /= n;
+  mr /= n;
+  double vy = 0, vr = 0;
+  for (size_t i = 0; i < y.size(); ++i) {
+    const double dy = y[i] - my, dr = (static_cast<double>(y[i]) - pred[i]) - mr;
+    vy += dy * dy;
+    vr += dr * dr;
+  }
   if (vy == 0) return std::numeric_limits<double>::quiet_NaN();
-  return 1.0 - var(res) / vy;
+  return 1.0 - (vr / n) / (vy / n);
 }
 
 }  // namespace dia::finetune

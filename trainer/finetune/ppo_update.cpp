@@ -1,21 +1,33 @@
 #include "trainer/finetune/ppo_update.h"
 
+#include <stdexcept>
+
 #include "trainer/finetune/logprob.h"
 
 namespace dia::finetune {
 
-std::vector<float> actor_logprobs(nn::DiffusionMlp<float>& actor, const LogprobSpec& spec, const StepBatch& b,
-                                  nn::Mat<float>* grad_mu, nn::DdpmMeanCache<float>* cache) {
+namespace {
+// SPEC 4 on the columns of b into lp (and grad_mu/cache when given), every buffer reused.
+void logprobs_into(nn::DiffusionMlp<float>& actor, const LogprobSpec& spec, const StepBatch& b, nn::Mat<float>& mu,
+                   std::vector<float>& lp, nn::Mat<float>* grad_mu, nn::DdpmMeanCache<float>* cache) {
   const nn::Mat<float>& eps = actor.forward(b.X, b.t, b.OBS);
-  const nn::Mat<float> mu = nn::ddpm_mean<float>(*spec.coef, b.X, eps, b.t, spec.denoised_clip_value, cache);
+  nn::ddpm_mean_into<float>(*spec.coef, b.X, eps, b.t, spec.denoised_clip_value, mu, cache);
   const int cols = static_cast<int>(b.X.cols()), A = static_cast<int>(b.X.rows());
-  std::vector<float> lp(cols);
+  lp.resize(static_cast<size_t>(cols));
   if (grad_mu) grad_mu->resize(A, cols);
   for (int c = 0; c < cols; ++c) {
     const float s = logprob_std(spec.coef->std[b.t[c]], spec.min_logprob_denoising_std);
     lp[c] = denoising_logprob(b.XN.col(c).data(), mu.col(c).data(), s, spec.horizon_steps, spec.action_dim,
                               spec.act_steps, grad_mu ? grad_mu->col(c).data() : nullptr);
   }
+}
+}  // namespace
+
+std::vector<float> actor_logprobs(nn::DiffusionMlp<float>& actor, const LogprobSpec& spec, const StepBatch& b,
+                                  nn::Mat<float>* grad_mu, nn::DdpmMeanCache<float>* cache) {
+  nn::Mat<float> mu;
+  std::vector<float> lp;
+  logprobs_into(actor, spec, b, mu, lp, grad_mu, cache);
   return lp;
 }
 
@@ -35,6 +47,44 @@ PolicyLossStats actor_policy_loss(nn::DiffusionMlp<float>& actor, const LogprobS
     actor.backward(deps);
   }
   return st;
+}
+
+void ChunkedActor::chunk_logprobs(int c, const LogprobSpec& spec, bool grad) {
+  ActorChunk& ch = chunks_[static_cast<size_t>(c)];
+  if (ch.b.X.cols() == 0) {  // a batch narrower than kChunks decisions leaves chunks empty
+    ch.lp.clear();
+    return;
+  }
+  logprobs_into(replicas_[c], spec, ch.b, ch.mu, ch.lp, grad ? &ch.grad_mu : nullptr, grad ? &ch.cache : nullptr);
+}
+
+void ChunkedActor::gather_logprobs() {
+  offset_.resize(chunks_.size());
+  size_t n = 0;
+  for (size_t c = 0; c < chunks_.size(); ++c) {
+    offset_[c] = static_cast<int>(n);
+    n += chunks_[c].lp.size();
+  }
+  lp_.resize(n);
+  for (size_t c = 0; c < chunks_.size(); ++c)
+    std::copy(chunks_[c].lp.begin(), chunks_[c].lp.end(), lp_.begin() + offset_[c]);
+}
+
+void ChunkedActor::backward(ChunkPool& pool, const LogprobSpec& spec, const std::vector<float>& g) {
+  if (g.size() != lp_.size()) throw std::invalid_argument("ChunkedActor::backward: gradient size");
+  auto task = [&](int c) {
+    ActorChunk& ch = chunks_[static_cast<size_t>(c)];
+    nn::DiffusionMlp<float>& net = replicas_[c];
+    net.zero_grad();
+    if (ch.b.X.cols() == 0) return;
+    // chain rule: dL/dmu = dL/dlogprob * dlogprob/dmu, then through the mean to eps.
+    const float* gc = g.data() + offset_[static_cast<size_t>(c)];
+    for (Eigen::Index j = 0; j < ch.grad_mu.cols(); ++j) ch.grad_mu.col(j) *= gc[j];
+    nn::ddpm_mean_backward_into<float>(*spec.coef, ch.cache, ch.grad_mu, ch.deps);
+    net.backward(ch.deps);
+  };
+  pool.run(n_chunks(), task);
+  replicas_.reduce_grads();
 }
 
 }  // namespace dia::finetune

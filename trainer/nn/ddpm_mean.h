@@ -21,14 +21,15 @@ struct DdpmMeanCache {
   Mat<T> inside;  // 1 where x0 was not clipped (gradient flows), else 0
 };
 
-// x_t, eps [Ta*Da x B]; t has B entries in [0, K). Fills cache (if given) for the backward.
+// x_t, eps [Ta*Da x B]; t has B entries in [0, K). Writes mu (resized to x_t's shape, so
+// a caller's buffer is reused) and fills cache (if given) for the backward.
 template <typename T>
-Mat<T> ddpm_mean(const StepCoefficients& c, const Mat<T>& x_t, const Mat<T>& eps, const std::vector<int>& t,
-                 T denoised_clip_value, DdpmMeanCache<T>* cache = nullptr) {
+void ddpm_mean_into(const StepCoefficients& c, const Mat<T>& x_t, const Mat<T>& eps, const std::vector<int>& t,
+                    T denoised_clip_value, Mat<T>& mu, DdpmMeanCache<T>* cache = nullptr) {
   const Eigen::Index B = x_t.cols();
   if (eps.rows() != x_t.rows() || eps.cols() != B || static_cast<Eigen::Index>(t.size()) != B)
     throw std::invalid_argument("ddpm_mean: x_t, eps and t shapes disagree");
-  Mat<T> mu(x_t.rows(), B);
+  mu.resize(x_t.rows(), B);
   if (cache) {
     cache->t = t;
     cache->inside.resize(x_t.rows(), B);
@@ -47,16 +48,22 @@ Mat<T> ddpm_mean(const StepCoefficients& c, const Mat<T>& x_t, const Mat<T>& eps
       mu(i, j) = m0 * x0 + mx * x_t(i, j);
     }
   }
+}
+template <typename T>
+Mat<T> ddpm_mean(const StepCoefficients& c, const Mat<T>& x_t, const Mat<T>& eps, const std::vector<int>& t,
+                 T denoised_clip_value, DdpmMeanCache<T>* cache = nullptr) {
+  Mat<T> mu;
+  ddpm_mean_into(c, x_t, eps, t, denoised_clip_value, mu, cache);
   return mu;
 }
 
-// Given dL/dmu, returns dL/deps (-> DiffusionMlp::backward) and, if asked, the partial
-// dL/dx_t through the explicit x_t argument only (not through the network's input).
+// Given dL/dmu, writes dL/deps (-> DiffusionMlp::backward) into deps and, if asked, the
+// partial dL/dx_t through the explicit x_t argument only (not through the network's input).
 template <typename T>
-Mat<T> ddpm_mean_backward(const StepCoefficients& c, const DdpmMeanCache<T>& cache, const Mat<T>& dmu,
-                          Mat<T>* dx_t = nullptr) {
+void ddpm_mean_backward_into(const StepCoefficients& c, const DdpmMeanCache<T>& cache, const Mat<T>& dmu,
+                             Mat<T>& deps, Mat<T>* dx_t = nullptr) {
   const Eigen::Index B = dmu.cols();
-  Mat<T> deps(dmu.rows(), B);
+  deps.resize(dmu.rows(), B);
   if (dx_t) dx_t->resize(dmu.rows(), B);
   for (Eigen::Index j = 0; j < B; ++j) {
     const int tj = cache.t[j];
@@ -67,6 +74,12 @@ Mat<T> ddpm_mean_backward(const StepCoefficients& c, const DdpmMeanCache<T>& cac
       if (dx_t) (*dx_t)(i, j) = a * dx0 + mx * dmu(i, j);
     }
   }
+}
+template <typename T>
+Mat<T> ddpm_mean_backward(const StepCoefficients& c, const DdpmMeanCache<T>& cache, const Mat<T>& dmu,
+                          Mat<T>* dx_t = nullptr) {
+  Mat<T> deps;
+  ddpm_mean_backward_into(c, cache, dmu, deps, dx_t);
   return deps;
 }
 

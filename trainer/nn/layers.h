@@ -6,6 +6,14 @@
 // after the forward whose gradient you want); backward(dy) returns dL/dx and ADDS the
 // parameter gradients into the layer's grad buffers (zero_grad() clears them), as
 // PyTorch's autograd accumulates into .grad.
+//
+// Workspaces (issue 10): every forward output, cached input and backward result is a
+// member matrix that forward/backward overwrite, and the returned references point at
+// them (valid until the next call of the same layer). Eigen reallocates a matrix only when
+// its size changes, so a network fed the same batch width every minibatch does no heap
+// allocation after the first. Products are written with .noalias() straight into those
+// members; Eigen's GEMM packs its operands into blocks that it would heap-allocate above
+// EIGEN_STACK_ALLOCATION_LIMIT, which trainer/CMakeLists.txt raises for that reason.
 #pragma once
 
 #include <Eigen/Core>
@@ -79,10 +87,11 @@ class Linear {
     y_.colwise() += b;
     return y_;
   }
-  Mat<T> backward(const Mat<T>& dy) {
+  const Mat<T>& backward(const Mat<T>& dy) {
     dW.noalias() += dy * x_.transpose();
     db += dy.rowwise().sum();
-    return W.transpose() * dy;
+    dx_.noalias() = W.transpose() * dy;
+    return dx_;
   }
   void zero_grad() { dW.setZero(); db.setZero(); }
   void params(ParamList<T>& out, const std::string& prefix) {
@@ -122,7 +131,7 @@ class Linear {
   Vec<T> db;
 
  private:
-  Mat<T> x_, y_;
+  Mat<T> x_, y_, dx_;
 };
 
 // Mish: x tanh(softplus(x)) (SPEC 2). softplus is evaluated as PyTorch does, linear above 20.
@@ -162,39 +171,47 @@ class Act {
     }
     return y_;
   }
-  Mat<T> backward(const Mat<T>& dy) const {
+  const Mat<T>& backward(const Mat<T>& dy) {
     if (kind_ == Activation::kMish) {
       // d/dx mish = tsp + x (1 - tsp^2) sigmoid(x), tsp = tanh(softplus(x)).
       const auto e = x_.array().min(T(20)).exp();
       const auto n = e * (e + T(2));
       const auto tsp = n / (n + T(2));
       const auto sig = e / (e + T(1));
-      return (dy.array() * (tsp + x_.array() * (T(1) - tsp * tsp) * sig)).matrix();
+      dx_ = (dy.array() * (tsp + x_.array() * (T(1) - tsp * tsp) * sig)).matrix();
+    } else {
+      // ReLU: gradient 0 at x <= 0 (PyTorch's convention at exactly 0).
+      dx_ = (dy.array() * (x_.array() > T(0)).template cast<T>()).matrix();
     }
-    // ReLU: gradient 0 at x <= 0 (PyTorch's convention at exactly 0).
-    return (dy.array() * (x_.array() > T(0)).template cast<T>()).matrix();
+    return dx_;
   }
 
  private:
   Activation kind_;
-  Mat<T> x_, y_;
+  Mat<T> x_, y_, dx_;
 };
 
 // DPPO's SinusoidalPosEmb (SPEC 2): half = d/2, f_i = exp(-i ln(10000)/(half-1)),
 // emb(t) = [sin(t f), cos(t f)]. Evaluated in double, rounded once to T.
+// Writes into e (resized to dim x t.size()), so a caller's buffer is reused.
 template <typename T>
-inline Mat<T> sinusoidal_embedding(const std::vector<int>& t, int dim) {
+inline void sinusoidal_embedding_into(const std::vector<int>& t, int dim, Mat<T>& e) {
   if (dim < 4 || dim % 2 != 0)
     throw std::invalid_argument("time_dim must be even and >= 4, got " + std::to_string(dim));
   const int half = dim / 2;
   const double scale = std::log(10000.0) / (half - 1);
-  Mat<T> e(dim, static_cast<Eigen::Index>(t.size()));
+  e.resize(dim, static_cast<Eigen::Index>(t.size()));
   for (size_t c = 0; c < t.size(); ++c)
     for (int i = 0; i < half; ++i) {
       const double a = static_cast<double>(t[c]) * std::exp(-scale * i);
       e(i, c) = static_cast<T>(std::sin(a));
       e(half + i, c) = static_cast<T>(std::cos(a));
     }
+}
+template <typename T>
+inline Mat<T> sinusoidal_embedding(const std::vector<int>& t, int dim) {
+  Mat<T> e;
+  sinusoidal_embedding_into(t, dim, e);
   return e;
 }
 
@@ -208,7 +225,8 @@ class TimeMlp {
   int dim() const { return dim_; }
   void init_pytorch(PhiloxStream& rng) { fc1.init_pytorch(rng); fc2.init_pytorch(rng); }
   const Mat<T>& forward(const std::vector<int>& t) {
-    return fc2.forward(act_.forward(fc1.forward(sinusoidal_embedding<T>(t, dim_))));
+    sinusoidal_embedding_into(t, dim_, emb_);
+    return fc2.forward(act_.forward(fc1.forward(emb_)));
   }
   void backward(const Mat<T>& dy) { fc1.backward(act_.backward(fc2.backward(dy))); }
   void zero_grad() { fc1.zero_grad(); fc2.zero_grad(); }
@@ -221,6 +239,7 @@ class TimeMlp {
  private:
   Act<T> act_;
   int dim_ = 0;
+  Mat<T> emb_;
 };
 
 // DPPO's TwoLayerPreActivationResNetLinear: y = x + L2(act(L1(act(x)))) (SPEC 2).
@@ -234,10 +253,10 @@ class ResidualBlock {
     y_ = x + l2.forward(a2_.forward(l1.forward(a1_.forward(x))));
     return y_;
   }
-  Mat<T> backward(const Mat<T>& dy) {
-    Mat<T> dx = a1_.backward(l1.backward(a2_.backward(l2.backward(dy))));
-    dx += dy;
-    return dx;
+  const Mat<T>& backward(const Mat<T>& dy) {
+    dx_ = a1_.backward(l1.backward(a2_.backward(l2.backward(dy))));
+    dx_ += dy;
+    return dx_;
   }
   void zero_grad() { l1.zero_grad(); l2.zero_grad(); }
   void params(ParamList<T>& out, const std::string& prefix) {
@@ -248,7 +267,7 @@ class ResidualBlock {
 
  private:
   Act<T> a1_, a2_;
-  Mat<T> y_;
+  Mat<T> y_, dx_;
 };
 
 }  // namespace dia::nn

@@ -73,17 +73,20 @@ class Mlp {
     for (size_t i = 0; i < hidden_.size(); ++i) h = &acts_[i].forward(hidden_[i].forward(*h));
     return out_.forward(*h);
   }
-  Mat<T> backward(const Mat<T>& dy) {
-    Mat<T> g = out_.backward(dy);
+  // dL/dx, a reference into the first layer's workspace (valid until the next backward).
+  const Mat<T>& backward(const Mat<T>& dy) {
+    const Mat<T>* g = &out_.backward(dy);
     if (residual_) {
-      for (size_t i = blocks_.size(); i-- > 0;) g = blocks_[i].backward(g);
-      return hidden_[0].backward(g);
+      for (size_t i = blocks_.size(); i-- > 0;) g = &blocks_[i].backward(*g);
+      return hidden_[0].backward(*g);
     }
-    for (size_t i = hidden_.size(); i-- > 0;) g = hidden_[i].backward(acts_[i].backward(g));
-    return g;
+    for (size_t i = hidden_.size(); i-- > 0;) g = &hidden_[i].backward(acts_[i].backward(*g));
+    return *g;
   }
-  void zero_grad() {
-    for (auto* l : linears()) l->zero_grad();
+  void zero_grad() {  // per minibatch: no linears() vector (it would allocate)
+    for (auto& l : hidden_) l.zero_grad();
+    for (auto& blk : blocks_) blk.zero_grad();
+    out_.zero_grad();
   }
   void params(ParamList<T>& out, const std::string& prefix = "mlp") {
     const auto ls = linears();
@@ -205,17 +208,20 @@ class DiffusionMlp {
   }
 
   void backward(const Mat<T>& dout, Mat<T>* dx = nullptr, Mat<T>* dobs = nullptr) {
-    const Mat<T> din = mlp_.backward(dout);
+    const Mat<T>& din = mlp_.backward(dout);
     const int d = time_.dim();
+    // The time rows are copied into a member (TimeMlp takes a whole matrix), which
+    // reallocates only when the batch width changes.
     if (order_ == InputOrder::kActor) {
-      time_.backward(din.middleRows(x_dim_, d));
+      dtemb_ = din.middleRows(x_dim_, d);
       if (dx) *dx = din.topRows(x_dim_);
       if (dobs) *dobs = din.bottomRows(obs_dim_);
     } else {
-      time_.backward(din.bottomRows(d));
+      dtemb_ = din.bottomRows(d);
       if (dx) *dx = din.middleRows(obs_dim_, x_dim_);
       if (dobs) *dobs = din.topRows(obs_dim_);
     }
+    time_.backward(dtemb_);
   }
 
   void zero_grad() {
@@ -271,7 +277,7 @@ class DiffusionMlp {
   Mlp<T> mlp_;
   int x_dim_ = 0, obs_dim_ = 0;
   InputOrder order_ = InputOrder::kActor;
-  Mat<T> in_;
+  Mat<T> in_, dtemb_;
 };
 
 // Network hyperparameters under DPPO's key names (model.network.*).
