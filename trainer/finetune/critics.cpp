@@ -92,9 +92,10 @@ CriticWeights Critics::to_weights() const {
   return w;
 }
 
-void Critics::set_eval_widths(int v_and_q, int vk) {
-  if (v_and_q < 1 || vk < 1) throw std::invalid_argument("Critics::set_eval_widths: widths must be >= 1");
-  width_vq_ = v_and_q;
+void Critics::set_eval_widths(int v, int q, int vk) {
+  if (v < 1 || q < 1 || vk < 1) throw std::invalid_argument("Critics::set_eval_widths: widths must be >= 1");
+  width_v_ = v;
+  width_q_ = q;
   width_vk_ = vk;
 }
 
@@ -113,13 +114,13 @@ void gather_padded(const float* src, int d, int s, int m, MatF& dst, int row0 = 
 }  // namespace
 
 void Critics::value_of(const float* obs, int n, std::vector<float>& out) {
-  const int d = value.in_dim(), w = width_for(width_vq_, n);
+  const int d = value.in_dim(), w = width_for(width_v_, n);
   out.resize(static_cast<size_t>(n));
-  x_.resize(d, w);
+  xv_.resize(d, w);
   for (int s = 0; s < n; s += w) {
     const int m = std::min(w, n - s);
-    gather_padded(obs, d, s, m, x_);
-    const MatF& y = value.forward(x_);
+    gather_padded(obs, d, s, m, xv_);
+    const MatF& y = value.forward(xv_);
     for (int j = 0; j < m; ++j) out[s + j] = y(0, j);
   }
 }
@@ -131,17 +132,17 @@ std::vector<float> Critics::value_of(const float* obs, int n) {
 
 void Critics::q_of(const float* obs, const float* chunks, int n, bool target, std::vector<float>& out) {
   auto& heads = target ? q_target : q;
-  const int a = x_dim, o = obs_size, w = width_for(width_vq_, n);
+  const int a = x_dim, o = obs_size, w = width_for(width_q_, n);
   const int H = static_cast<int>(heads.size());
   out.resize(static_cast<size_t>(n));
-  x_.resize(o + a, w);
+  xq_.resize(o + a, w);
   head_out_.resize(heads.size());
   for (int s = 0; s < n; s += w) {
     const int m = std::min(w, n - s);
-    gather_padded(obs, o, s, m, x_);
-    gather_padded(chunks, a, s, m, x_, o);
+    gather_padded(obs, o, s, m, xq_);
+    gather_padded(chunks, a, s, m, xq_, o);
     auto head = [&](int h) {
-      const MatF& y = heads[static_cast<size_t>(h)].forward(x_);
+      const MatF& y = heads[static_cast<size_t>(h)].forward(xq_);
       auto& dst = head_out_[static_cast<size_t>(h)];
       dst.resize(static_cast<size_t>(m));
       for (int j = 0; j < m; ++j) dst[j] = y(0, j);

@@ -53,14 +53,14 @@ struct Critics {
   std::vector<float> vk_of(const MatF& obs, const MatF& x, const std::vector<int>& k);
   // Columns per evaluation chunk: V and the Q heads (decisions), V_k (decision x position
   // columns). Unset: chunks of up to 4096 columns.
-  void set_eval_widths(int v_and_q, int vk);
+  void set_eval_widths(int v, int q, int vk);
   ChunkPool* pool = nullptr;  // the trainer's threads (not owned); nullptr = this thread
   // q_target := tau q + (1 - tau) q_target, parameter by parameter.
   void update_q_targets(double tau);
 
  private:
-  int width_vq_ = 0, width_vk_ = 0;  // 0: not set
-  MatF x_, vo_, vx_;  // evaluation inputs, one chunk wide
+  int width_v_ = 0, width_q_ = 0, width_vk_ = 0;  // 0: not set
+  MatF xv_, xq_, vo_, vx_;  // evaluation inputs, one chunk wide
   std::vector<int> kk_;
   std::vector<std::vector<float>> head_out_;  // per-head outputs of one chunk
 };
