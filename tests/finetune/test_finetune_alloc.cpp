@@ -80,6 +80,8 @@ void expect_no_allocation_after_first(const std::string& method) {
   EXPECT_GT(counts[0][static_cast<int>(Stage::kUpdate)], 0);
   for (size_t i = 1; i < counts.size(); ++i) {
     EXPECT_EQ(counts[i][static_cast<int>(Stage::kUpdate)], 0) << method << " itr " << i << ": PPO update";
+    EXPECT_EQ(counts[i][static_cast<int>(Stage::kAdvantages)], 0) << method << " itr " << i << ": advantages";
+    EXPECT_EQ(counts[i][static_cast<int>(Stage::kCritics)], 0) << method << " itr " << i << ": DIA critics";
   }
 }
 

@@ -18,6 +18,7 @@ if(TARGET dia_trainer AND TARGET dia_models)
     ppo_update.cpp
     chunk_pool.h
     q_update.cpp
+    vk_update.cpp
     probe.cpp
     finetune.cpp
     run_finetune.cpp

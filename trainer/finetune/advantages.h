@@ -47,6 +47,10 @@ struct OuterGaeResult {
 //         A_t = delta_t + gamma lambda (1 - done_t) A_{t+1}, V(s_T) = last_values.
 OuterGaeResult outer_gae(const OuterGaeInput& in, double gamma, double gae_lambda,
                          TruncationMode mode = TruncationMode::kDppo);
+// The same into out, whose vectors keep their capacity (no allocation once sized; issue 10).
+// Every `_into` form below is its function's twin in that sense, with identical results.
+void outer_gae_into(const OuterGaeInput& in, double gamma, double gae_lambda, TruncationMode mode,
+                    OuterGaeResult& out);
 
 // SPEC 6.3: inner TD inside one chain, no discount, no bootstrapping into the next chain.
 // chain_values is [B x (K_ft + 1)]: V_k(s_t, x_{t,k}) for k < K_ft and, in the last column,
@@ -54,11 +58,15 @@ OuterGaeResult outer_gae(const OuterGaeInput& in, double gamma, double gae_lambd
 //   delta_k = V_{k+1} - V_k,  A_in_k = delta_k + lambda_in A_in_{k+1},  A_in_{K_ft} = 0.
 std::vector<float> inner_gae(const std::vector<float>& chain_values, int n_decisions, int k_ft,
                              double lambda_in);
+void inner_gae_into(const std::vector<float>& chain_values, int n_decisions, int k_ft, double lambda_in,
+                    std::vector<float>& out);
 
 // The `inner_deltas: gaussian` control (appendix "Design decisions"): the same recursion on
 // independent N(0,1) deltas drawn from `rng` in (b, k) order, B * K_ft normals.
 std::vector<float> inner_gae_gaussian(int n_decisions, int k_ft, double lambda_in,
                                       PhiloxStream& rng);
+void inner_gae_gaussian_into(int n_decisions, int k_ft, double lambda_in, PhiloxStream& rng,
+                             std::vector<float>& out);
 
 // Standard deviation with the n-1 denominator (torch.std's default), in double.
 double sample_sd(const std::vector<float>& x);
@@ -81,9 +89,12 @@ double scale_match(const std::vector<float>& outer_adv, const std::vector<float>
 std::vector<float> combine_advantages(const std::vector<float>& outer_adv,
                                       const std::vector<float>& inner_adv, int k_ft,
                                       double alpha, double c);
+void combine_advantages_into(const std::vector<float>& outer_adv, const std::vector<float>& inner_adv,
+                             int k_ft, double alpha, double c, std::vector<float>& out);
 
 // Outer advantage repeated over the chain: DPPO's repeat_interleave(K_ft).
 std::vector<float> repeat_over_chain(const std::vector<float>& outer_adv, int k_ft);
+void repeat_over_chain_into(const std::vector<float>& outer_adv, int k_ft, std::vector<float>& out);
 
 // The `flat_gae` ablation (appendix "Scope of the inner MDP"): one GAE over the flattened
 // chain of (s_t, x_{t,k}, k) states, env reward on each chain's last step, zero elsewhere.
@@ -99,5 +110,8 @@ struct FlatGaeResult {
 FlatGaeResult flat_gae(int n_steps, int n_envs, int k_ft, const std::vector<float>& rewards,
                        const std::vector<float>& flat_values, const std::vector<float>& last_values,
                        const std::vector<uint8_t>& dones, double gamma, double gae_lambda);
+void flat_gae_into(int n_steps, int n_envs, int k_ft, const std::vector<float>& rewards,
+                   const std::vector<float>& flat_values, const std::vector<float>& last_values,
+                   const std::vector<uint8_t>& dones, double gamma, double gae_lambda, FlatGaeResult& out);
 
 }  // namespace dia::finetune

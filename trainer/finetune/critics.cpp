@@ -92,11 +92,19 @@ CriticWeights Critics::to_weights() const {
   return w;
 }
 
-void Critics::set_eval_widths(int v, int q, int vk) {
-  if (v < 1 || q < 1 || vk < 1) throw std::invalid_argument("Critics::set_eval_widths: widths must be >= 1");
+void Critics::set_eval_widths(int v, int q, int vk_decisions, int positions) {
+  if (v < 1 || q < 1 || vk_decisions < 1 || positions < 1)
+    throw std::invalid_argument("Critics::set_eval_widths: widths must be >= 1");
   width_v_ = v;
   width_q_ = q;
-  width_vk_ = vk;
+  vk_decisions_ = vk_decisions;
+  vk_positions_ = positions;
+}
+
+nn::Replicas<nn::DiffusionMlp<float>>& Critics::vk_replicas() {
+  if (!has_dia) throw std::logic_error("Critics::vk_replicas: no V_k (method dppo)");
+  if (!vk_replicas_) vk_replicas_ = std::make_unique<nn::Replicas<nn::DiffusionMlp<float>>>(vk, nn::kChunks);
+  return *vk_replicas_;
 }
 
 namespace {
@@ -166,18 +174,59 @@ std::vector<float> Critics::q_of(const float* obs, const float* chunks, int n, b
 }
 
 void Critics::vk_of(const MatF& obs, const MatF& x, const std::vector<int>& k, std::vector<float>& out) {
-  const int n = static_cast<int>(x.cols()), w = width_for(width_vk_, n);
+  const int n = static_cast<int>(x.cols());
   out.resize(static_cast<size_t>(n));
-  vo_.resize(obs.rows(), w);
-  vx_.resize(x.rows(), w);
-  kk_.resize(static_cast<size_t>(w));
+  if (vk_decisions_ == 0) {  // no training widths: plain chunks through vk
+    const int w = width_for(0, n);
+    vo_.resize(obs.rows(), w);
+    vx_.resize(x.rows(), w);
+    kk_.resize(static_cast<size_t>(w));
+    for (int s = 0; s < n; s += w) {
+      const int m = std::min(w, n - s);
+      gather_padded(obs.data(), static_cast<int>(obs.rows()), s, m, vo_);
+      gather_padded(x.data(), static_cast<int>(x.rows()), s, m, vx_);
+      for (int j = 0; j < w; ++j) kk_[static_cast<size_t>(j)] = k[static_cast<size_t>(s + std::min(j, m - 1))];
+      const MatF& y = vk.forward(vx_, kk_, vo_);
+      for (int j = 0; j < m; ++j) out[s + j] = y(0, j);
+    }
+    return;
+  }
+  // Groups of one V_k minibatch (vk_decisions_ x P columns), each in the update's chunks,
+  // chunk c through replica c: the replicas' workspaces keep the update's sizes.
+  auto& reps = vk_replicas();
+  reps.sync_weights();
+  const int P = vk_positions_, w = vk_decisions_ * P, C = reps.size();
+  vk_chunks_.resize(static_cast<size_t>(C));
   for (int s = 0; s < n; s += w) {
     const int m = std::min(w, n - s);
-    gather_padded(obs.data(), static_cast<int>(obs.rows()), s, m, vo_);
-    gather_padded(x.data(), static_cast<int>(x.rows()), s, m, vx_);
-    for (int j = 0; j < w; ++j) kk_[static_cast<size_t>(j)] = k[static_cast<size_t>(s + std::min(j, m - 1))];
-    const MatF& y = vk.forward(vx_, kk_, vo_);
-    for (int j = 0; j < m; ++j) out[s + j] = y(0, j);
+    auto task = [&](int c) {
+      const nn::Range r = nn::chunk_range(vk_decisions_, c, C);
+      VkChunk& ch = vk_chunks_[static_cast<size_t>(c)];
+      const int c0 = s + r.begin * P, cols = r.size * P;
+      if (cols == 0) return;
+      ch.vo.resize(obs.rows(), cols);
+      ch.vx.resize(x.rows(), cols);
+      ch.kk.resize(static_cast<size_t>(cols));
+      // Columns past the batch's end repeat its last column (their outputs are dropped).
+      const int last = std::max(0, std::min(cols, s + m - c0));
+      gather_padded(obs.data(), static_cast<int>(obs.rows()), c0, std::max(last, 1), ch.vo);
+      gather_padded(x.data(), static_cast<int>(x.rows()), c0, std::max(last, 1), ch.vx);
+      if (last == 0) {  // the whole chunk is padding: any valid column
+        gather_padded(obs.data(), static_cast<int>(obs.rows()), n - 1, 1, ch.vo);
+        gather_padded(x.data(), static_cast<int>(x.rows()), n - 1, 1, ch.vx);
+      }
+      for (int j = 0; j < cols; ++j) {
+        const int src = last == 0 ? n - 1 : c0 + std::min(j, last - 1);
+        ch.kk[static_cast<size_t>(j)] = k[static_cast<size_t>(src)];
+      }
+      const MatF& y = reps[c].forward(ch.vx, ch.kk, ch.vo);
+      for (int j = 0; j < last; ++j) out[static_cast<size_t>(c0 + j)] = y(0, j);
+    };
+    if (pool) {
+      pool->run(C, task);
+    } else {
+      for (int c = 0; c < C; ++c) task(c);
+    }
   }
 }
 std::vector<float> Critics::vk_of(const MatF& obs, const MatF& x, const std::vector<int>& k) {
@@ -187,9 +236,17 @@ std::vector<float> Critics::vk_of(const MatF& obs, const MatF& x, const std::vec
 }
 
 void Critics::update_q_targets(double tau) {
+  if (q_params_.size() != q.size()) {  // collected once: params() builds names (allocates)
+    q_params_.clear();
+    q_target_params_.clear();
+    for (size_t h = 0; h < q.size(); ++h) {
+      q_params_.push_back(q[h].params());
+      q_target_params_.push_back(q_target[h].params());
+    }
+  }
   for (size_t h = 0; h < q.size(); ++h) {
-    auto src = q[h].params();
-    auto dst = q_target[h].params();
+    const auto& src = q_params_[h];
+    const auto& dst = q_target_params_[h];
     for (size_t p = 0; p < src.size(); ++p)
       for (Eigen::Index i = 0; i < src[p].size; ++i)
         dst[p].value[i] = static_cast<float>(tau * src[p].value[i] + (1.0 - tau) * dst[p].value[i]);

@@ -11,6 +11,7 @@
 #include "trainer/finetune/chunk_pool.h"
 #include "trainer/finetune/finetune_config.h"
 #include "trainer/nn/networks.h"
+#include "trainer/nn/replicas.h"
 #include "trainer/optim/adamw.h"
 
 namespace dia::finetune {
@@ -51,15 +52,26 @@ struct Critics {
   // V_k(s, x, k) per column.
   void vk_of(const MatF& obs, const MatF& x, const std::vector<int>& k, std::vector<float>& out);
   std::vector<float> vk_of(const MatF& obs, const MatF& x, const std::vector<int>& k);
-  // Columns per evaluation chunk: V and the Q heads (decisions), V_k (decision x position
-  // columns). Unset: chunks of up to 4096 columns.
-  void set_eval_widths(int v, int q, int vk);
+  // Columns per evaluation chunk: V and the Q heads (decisions), V_k (vk_decisions x
+  // positions columns, split like the V_k update's minibatch into nn::kChunks chunks of
+  // whole decisions, run on `pool` through vk_replicas()). Unset: chunks of up to 4096
+  // columns through vk itself.
+  void set_eval_widths(int v, int q, int vk_decisions, int positions);
+  // V_k and its copies for the fixed column chunks (trainer/nn/replicas.h), made on first use.
+  nn::Replicas<nn::DiffusionMlp<float>>& vk_replicas();
   ChunkPool* pool = nullptr;  // the trainer's threads (not owned); nullptr = this thread
   // q_target := tau q + (1 - tau) q_target, parameter by parameter.
   void update_q_targets(double tau);
 
  private:
-  int width_v_ = 0, width_q_ = 0, width_vk_ = 0;  // 0: not set
+  int width_v_ = 0, width_q_ = 0, vk_decisions_ = 0, vk_positions_ = 0;  // 0: not set
+  std::unique_ptr<nn::Replicas<nn::DiffusionMlp<float>>> vk_replicas_;
+  struct VkChunk {
+    MatF vo, vx;
+    std::vector<int> kk;
+  };
+  std::vector<VkChunk> vk_chunks_;
+  std::vector<nn::ParamList<float>> q_params_, q_target_params_;  // for update_q_targets
   MatF xv_, xq_, vo_, vx_;  // evaluation inputs, one chunk wide
   std::vector<int> kk_;
   std::vector<std::vector<float>> head_out_;  // per-head outputs of one chunk

@@ -28,6 +28,7 @@
 #include "trainer/finetune/q_update.h"
 #include "trainer/finetune/reward_scaler.h"
 #include "trainer/finetune/run_state.h"
+#include "trainer/finetune/vk_update.h"
 #include "trainer/nn/ddpm_mean.h"
 #include "trainer/optim/scheduler.h"
 
@@ -186,10 +187,43 @@ struct Finetuner::Impl {
     std::vector<float> old_lp, a_mb, old_mb, g;
     std::vector<int> inds, idx_pad;
     MatF v_obs, dv;
+    QUpdateWorkspace q;
+    VkUpdateWorkspace vk;
   } ws;
+  int vk_positions = 0;  // V_k's chain positions: K, or K + 1 (gae_return without flat_gae)
+
+  // What one iteration's stages hand each other, kept across iterations (buffers reused).
+  struct IterationData {
+    RolloutBuffer buf;
+    std::vector<float> rewards;       // [B] scaled chunk rewards
+    OuterGaeInput gin;
+    OuterGaeResult outer;
+    std::vector<float> adv;           // [B x K]: what each (decision, step) sample carries
+    // DIA only:
+    std::vector<float> actions_norm;  // [B x A] a_t = x_K, the executed chunk normalised
+    std::vector<float> qhat;          // [B] Qhat(s_t, a_t), pre-update
+    MatF vk_obs, vk_x;                // [O | A x B*P] V_k inputs, column b * P + k
+    std::vector<int> vk_k;
+    std::vector<float> vk_vals, chain_values, a_in, vk_targets;
+    FlatGaeResult flat;
+    std::vector<TdData> q_blocks;
+    std::vector<std::vector<float>> replay_last, replay_returns;
+  } cur;
 
   void init(FinetuneConfig c, PolicyModel base, std::string text, const CriticWeights* saved);
   IterationMetrics iterate();
+  struct StageScope;
+  // The stages of iterate(), in order.
+  void evaluate_entering(IterationMetrics& m);
+  void compute_advantages(IterationMetrics& m);
+  void inner_advantages(IterationMetrics& m);
+  void ppo_update(IterationMetrics& m);
+  void update_q(IterationMetrics& m);
+  void update_vk(IterationMetrics& m);
+  // Decision b's normalised observation (O floats) to dst: the one gather of every batch.
+  void gather_obs(const RolloutBuffer& buf, int b, float* dst) const {
+    std::copy_n(buf.obs.data() + static_cast<size_t>(b) * O, O, dst);
+  }
   TdData replay_block(const QReplayItem& it, std::vector<float>& last_values, std::vector<float>& returns);
   RolloutBuffer rollout(IterationMetrics& m);
   void old_logprobs(const RolloutBuffer& buf, std::vector<float>& out);
@@ -244,8 +278,8 @@ void Finetuner::Impl::init(FinetuneConfig c, PolicyModel base, std::string text,
     // The critics evaluate in chunks of the widths their updates train at (one workspace
     // size each; trainer/finetune/critics.h), their Q heads on the trainer's threads.
     const int M = std::min(cfg.decisions_per_minibatch(), cfg.n_steps * cfg.n_envs);
-    const int P = (cfg.inner_target == InnerTarget::kGaeReturn && !cfg.flat_gae) ? K + 1 : K;
-    critics->set_eval_widths(M, std::min(cfg.q_batch_size, cfg.n_steps * cfg.n_envs), M * P);
+    vk_positions = (cfg.inner_target == InnerTarget::kGaeReturn && !cfg.flat_gae) ? K + 1 : K;
+    critics->set_eval_widths(M, std::min(cfg.q_batch_size, cfg.n_steps * cfg.n_envs), M, vk_positions);
     critics->pool = pool.get();
   }
   auto sched = [](double max_lr, const LrSchedule& s) {
@@ -420,8 +454,7 @@ void Finetuner::Impl::build_step_batch(const RolloutBuffer& buf, const int* idx,
       const int c = i * K + k;
       std::copy(buf.chain(b, k), buf.chain(b, k) + A, X.col(c).data());
       std::copy(buf.chain(b, k + 1), buf.chain(b, k + 1) + A, XN.col(c).data());
-      std::copy(buf.obs.data() + static_cast<size_t>(b) * O, buf.obs.data() + static_cast<size_t>(b + 1) * O,
-                OBS.col(c).data());
+      gather_obs(buf, b, OBS.col(c).data());
       t[c] = K - 1 - k;
     }
   }
@@ -492,121 +525,161 @@ TdData Finetuner::Impl::replay_block(const QReplayItem& it, std::vector<float>& 
   return d;
 }
 
+// Times a stage into its metrics field and reports its begin and end to FinetuneOptions::on_stage.
+struct Finetuner::Impl::StageScope {
+  StageScope(const Impl& impl, Stage st, double& seconds) : impl_(impl), st_(st), seconds_(seconds) {
+    impl_.stage(st_, true);
+  }
+  ~StageScope() {
+    seconds_ = seconds_since(t0_);
+    impl_.stage(st_, false);
+  }
+  const Impl& impl_;
+  Stage st_;
+  double& seconds_;
+  Clock::time_point t0_ = Clock::now();
+};
+
+// One iteration of SPEC 5/6, as the paper's algorithm reads.
 IterationMetrics Finetuner::Impl::iterate() {
   const auto t_start = Clock::now();
   IterationMetrics m;
   m.itr = itr;
   m.eval_return = m.eval_success = kNaN;
+  m.adv_in_std = m.c_b = m.adv_in_out_corr = m.q_loss = m.vk_loss = kNaN;
+  m.q_return_corr = m.q_sd_ratio = kNaN;
+  {
+    StageScope s(*this, Stage::kEval, m.t_eval);
+    evaluate_entering(m);  // 0. the policy as it enters this iteration (every val_freq)
+  }
+  {
+    StageScope s(*this, Stage::kRollout, m.t_rollout);
+    cur.buf = rollout(m);  // 1. n_envs x n_steps decisions, chains recorded
+  }
+  {
+    StageScope s(*this, Stage::kAdvantages, m.t_advantage);
+    compute_advantages(m);  // 2. with every critic as it was before this iteration's updates
+  }
+  {
+    StageScope s(*this, Stage::kUpdate, m.t_update);
+    ppo_update(m);  // 3. actor (after warm-up) and V on shuffled minibatches
+  }
+  {
+    StageScope s(*this, Stage::kCritics, m.t_critics);
+    if (critics->has_dia) {  // 4. DIA's critics
+      update_q(m);
+      update_vk(m);
+    }
+  }
+  // Learning-rate schedules step once per iteration (DPPO: the actor's only after warm-up).
+  if (itr >= cfg.n_critic_warmup_itr) actor_sched.step();
+  critic_sched.step();
+  m.t_total = seconds_since(t_start);
+  return m;
+}
 
-  // 0. Deterministic evaluation of the policy as it enters this iteration.
-  auto t0 = Clock::now();
-  stage(Stage::kEval, true);
+void Finetuner::Impl::evaluate_entering(IterationMetrics& m) {
   if (cfg.val_freq > 0 && itr % cfg.val_freq == 0) {
     const auto r = evaluate_now();
     m.eval_return = r.mean_return;
     m.eval_success = r.success_rate;
   }
-  m.t_eval = seconds_since(t0);
-  stage(Stage::kEval, false);
+}
 
-  // 1. Rollout.
-  t0 = Clock::now();
-  stage(Stage::kRollout, true);
-  const RolloutBuffer buf = rollout(m);
-  m.t_rollout = seconds_since(t0);
-  stage(Stage::kRollout, false);
-
-  // 2. Advantages, with every critic as it was before this iteration's updates (SPEC 6.6).
-  t0 = Clock::now();
-  stage(Stage::kAdvantages, true);
+// SPEC 5 (outer GAE) and, for DIA, SPEC 6.3-6.4 (Qhat, V_k along the chains, inner GAE,
+// scale matching, alpha mix). Writes cur.adv [B x K] and what the critic updates need.
+void Finetuner::Impl::compute_advantages(IterationMetrics& m) {
+  const RolloutBuffer& buf = cur.buf;
   const int N = cfg.n_envs, T = cfg.n_steps, B = buf.B();
-  std::vector<float>& old_lp = ws.old_lp;
-  old_logprobs(buf, old_lp);
-  std::vector<float> rewards = buf.rewards;
-  if (cfg.reward_scale_running) rewards = scaler(buf.rewards, buf.firsts, T);
-  for (auto& r : rewards) r = static_cast<float>(r * cfg.reward_scale_const);
-  OuterGaeInput gin;
+  old_logprobs(buf, ws.old_lp);
+  if (cfg.reward_scale_running) {
+    scaler(buf.rewards, buf.firsts, T, cur.rewards);
+  } else {
+    cur.rewards = buf.rewards;
+  }
+  for (auto& r : cur.rewards) r = static_cast<float>(r * cfg.reward_scale_const);
+  OuterGaeInput& gin = cur.gin;
   gin.n_steps = T;
   gin.n_envs = N;
-  gin.rewards = rewards;
-  gin.values = critics->value_of(buf.obs.data(), B);
-  gin.last_values = critics->value_of(buf.last_obs.data(), N);
+  gin.rewards = cur.rewards;
+  critics->value_of(buf.obs.data(), B, gin.values);
+  critics->value_of(buf.last_obs.data(), N, gin.last_values);
   gin.terminated = buf.terminated;
   gin.truncated = buf.truncated;
-  if (cfg.bootstrap_truncated) gin.truncation_values = critics->value_of(buf.final_obs.data(), B);
-  const auto outer = outer_gae(gin, cfg.gamma, cfg.gae_lambda,
-                               cfg.bootstrap_truncated ? TruncationMode::kBootstrapTruncated : TruncationMode::kDppo);
+  if (cfg.bootstrap_truncated) critics->value_of(buf.final_obs.data(), B, gin.truncation_values);
+  outer_gae_into(gin, cfg.gamma, cfg.gae_lambda,
+                 cfg.bootstrap_truncated ? TruncationMode::kBootstrapTruncated : TruncationMode::kDppo, cur.outer);
+  const OuterGaeResult& outer = cur.outer;
   m.adv_out_std = sample_sd(outer.advantages);
-  m.adv_in_std = m.c_b = m.adv_in_out_corr = m.q_loss = m.vk_loss = kNaN;
-  m.q_return_corr = m.q_sd_ratio = kNaN;
-
-  std::vector<float> adv;          // [B x K]: what each (decision, step) sample carries
-  std::vector<float> qhat;         // [B] Qhat(s_t, a_t), pre-update
-  std::vector<float> vk_targets;   // V_k regression targets, [B x P] with P positions
-  int vk_positions = K;
-  MatF vk_obs, vk_x;
-  std::vector<int> vk_k;
-  std::vector<float> actions_norm;  // [B x A] a_t = x_K, the executed chunk normalised
   if (!critics->has_dia) {
-    adv = repeat_over_chain(outer.advantages, K);  // DPPO: A_out repeated over k
+    repeat_over_chain_into(outer.advantages, K, cur.adv);  // DPPO: A_out repeated over k
   } else {
-    actions_norm.resize(static_cast<size_t>(B) * A);
-    for (int b = 0; b < B; ++b) std::copy(buf.chain(b, K), buf.chain(b, K) + A, actions_norm.begin() + static_cast<size_t>(b) * A);
-    qhat = critics->q_of(buf.obs.data(), actions_norm.data(), B, false);
-    const QHealth health = q_health(qhat, outer.returns);  // SPEC 6.1: does Qhat track R_t?
-    m.q_return_corr = health.return_corr;
-    m.q_sd_ratio = health.sd_ratio;
-    // V_k at every chain position (k = 0..K-1), plus position K for the gae_return and
-    // flat ablations where V_K is the network too.
-    vk_positions = (cfg.inner_target == InnerTarget::kGaeReturn && !cfg.flat_gae) ? K + 1 : K;
-    const int P = vk_positions;
-    vk_obs.resize(O, static_cast<Eigen::Index>(B) * P);
-    vk_x.resize(A, static_cast<Eigen::Index>(B) * P);
-    vk_k.resize(static_cast<size_t>(B) * P);
-    for (int b = 0; b < B; ++b)
-      for (int k = 0; k < P; ++k) {
-        const int c = b * P + k;
-        std::copy(buf.obs.data() + static_cast<size_t>(b) * O, buf.obs.data() + static_cast<size_t>(b + 1) * O, vk_obs.col(c).data());
-        std::copy(buf.chain(b, k), buf.chain(b, k) + A, vk_x.col(c).data());
-        vk_k[c] = k;
-      }
-    const auto vk_vals = critics->vk_of(vk_obs, vk_x, vk_k);
-    std::vector<float> a_in;
-    if (cfg.flat_gae) {
-      // Ablation: one GAE over the flattened chain; its advantages replace A_comb and its
-      // returns train the flat value (the V_k network).
-      const auto flat = flat_gae(T, N, K, rewards, vk_vals, gin.last_values, buf.dones, cfg.gamma, cfg.gae_lambda);
-      adv = flat.advantages;
-      vk_targets = flat.returns;
-    } else {
-      std::vector<float> chain_values(static_cast<size_t>(B) * (K + 1));
-      for (int b = 0; b < B; ++b) {
-        for (int k = 0; k < K; ++k) chain_values[static_cast<size_t>(b) * (K + 1) + k] = vk_vals[static_cast<size_t>(b) * P + k];
-        chain_values[static_cast<size_t>(b) * (K + 1) + K] =
-            (P == K + 1) ? vk_vals[static_cast<size_t>(b) * P + K] : qhat[b];  // V_K := Qhat
-      }
-      a_in = cfg.inner_deltas == InnerDeltas::kGaussian ? inner_gae_gaussian(B, K, cfg.lambda_in, gauss_rng)
-                                                        : inner_gae(chain_values, B, K, cfg.lambda_in);
-      const double c = cfg.scale_match ? scale_match(outer.advantages, a_in) : 1.0;
-      m.adv_in_std = sample_sd(a_in);
-      m.c_b = c;
-      m.adv_in_out_corr = inner_outer_correlation(outer.advantages, a_in);
-      adv = combine_advantages(outer.advantages, a_in, K, cfg.alpha, c);
-      vk_targets.resize(static_cast<size_t>(B) * P);
-      for (int b = 0; b < B; ++b)
-        for (int k = 0; k < P; ++k)
-          vk_targets[static_cast<size_t>(b) * P + k] =
-              cfg.inner_target == InnerTarget::kQ ? qhat[b] : outer.returns[b];
-    }
+    inner_advantages(m);
   }
-  for (float a : adv)
+  for (float a : cur.adv)
     if (!finite(a)) throw NonFiniteError("non-finite advantage at iteration " + std::to_string(itr));
-  m.t_advantage = seconds_since(t0);
-  stage(Stage::kAdvantages, false);
+}
 
-  // 3. PPO update epochs (SPEC 5): actor from n_critic_warmup_itr on, V always.
-  t0 = Clock::now();
-  stage(Stage::kUpdate, true);
+void Finetuner::Impl::inner_advantages(IterationMetrics& m) {
+  const RolloutBuffer& buf = cur.buf;
+  const OuterGaeResult& outer = cur.outer;
+  const int N = cfg.n_envs, T = cfg.n_steps, B = buf.B(), P = vk_positions;
+  cur.actions_norm.resize(static_cast<size_t>(B) * A);  // a_t = x_K, the executed chunk normalised
+  for (int b = 0; b < B; ++b) std::copy_n(buf.chain(b, K), A, cur.actions_norm.begin() + static_cast<size_t>(b) * A);
+  critics->q_of(buf.obs.data(), cur.actions_norm.data(), B, false, cur.qhat);
+  const QHealth health = q_health(cur.qhat, outer.returns);  // SPEC 6.1: does Qhat track R_t?
+  m.q_return_corr = health.return_corr;
+  m.q_sd_ratio = health.sd_ratio;
+  // V_k at every chain position (k = 0..K-1), plus position K for the gae_return and flat
+  // ablations where V_K is the network too.
+  cur.vk_obs.resize(O, static_cast<Eigen::Index>(B) * P);
+  cur.vk_x.resize(A, static_cast<Eigen::Index>(B) * P);
+  cur.vk_k.resize(static_cast<size_t>(B) * P);
+  for (int b = 0; b < B; ++b)
+    for (int k = 0; k < P; ++k) {
+      const int c = b * P + k;
+      gather_obs(buf, b, cur.vk_obs.col(c).data());
+      std::copy_n(buf.chain(b, k), A, cur.vk_x.col(c).data());
+      cur.vk_k[c] = k;
+    }
+  critics->vk_of(cur.vk_obs, cur.vk_x, cur.vk_k, cur.vk_vals);
+  if (cfg.flat_gae) {
+    // Ablation: one GAE over the flattened chain; its advantages replace A_comb and its
+    // returns train the flat value (the V_k network).
+    flat_gae_into(T, N, K, cur.rewards, cur.vk_vals, cur.gin.last_values, buf.dones, cfg.gamma, cfg.gae_lambda,
+                  cur.flat);
+    cur.adv = cur.flat.advantages;
+    cur.vk_targets = cur.flat.returns;
+    return;
+  }
+  cur.chain_values.resize(static_cast<size_t>(B) * (K + 1));
+  for (int b = 0; b < B; ++b) {
+    for (int k = 0; k < K; ++k)
+      cur.chain_values[static_cast<size_t>(b) * (K + 1) + k] = cur.vk_vals[static_cast<size_t>(b) * P + k];
+    cur.chain_values[static_cast<size_t>(b) * (K + 1) + K] =
+        (P == K + 1) ? cur.vk_vals[static_cast<size_t>(b) * P + K] : cur.qhat[b];  // V_K := Qhat
+  }
+  if (cfg.inner_deltas == InnerDeltas::kGaussian) {
+    inner_gae_gaussian_into(B, K, cfg.lambda_in, gauss_rng, cur.a_in);
+  } else {
+    inner_gae_into(cur.chain_values, B, K, cfg.lambda_in, cur.a_in);
+  }
+  const double c = cfg.scale_match ? scale_match(outer.advantages, cur.a_in) : 1.0;
+  m.adv_in_std = sample_sd(cur.a_in);
+  m.c_b = c;
+  m.adv_in_out_corr = inner_outer_correlation(outer.advantages, cur.a_in);
+  combine_advantages_into(outer.advantages, cur.a_in, K, cfg.alpha, c, cur.adv);
+  cur.vk_targets.resize(static_cast<size_t>(B) * P);
+  for (int b = 0; b < B; ++b)
+    for (int k = 0; k < P; ++k)
+      cur.vk_targets[static_cast<size_t>(b) * P + k] = cfg.inner_target == InnerTarget::kQ ? cur.qhat[b] : outer.returns[b];
+}
+
+// SPEC 5: update_epochs over shuffled minibatches of decisions; the actor's clipped policy
+// loss from n_critic_warmup_itr on, V regressed on the GAE returns in the same minibatches.
+void Finetuner::Impl::ppo_update(IterationMetrics& m) {
+  const RolloutBuffer& buf = cur.buf;
+  const int B = buf.B();
   const bool actor_on = itr >= cfg.n_critic_warmup_itr;
   actor_opt.set_lr(actor_sched.lr());
   critics->value_opt.set_lr(critic_sched.lr());
@@ -617,28 +690,25 @@ IterationMetrics Finetuner::Impl::iterate() {
   std::vector<int>& inds = ws.inds;
   inds.resize(B);
   std::iota(inds.begin(), inds.end(), 0);
-  MatF& Vobs = ws.v_obs;
-  Vobs.resize(O, M);
-  MatF& dv = ws.dv;
-  dv.resize(1, M);
-  std::vector<float>&a_mb = ws.a_mb, &old_mb = ws.old_mb;
-  a_mb.resize(static_cast<size_t>(M) * K);
-  old_mb.resize(static_cast<size_t>(M) * K);
+  ws.v_obs.resize(O, M);
+  ws.dv.resize(1, M);
+  ws.a_mb.resize(static_cast<size_t>(M) * K);
+  ws.old_mb.resize(static_cast<size_t>(M) * K);
   const LogprobSpec spec = lp_spec();
   double sum_pg = 0, sum_v = 0, sum_clip = 0, sum_ratio = 0, last_kl = 0;
   int steps = 0;
   bool stop = false;
   for (int epoch = 0; epoch < cfg.update_epochs && !stop; ++epoch) {
     shuffle_indices(inds, ppo_rng);
-    for (int mb = 0; mb < num_batch; ++mb) {
+    for (int mb = 0; mb < num_batch && !stop; ++mb) {
       const int* idx = inds.data() + static_cast<size_t>(mb) * M;
       for (int i = 0; i < M; ++i)
         for (int k = 0; k < K; ++k) {
-          a_mb[static_cast<size_t>(i) * K + k] = adv[static_cast<size_t>(idx[i]) * K + k];
-          old_mb[static_cast<size_t>(i) * K + k] = old_lp[static_cast<size_t>(idx[i]) * K + k];
+          ws.a_mb[static_cast<size_t>(i) * K + k] = cur.adv[static_cast<size_t>(idx[i]) * K + k];
+          ws.old_mb[static_cast<size_t>(i) * K + k] = ws.old_lp[static_cast<size_t>(idx[i]) * K + k];
         }
-      normalize_advantages(a_mb);                        // SPEC 5.1
-      apply_denoising_discount(a_mb, denoise_discount);  // SPEC 5.2
+      normalize_advantages(ws.a_mb);                        // SPEC 5.1
+      apply_denoising_discount(ws.a_mb, denoise_discount);  // SPEC 5.2
       // SPEC 5.3-5.5 over the minibatch's fixed chunks (trainer/finetune/ppo_update.h); the
       // actor's gradient only once it is trained (after warm-up).
       auto fill = [&](int c, StepBatch& sb) {
@@ -646,18 +716,17 @@ IterationMetrics Finetuner::Impl::iterate() {
         build_step_batch(buf, idx + r.begin, r.size, sb.X, sb.XN, sb.OBS, sb.t);
       };
       chunked_actor->logprobs(*pool, spec, fill, actor_on);
-      const auto st = clipped_policy_loss(a_mb, chunked_actor->new_logprobs(), old_mb, clip_coef, K,
+      const auto st = clipped_policy_loss(ws.a_mb, chunked_actor->new_logprobs(), ws.old_mb, clip_coef, K,
                                           actor_on ? &ws.g : nullptr);
       if (actor_on) chunked_actor->backward(*pool, spec, ws.g);
       // V(s) on the minibatch's decisions: 0.5 mean((V - return)^2), weighted by vf_coef.
-      for (int i = 0; i < M; ++i)
-        std::copy(buf.obs.data() + static_cast<size_t>(idx[i]) * O, buf.obs.data() + static_cast<size_t>(idx[i] + 1) * O, Vobs.col(i).data());
-      const MatF& v = critics->value.forward(Vobs);
+      for (int i = 0; i < M; ++i) gather_obs(buf, idx[i], ws.v_obs.col(i).data());
+      const MatF& v = critics->value.forward(ws.v_obs);
       double vl = 0;
       for (int i = 0; i < M; ++i) {
-        const double diff = v(0, i) - outer.returns[idx[i]];
+        const double diff = v(0, i) - cur.outer.returns[idx[i]];
         vl += diff * diff;
-        dv(0, i) = static_cast<float>(cfg.vf_coef * diff / M);
+        ws.dv(0, i) = static_cast<float>(cfg.vf_coef * diff / M);
       }
       vl = 0.5 * vl / M;
       if (!finite(st.loss) || !finite(vl))
@@ -668,7 +737,7 @@ IterationMetrics Finetuner::Impl::iterate() {
         actor_opt.step();
       }
       critics->value.zero_grad();
-      critics->value.backward(dv);
+      critics->value.backward(ws.dv);
       critics->value_opt.step();
       sum_pg += st.loss;
       sum_v += vl;
@@ -676,10 +745,7 @@ IterationMetrics Finetuner::Impl::iterate() {
       sum_ratio += st.ratio_mean;
       last_kl = st.approx_kl;
       ++steps;
-      if (cfg.target_kl && st.approx_kl > *cfg.target_kl) {  // SPEC 5.5
-        stop = true;
-        break;
-      }
+      stop = cfg.target_kl && st.approx_kl > *cfg.target_kl;  // SPEC 5.5
     }
   }
   m.minibatches = steps;
@@ -688,97 +754,66 @@ IterationMetrics Finetuner::Impl::iterate() {
   m.clipfrac = sum_clip / steps;
   m.ratio = sum_ratio / steps;
   m.approx_kl = last_kl;  // DPPO logs the last minibatch's value
-  m.explained_variance = explained_variance(gin.values, outer.returns);
-  m.t_update = seconds_since(t0);
-  stage(Stage::kUpdate, false);
+  m.explained_variance = explained_variance(cur.gin.values, cur.outer.returns);
+}
 
-  // 4. DIA critics: the Q heads on their TD targets (trainer/finetune/q_update.h), then V_k.
-  t0 = Clock::now();
-  stage(Stage::kCritics, true);
-  if (critics->has_dia) {
-    TdData td;
-    td.n_steps = T;
-    td.n_envs = N;
-    td.obs = buf.obs.data();
-    td.actions = actions_norm.data();
-    td.rewards = rewards.data();
-    td.dones = buf.dones.data();
-    td.last_values = gin.last_values.data();
-    td.gamma = cfg.gamma;
-    td.returns = outer.returns.data();
-    QUpdateOptions qo;
-    qo.epochs = cfg.q_update_epochs;
-    qo.minibatch = cfg.q_batch_size;
-    qo.target = cfg.q_target;
-    qo.target_update = cfg.q_target_update;
-    qo.tau = cfg.q_tau;
-    // Replayed iterations first (their targets from the networks as they are now), then this one.
-    std::vector<TdData> blocks;
-    std::vector<std::vector<float>> replay_last(q_replay.size()), replay_returns(q_replay.size());
-    for (size_t i = 0; i < q_replay.size(); ++i) blocks.push_back(replay_block(q_replay[i], replay_last[i], replay_returns[i]));
-    blocks.push_back(td);
-    m.q_loss = update_q_ensemble(*critics, blocks, qo, q_rng, itr);
-    if (cfg.q_replay_iterations > 1) {
-      QReplayItem it;
-      it.n_steps = T;
-      it.n_envs = N;
-      it.obs = buf.obs;
-      it.actions = actions_norm;
-      it.rewards = rewards;
-      it.dones = buf.dones;
-      it.terminated = buf.terminated;
-      it.truncated = buf.truncated;
-      it.last_obs = buf.last_obs;
-      if (cfg.bootstrap_truncated) it.final_obs = buf.final_obs;
-      q_replay.push_back(std::move(it));
-      while (static_cast<int>(q_replay.size()) > cfg.q_replay_iterations - 1) q_replay.pop_front();
-    }
-    // V_k: loss = mean over decisions of sum over positions of (V_k - target)^2 (SPEC 6.2).
-    const int P = vk_positions;
-    MatF vx(A, static_cast<Eigen::Index>(M) * P), vo(O, static_cast<Eigen::Index>(M) * P);
-    std::vector<int> vkk(static_cast<size_t>(M) * P);
-    double vkl = 0;
-    int vkn = 0;
-    for (int epoch = 0; epoch < cfg.vk_update_epochs; ++epoch) {
-      shuffle_indices(inds, vk_rng);
-      for (int mb = 0; mb < num_batch; ++mb) {
-        const int* idx = inds.data() + static_cast<size_t>(mb) * M;
-        for (int i = 0; i < M; ++i)
-          for (int k = 0; k < P; ++k) {
-            const int c = i * P + k, src = idx[i] * P + k;
-            vx.col(c) = vk_x.col(src);
-            vo.col(c) = vk_obs.col(src);
-            vkk[c] = k;
-          }
-        const MatF& v = critics->vk.forward(vx, vkk, vo);
-        MatF dvk(1, static_cast<Eigen::Index>(M) * P);
-        double l = 0;
-        for (int i = 0; i < M; ++i)
-          for (int k = 0; k < P; ++k) {
-            const int c = i * P + k;
-            const double diff = v(0, c) - vk_targets[static_cast<size_t>(idx[i]) * P + k];
-            l += diff * diff;
-            dvk(0, c) = static_cast<float>(2.0 * diff / M);
-          }
-        l /= M;
-        if (!finite(l)) throw NonFiniteError("non-finite V_k loss at iteration " + std::to_string(itr));
-        critics->vk.zero_grad();
-        critics->vk.backward(dvk);
-        critics->vk_opt.step();
-        vkl += l;
-        ++vkn;
-      }
-    }
-    m.vk_loss = vkl / vkn;
+// SPEC 6.1: the Q heads on their targets (trainer/finetune/q_update.h), this iteration's
+// decisions after any replayed ones.
+void Finetuner::Impl::update_q(IterationMetrics& m) {
+  const RolloutBuffer& buf = cur.buf;
+  const int N = cfg.n_envs, T = cfg.n_steps;
+  TdData td;
+  td.n_steps = T;
+  td.n_envs = N;
+  td.obs = buf.obs.data();
+  td.actions = cur.actions_norm.data();
+  td.rewards = cur.rewards.data();
+  td.dones = buf.dones.data();
+  td.last_values = cur.gin.last_values.data();
+  td.gamma = cfg.gamma;
+  td.returns = cur.outer.returns.data();
+  QUpdateOptions qo;
+  qo.epochs = cfg.q_update_epochs;
+  qo.minibatch = cfg.q_batch_size;
+  qo.target = cfg.q_target;
+  qo.target_update = cfg.q_target_update;
+  qo.tau = cfg.q_tau;
+  // Replayed iterations first (their targets from the networks as they are now), then this one.
+  cur.q_blocks.clear();
+  cur.replay_last.resize(q_replay.size());
+  cur.replay_returns.resize(q_replay.size());
+  for (size_t i = 0; i < q_replay.size(); ++i)
+    cur.q_blocks.push_back(replay_block(q_replay[i], cur.replay_last[i], cur.replay_returns[i]));
+  cur.q_blocks.push_back(td);
+  m.q_loss = update_q_ensemble(*critics, cur.q_blocks, qo, q_rng, itr, &ws.q);
+  if (cfg.q_replay_iterations > 1) {
+    QReplayItem it;
+    it.n_steps = T;
+    it.n_envs = N;
+    it.obs = buf.obs;
+    it.actions = cur.actions_norm;
+    it.rewards = cur.rewards;
+    it.dones = buf.dones;
+    it.terminated = buf.terminated;
+    it.truncated = buf.truncated;
+    it.last_obs = buf.last_obs;
+    if (cfg.bootstrap_truncated) it.final_obs = buf.final_obs;
+    q_replay.push_back(std::move(it));
+    while (static_cast<int>(q_replay.size()) > cfg.q_replay_iterations - 1) q_replay.pop_front();
   }
-  m.t_critics = seconds_since(t0);
-  stage(Stage::kCritics, false);
+}
 
-  // Learning-rate schedules step once per iteration (DPPO: the actor's only after warm-up).
-  if (actor_on) actor_sched.step();
-  critic_sched.step();
-  m.t_total = seconds_since(t_start);
-  return m;
+// SPEC 6.2: V_k on its targets at every chain position (trainer/finetune/vk_update.h), in
+// the PPO update's minibatch size.
+void Finetuner::Impl::update_vk(IterationMetrics& m) {
+  VkData d;
+  d.n_decisions = cur.buf.B();
+  d.positions = vk_positions;
+  d.obs = &cur.vk_obs;
+  d.x = &cur.vk_x;
+  d.targets = &cur.vk_targets;
+  const int M = std::min(cfg.decisions_per_minibatch(), d.n_decisions);
+  m.vk_loss = update_inner_value(*critics, d, cfg.vk_update_epochs, M, ws.inds, vk_rng, itr, ws.vk);
 }
 
 // ---------------------------------------------------------------- state and checkpoints

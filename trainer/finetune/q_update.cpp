@@ -13,10 +13,7 @@
 namespace dia::finetune {
 namespace {
 
-// A decision of one block: (block, b).
-struct Ref {
-  int block, b;
-};
+using Ref = QUpdateWorkspace::Ref;
 
 // SPEC 6.1: y_t = r_t + gamma (1 - done_t) next, next = Qbar_target(s_{t+1}, a_{t+1}) or V(s_T).
 float td_target(const TdData& d, int b, double next) {
@@ -26,7 +23,8 @@ float td_target(const TdData& d, int b, double next) {
 // td0 targets of the decisions refs[0..n): Qbar_target at the same env's next decision of the
 // same block, V(s_T) after the block's last step, nothing after an episode end.
 void td0_targets(Critics& critics, const std::vector<TdData>& blocks, const Ref* refs, int n,
-                 std::vector<float>& next_obs, std::vector<float>& next_act, std::vector<float>& y) {
+                 std::vector<float>& next_obs, std::vector<float>& next_act, std::vector<float>& qnext,
+                 std::vector<float>& y) {
   const int O = critics.obs_size, A = critics.x_dim;
   next_obs.resize(static_cast<size_t>(n) * O);
   next_act.resize(static_cast<size_t>(n) * A);
@@ -37,7 +35,7 @@ void td0_targets(Critics& critics, const std::vector<TdData>& blocks, const Ref*
     std::copy_n(d.obs + static_cast<size_t>(src) * O, O, next_obs.begin() + static_cast<size_t>(i) * O);
     std::copy_n(d.actions + static_cast<size_t>(src) * A, A, next_act.begin() + static_cast<size_t>(i) * A);
   }
-  const auto qnext = critics.q_of(next_obs.data(), next_act.data(), n, true);
+  critics.q_of(next_obs.data(), next_act.data(), n, true, qnext);
   y.resize(n);
   for (int i = 0; i < n; ++i) {
     const TdData& d = blocks[refs[i].block];
@@ -49,9 +47,12 @@ void td0_targets(Critics& critics, const std::vector<TdData>& blocks, const Ref*
 }  // namespace
 
 double update_q_ensemble(Critics& critics, const std::vector<TdData>& blocks, const QUpdateOptions& opt,
-                         PhiloxStream& rng, int64_t itr) {
+                         PhiloxStream& rng, int64_t itr, QUpdateWorkspace* ws) {
   const int O = critics.obs_size, A = critics.x_dim;
-  std::vector<Ref> all;
+  QUpdateWorkspace local;
+  QUpdateWorkspace& w = ws ? *ws : local;
+  std::vector<Ref>& all = w.all;
+  all.clear();
   for (int k = 0; k < static_cast<int>(blocks.size()); ++k) {
     if (opt.target == QTarget::kGaeReturn && !blocks[k].returns)
       throw std::invalid_argument("update_q_ensemble: dia.q_target gae_return needs every block's returns");
@@ -64,7 +65,7 @@ double update_q_ensemble(Critics& critics, const std::vector<TdData>& blocks, co
   // Targets that stay fixed for the whole update: gae_return always, td0 under the
   // iteration schedule (computed once from the target heads). Indexed like `all`.
   const bool per_step_td0 = opt.target == QTarget::kTd0 && opt.target_update == QTargetUpdate::kStep;
-  std::vector<float> y_fixed, y, next_obs, next_act;
+  std::vector<float>&y_fixed = w.y_fixed, &y = w.y, &next_obs = w.next_obs, &next_act = w.next_act;
   if (!per_step_td0) {
     y_fixed.resize(D);
     if (opt.target == QTarget::kGaeReturn) {
@@ -72,15 +73,22 @@ double update_q_ensemble(Critics& critics, const std::vector<TdData>& blocks, co
     } else {
       for (int s = 0; s < D; s += 4096) {  // bounded batches for the target heads' forward
         const int n = std::min(4096, D - s);
-        td0_targets(critics, blocks, all.data() + s, n, next_obs, next_act, y);
+        td0_targets(critics, blocks, all.data() + s, n, next_obs, next_act, w.qnext, y);
         std::copy(y.begin(), y.end(), y_fixed.begin() + s);
       }
     }
   }
-  std::vector<int> order(D);
+  std::vector<int>& order = w.order;
+  order.resize(D);
   std::iota(order.begin(), order.end(), 0);
-  std::vector<Ref> mb_refs(M);
-  MatF x(O + A, M), dq(1, M);
+  std::vector<Ref>& mb_refs = w.mb_refs;
+  mb_refs.resize(M);
+  MatF& x = w.x;
+  x.resize(O + A, M);
+  const int H = static_cast<int>(critics.q.size());
+  w.dq.resize(static_cast<size_t>(H));
+  w.loss.resize(static_cast<size_t>(H));
+  for (auto& d : w.dq) d.resize(1, M);
   double loss_sum = 0;
   int n_losses = 0;
   for (int epoch = 0; epoch < opt.epochs; ++epoch) {
@@ -94,9 +102,10 @@ double update_q_ensemble(Critics& critics, const std::vector<TdData>& blocks, co
         std::copy_n(d.obs + static_cast<size_t>(r.b) * O, O, x.col(i).data());
         std::copy_n(d.actions + static_cast<size_t>(r.b) * A, A, x.col(i).data() + O);
       }
-      if (per_step_td0) td0_targets(critics, blocks, mb_refs.data(), M, next_obs, next_act, y);
-      for (size_t h = 0; h < critics.q.size(); ++h) {
+      if (per_step_td0) td0_targets(critics, blocks, mb_refs.data(), M, next_obs, next_act, w.qnext, y);
+      auto head = [&](int h) {
         const MatF& q = critics.q[h].forward(x);
+        MatF& dq = w.dq[static_cast<size_t>(h)];
         double l = 0;
         for (int i = 0; i < M; ++i) {
           const double diff = q(0, i) - (per_step_td0 ? y[i] : y_fixed[idx[i]]);
@@ -104,10 +113,20 @@ double update_q_ensemble(Critics& critics, const std::vector<TdData>& blocks, co
           dq(0, i) = static_cast<float>(2.0 * diff / M);
         }
         l /= M;
-        if (!std::isfinite(l)) throw NonFiniteError("non-finite Q loss at iteration " + std::to_string(itr));
+        w.loss[static_cast<size_t>(h)] = l;
+        if (!std::isfinite(l)) return;  // reported below, in head order
         critics.q[h].zero_grad();
         critics.q[h].backward(dq);
         critics.q_opt[h].step();
+      };
+      if (critics.pool) {
+        critics.pool->run(H, head);
+      } else {
+        for (int h = 0; h < H; ++h) head(h);
+      }
+      for (int h = 0; h < H; ++h) {
+        const double l = w.loss[static_cast<size_t>(h)];
+        if (!std::isfinite(l)) throw NonFiniteError("non-finite Q loss at iteration " + std::to_string(itr));
         loss_sum += l;
         ++n_losses;
       }

@@ -45,12 +45,28 @@ struct QUpdateOptions {
   double tau = 1.0;
 };
 
+// The buffers of update_q_ensemble, kept by the caller across calls so that, once sized,
+// an update allocates nothing (issue 10).
+struct QUpdateWorkspace {
+  struct Ref {  // a decision of one block: (block, b)
+    int block, b;
+  };
+  std::vector<Ref> all, mb_refs;
+  std::vector<int> order;
+  std::vector<float> y_fixed, y, next_obs, next_act, qnext;
+  MatF x;
+  std::vector<MatF> dq;         // per head
+  std::vector<double> loss;     // per head, of the current minibatch
+};
+
 // Regresses every head on its targets over all blocks' decisions, shuffled once per epoch
-// with `rng` (the heads share the minibatches). Returns the mean squared TD error over
-// heads and steps. Throws NonFiniteError (finetune.h) on a non-finite loss, naming `itr`,
-// and std::invalid_argument on an empty minibatch, no data, or gae_return without returns.
+// with `rng` (the heads share the minibatches). The heads are independent networks, so they
+// train in parallel on critics.pool when it is set (the same bits as one after the other).
+// Returns the mean squared TD error over heads and steps. Throws NonFiniteError
+// (finetune.h) on a non-finite loss, naming `itr`, and std::invalid_argument on an empty
+// minibatch, no data, or gae_return without returns. ws: reused buffers (optional).
 double update_q_ensemble(Critics& critics, const std::vector<TdData>& blocks, const QUpdateOptions& options,
-                         PhiloxStream& rng, int64_t itr);
+                         PhiloxStream& rng, int64_t itr, QUpdateWorkspace* ws = nullptr);
 
 // SPEC 6.1's health figures over one batch: corr(Qhat, R) (Pearson) and sd(Qhat) / sd(R).
 // NaN where a standard deviation is zero.

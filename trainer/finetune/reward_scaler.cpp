@@ -12,11 +12,19 @@ RunningRewardScaler::RunningRewardScaler(int n_envs, double gamma, double clip, 
 std::vector<float> RunningRewardScaler::operator()(const std::vector<float>& rewards,
                                                    const std::vector<uint8_t>& firsts,
                                                    int n_steps) {
+  std::vector<float> out;
+  (*this)(rewards, firsts, n_steps, out);
+  return out;
+}
+
+void RunningRewardScaler::operator()(const std::vector<float>& rewards, const std::vector<uint8_t>& firsts,
+                                     int n_steps, std::vector<float>& out) {
   const size_t n = static_cast<size_t>(n_steps) * n_envs_;
   if (rewards.size() != n || firsts.size() != n)
     throw std::invalid_argument("RunningRewardScaler: sizes do not match n_steps x n_envs");
   // backward_discounted_sum, then RunningMeanStd.update over all returns of the block.
-  std::vector<double> rets(n);
+  std::vector<double>& rets = rets_;
+  rets.resize(n);
   for (int t = 0; t < n_steps; ++t)
     for (int e = 0; e < n_envs_; ++e) {
       const size_t i = static_cast<size_t>(t) * n_envs_ + e;
@@ -36,11 +44,10 @@ std::vector<float> RunningRewardScaler::operator()(const std::vector<float>& rew
   const double m2 = var_ * count_ + bvar * bcount + delta * delta * count_ * bcount / tot;
   var_ = m2 / (tot - 1.0);
   count_ = tot;
-  std::vector<float> out(n);
+  out.resize(n);
   const double scale = 1.0 / std::sqrt(var_ + epsilon_);
   for (size_t i = 0; i < n; ++i)
     out[i] = static_cast<float>(std::clamp(rewards[i] * scale, -clip_, clip_));
-  return out;
 }
 
 void RunningRewardScaler::set_state(const State& s) {

@@ -22,6 +22,9 @@ class RunningRewardScaler {
   // block's returns, then returns the scaled rewards.
   std::vector<float> operator()(const std::vector<float>& rewards,
                                 const std::vector<uint8_t>& firsts, int n_steps);
+  // The same into out; with its scratch kept here, no allocation once sized (issue 10).
+  void operator()(const std::vector<float>& rewards, const std::vector<uint8_t>& firsts, int n_steps,
+                  std::vector<float>& out);
 
   double var() const { return var_; }
   double mean() const { return mean_; }
@@ -40,6 +43,7 @@ class RunningRewardScaler {
   double gamma_, clip_, epsilon_;
   double mean_ = 0.0, var_ = 1.0, count_ = 1e-4;
   std::vector<double> ret_;
+  std::vector<double> rets_;  // scratch: this block's returns
 };
 
 }  // namespace dia::finetune
