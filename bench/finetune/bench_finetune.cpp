@@ -1,0 +1,208 @@
+// dia_bench_finetune (issue 10, item 4): one paper-config fine-tuning iteration per run
+// (Avoid M1 DPPO and DIA; Lift with --lift), each stage's wall time next to its bound
+// measured on this machine in the same run, and the ratio measured / bound.
+//
+// Bounds (2 cores): the FLOPs a stage must do, counted from the config and the network
+// shapes (every Linear: 2 in out per column forward, 4 in out backward; the time MLPs
+// included, elementwise work not), divided by the 2-thread SGEMM rate measured here on the
+// update's chunk shape; the rollout adds its env steps divided by twice the one-thread
+// MuJoCo step rate measured here. The base policy is a random actor of the paper's shape
+// (runtime/checkpoint/random_model.h presets), which costs what a trained one costs.
+//
+// Usage: dia_bench_finetune [--lift] [--threads N]
+#include <stdlib.h>
+
+#include <chrono>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "models/env.h"
+#include "runtime/checkpoint/random_model.h"
+#include "trainer/config/config.h"
+#include "trainer/finetune/chunk_pool.h"
+#include "trainer/finetune/finetune.h"
+#include "trainer/nn/networks.h"
+
+namespace {
+
+using namespace dia;
+using Clock = std::chrono::steady_clock;
+double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+double load1() {
+  double l[3] = {0, 0, 0};
+  return getloadavg(l, 3) > 0 ? l[0] : -1.0;
+}
+
+// Linear weights (in x out summed over every layer) of a network: FLOPs/column = 2x this.
+double weights(nn::Mlp<float>& m) {
+  double w = 0;
+  for (auto* l : m.linears()) w += static_cast<double>(l->W.size());
+  return w;
+}
+double weights(nn::DiffusionMlp<float>& n) {
+  return weights(n.mlp()) + static_cast<double>(n.time_mlp().fc1.W.size() + n.time_mlp().fc2.W.size());
+}
+
+// SGEMM rate (FLOP/s) of Y = W X with W 512x512 and X 512 x cols, on `threads` threads at
+// once, each on its own matrices; best of 5 rounds of 10 products.
+double sgemm_rate(int threads, int cols) {
+  finetune::ChunkPool pool(threads);
+  struct Mats {
+    nn::Mat<float> W, X, Y;
+  };
+  std::vector<Mats> m(static_cast<size_t>(threads));
+  for (auto& x : m) {
+    x.W = nn::Mat<float>::Random(512, 512);
+    x.X = nn::Mat<float>::Random(512, cols);
+    x.Y.resize(512, cols);
+  }
+  double best = 1e30;
+  for (int round = 0; round < 5; ++round) {
+    const auto t0 = Clock::now();
+    auto task = [&](int i) {
+      for (int r = 0; r < 10; ++r) m[static_cast<size_t>(i)].Y.noalias() = m[static_cast<size_t>(i)].W * m[static_cast<size_t>(i)].X;
+    };
+    pool.run(threads, task);
+    best = std::min(best, since(t0));
+  }
+  return threads * 10.0 * 2.0 * 512.0 * 512.0 * cols / best;
+}
+
+// One thread's env steps per second (random actions in [-1, 1], resets at episode ends).
+double env_rate(const std::string& task, int steps) {
+  auto env = models::make_env(task);
+  env->reset(1);
+  std::vector<float> a(static_cast<size_t>(env->action_dim()));
+  uint64_t s = 7;
+  const auto t0 = Clock::now();
+  for (int i = 0; i < steps; ++i) {
+    for (auto& v : a) {
+      s = s * 6364136223846793005ull + 1442695040888963407ull;
+      v = static_cast<float>(static_cast<double>(s >> 11) / 9007199254740992.0 * 2.0 - 1.0);
+    }
+    const auto r = env->step(a.data(), a.size());
+    if (r.terminated || r.truncated) env->reset(static_cast<uint64_t>(i));
+  }
+  return steps / since(t0);
+}
+
+struct Run {
+  finetune::IterationMetrics m;
+  double bound[4] = {0, 0, 0, 0};  // rollout, advantages, update, critics (s)
+};
+
+Run run_one(const std::string& task, const std::string& config, const std::vector<std::string>& extra, int itrs,
+            double rate2, double env1) {
+  const std::string dir = (std::filesystem::temp_directory_path() / ("dia_bench_ft_" + task)).string();
+  std::filesystem::remove_all(dir);
+  std::vector<std::string> ov = {"train.n_train_itr=" + std::to_string(itrs), "train.val_freq=0",
+                                 "train.save_model_freq=100000", "logdir=" + dir};
+  ov.insert(ov.end(), extra.begin(), extra.end());
+  auto c = config::Config::from_file(config, ov);
+  const finetune::FinetuneConfig cfg = finetune::load_finetune_config(c);
+  auto spec = *checkpoint::preset_spec(task);
+  spec.denoising_steps = cfg.denoising_steps;
+  spec.ft_denoising_steps = cfg.ft_denoising_steps;
+  PolicyModel base = checkpoint::make_random_model(spec, 1);
+  finetune::Finetuner ft(cfg, base, "");
+  finetune::FinetuneOptions o;
+  o.progress = false;
+  o.plot = false;
+  ft.run(o);
+  Run r;
+  r.m = ft.metrics().back();
+  std::filesystem::remove_all(dir);
+
+  // FLOPs from the shapes.
+  const Dimensions& d = base.dims;
+  auto actor = nn::make_actor<float>(d, nn::NetworkConfig{{spec.mlp_dims.begin(), spec.mlp_dims.end()}, spec.time_dim,
+                                                          spec.activation, spec.residual_style});
+  auto value = nn::make_value<float>(d, cfg.critic);
+  auto qh = nn::make_q_head<float>(d, cfg.q_network);
+  auto vk = nn::make_inner_value<float>(d, cfg.vk_network);
+  const double Wa = weights(actor), Wv = weights(value), Wq = weights(qh), Wk = weights(vk);
+  const double B = static_cast<double>(cfg.n_envs) * cfg.n_steps, Kf = cfg.ft_denoising_steps;
+  const double K = cfg.denoising_steps;
+  const double M = std::min<double>(cfg.decisions_per_minibatch(), B);
+  const bool dia = cfg.uses_dia_critics();
+  const double P = (cfg.inner_target == finetune::InnerTarget::kGaeReturn && !cfg.flat_gae) ? Kf + 1 : Kf;
+  const double H = cfg.q_heads;
+  const bool actor_on = r.m.itr >= cfg.n_critic_warmup_itr;
+  const double env_steps = B * cfg.act_steps;
+  r.bound[0] = B * K * 2 * Wa / rate2 + env_steps / (2 * env1);
+  r.bound[1] = (B * Kf * 2 * Wa + B * 2 * Wv + (dia ? H * B * 2 * Wq + B * P * 2 * Wk : 0)) / rate2;
+  r.bound[2] = r.m.minibatches * (M * Kf * (actor_on ? 6 : 2) * Wa + M * 6 * Wv) / rate2;
+  if (dia) {
+    const double qb = std::min<double>(cfg.q_batch_size, B);
+    const double q_steps = cfg.q_update_epochs * std::max(1.0, std::floor(B / qb));
+    const bool per_step = cfg.q_target_update == finetune::QTargetUpdate::kStep && cfg.q_target == finetune::QTarget::kTd0;
+    const double q_flops = q_steps * H * qb * 6 * Wq + (per_step ? q_steps * H * qb * 2 * Wq : H * B * 2 * Wq);
+    const double vk_flops = cfg.vk_update_epochs * std::max(1.0, std::floor(B / M)) * M * P * 6 * Wk;
+    r.bound[3] = (q_flops + vk_flops) / rate2;
+  }
+  return r;
+}
+
+void print(const char* name, const Run& r) {
+  const double t[4] = {r.m.t_rollout, r.m.t_advantage, r.m.t_update, r.m.t_critics};
+  const char* names[4] = {"rollout", "advantages", "update", "critics"};
+  std::printf("%s, iteration %d (load %.2f after):\n", name, r.m.itr, load1());
+  std::printf("  %-11s %10s %10s %8s\n", "stage", "measured_s", "bound_s", "ratio");
+  double tb = 0, tm = 0;
+  for (int i = 0; i < 4; ++i) {
+    if (t[i] < 1e-6 && r.bound[i] == 0) continue;
+    std::printf("  %-11s %10.3f %10.3f %8.2f\n", names[i], t[i], r.bound[i], r.bound[i] > 0 ? t[i] / r.bound[i] : 0.0);
+    tb += r.bound[i];
+    tm += t[i];
+  }
+  std::printf("  %-11s %10.3f %10.3f %8.2f   (t_total %.3f s)\n", "sum", tm, tb, tm / tb, r.m.t_total);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  bool lift = false;
+  int threads = 2;
+  for (int i = 1; i < argc; ++i) {
+    if (!std::strcmp(argv[i], "--lift")) {
+      lift = true;
+    } else if (!std::strcmp(argv[i], "--threads") && i + 1 < argc) {
+      threads = std::atoi(argv[++i]);
+    } else {
+      std::fprintf(stderr, "usage: %s [--lift] [--threads N]\n", argv[0]);
+      return 2;
+    }
+  }
+  const std::string src = DIA_SOURCE_DIR;
+  std::printf("dia_bench_finetune: load %.2f at start, train.n_threads %d\n", load1(), threads);
+  const int cols = 1563;  // the Avoid update's chunk width: 625 decisions x K_ft 10 / 4 chunks
+  const double r1 = sgemm_rate(1, cols), r2 = sgemm_rate(2, cols);
+  std::printf("SGEMM 512x512x%d: %.1f GFLOP/s on 1 thread, %.1f GFLOP/s on 2 (x%.2f)\n", cols, r1 / 1e9, r2 / 1e9,
+              r2 / r1);
+  const std::vector<std::string> tasks = lift ? std::vector<std::string>{"avoid", "lift"} : std::vector<std::string>{"avoid"};
+  for (const auto& task : tasks) {
+    const double e1 = env_rate(task, task == "lift" ? 5000 : 50000);
+    std::printf("%s env: %.0f steps/s on 1 thread\n", task.c_str(), e1);
+    const std::string dir = src + "/configs/" + (task == "avoid" ? "avoid_m1" : "lift");
+    const std::vector<std::string> thr = {"train.n_threads=" + std::to_string(threads),
+                                          "env.n_threads=" + std::to_string(threads)};
+    // Avoid: the second iteration (the first trains only the critics, N_warm 1; its
+    // workspaces are sized there). Lift: one iteration with the actor trained from it,
+    // since a Lift iteration takes minutes.
+    std::vector<std::string> ex = thr;
+    const int itrs = task == "avoid" ? 2 : 1;
+    if (task == "lift") ex.push_back("train.n_critic_warmup_itr=0");
+    const Run dppo = run_one(task, dir + "/ft_dppo.yaml", ex, itrs, r2, e1);
+    print((task + " DPPO").c_str(), dppo);
+    const Run dia = run_one(task, dir + "/ft_dia.yaml", ex, itrs, r2, e1);
+    print((task + " DIA").c_str(), dia);
+    std::printf("%s DIA / DPPO iteration time: %.2f (t_total %.3f / %.3f s)\n\n", task.c_str(),
+                dia.m.t_total / dppo.m.t_total, dia.m.t_total, dppo.m.t_total);
+  }
+  return 0;
+}
