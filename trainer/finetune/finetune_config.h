@@ -72,7 +72,7 @@ struct FinetuneConfig {
   double vf_coef = 0.5;
   std::optional<double> target_kl = 1.0;
   std::optional<double> max_grad_norm;
-  int logprob_batch_size = 10000;  // decisions per chunk when computing old log-probs
+  int logprob_batch_size = 10000;  // unused since issue 10: old log-probs go in minibatch-sized groups (docs/TRAINER.md)
   bool bootstrap_truncated = false;  // false: DPPO's done = terminated | truncated
 
   // model.*
