@@ -8,8 +8,10 @@
 #include <vector>
 
 #include "runtime/model.h"
+#include "trainer/finetune/chunk_pool.h"
 #include "trainer/finetune/finetune_config.h"
 #include "trainer/nn/networks.h"
+#include "trainer/nn/replicas.h"
 #include "trainer/optim/adamw.h"
 
 namespace dia::finetune {
@@ -36,14 +38,43 @@ struct Critics {
   // the outer V is missing.
   static std::unique_ptr<Critics> for_evaluation(const CriticWeights& saved, const Dimensions& dims);
 
-  // Batched evaluation, sample-major inputs mapped as [width x n] columns.
+  // Batched evaluation, sample-major inputs mapped as [width x n] columns. Each network is
+  // evaluated in chunks of exactly one width, the last chunk padded by repeating its last
+  // column (whose outputs are dropped): with set_eval_widths() giving the widths the
+  // updates train at, a network's workspaces keep one size and evaluating it allocates
+  // nothing after the first time (issue 10). The `out` forms reuse the caller's vector.
+  void value_of(const float* obs, int n, std::vector<float>& out);
   std::vector<float> value_of(const float* obs, int n);
-  // Qhat = mean over heads (target heads if `target`); chunks [n x Ta*Da].
+  // Qhat = mean over heads (target heads if `target`); chunks [n x Ta*Da]. The heads run in
+  // parallel on `pool` when it is set (each head is its own network: same bits).
+  void q_of(const float* obs, const float* chunks, int n, bool target, std::vector<float>& out);
   std::vector<float> q_of(const float* obs, const float* chunks, int n, bool target);
   // V_k(s, x, k) per column.
+  void vk_of(const MatF& obs, const MatF& x, const std::vector<int>& k, std::vector<float>& out);
   std::vector<float> vk_of(const MatF& obs, const MatF& x, const std::vector<int>& k);
+  // Columns per evaluation chunk: V and the Q heads (decisions), V_k (vk_decisions x
+  // positions columns, split like the V_k update's minibatch into nn::kChunks chunks of
+  // whole decisions, run on `pool` through vk_replicas()). Unset: chunks of up to 4096
+  // columns through vk itself.
+  void set_eval_widths(int v, int q, int vk_decisions, int positions);
+  // V_k and its copies for the fixed column chunks (trainer/nn/replicas.h), made on first use.
+  nn::Replicas<nn::DiffusionMlp<float>>& vk_replicas();
+  ChunkPool* pool = nullptr;  // the trainer's threads (not owned); nullptr = this thread
   // q_target := tau q + (1 - tau) q_target, parameter by parameter.
   void update_q_targets(double tau);
+
+ private:
+  int width_v_ = 0, width_q_ = 0, vk_decisions_ = 0, vk_positions_ = 0;  // 0: not set
+  std::unique_ptr<nn::Replicas<nn::DiffusionMlp<float>>> vk_replicas_;
+  struct VkChunk {
+    MatF vo, vx;
+    std::vector<int> kk;
+  };
+  std::vector<VkChunk> vk_chunks_;
+  std::vector<nn::ParamList<float>> q_params_, q_target_params_;  // for update_q_targets
+  MatF xv_, xq_, vo_, vx_;  // evaluation inputs, one chunk wide
+  std::vector<int> kk_;
+  std::vector<std::vector<float>> head_out_;  // per-head outputs of one chunk
 };
 
 }  // namespace dia::finetune

@@ -46,6 +46,7 @@ struct FinetuneConfig {
   std::string env_name = "avoid";
   int n_envs = 50;
   int n_threads = 2;           // env.n_threads (ours): VecEnv worker threads
+  int train_n_threads = 2;     // train.n_threads (ours): the trainer's threads (update, advantages, critics)
   int max_episode_steps = 0;   // 0 = the task's own
   bool reset_at_iteration = true;
   std::optional<double> best_reward_threshold_for_success;  // default: the task's
@@ -71,7 +72,7 @@ struct FinetuneConfig {
   double vf_coef = 0.5;
   std::optional<double> target_kl = 1.0;
   std::optional<double> max_grad_norm;
-  int logprob_batch_size = 10000;  // decisions per chunk when computing old log-probs
+  int logprob_batch_size = 10000;  // unused since issue 10: old log-probs go in minibatch-sized groups (docs/TRAINER.md)
   bool bootstrap_truncated = false;  // false: DPPO's done = terminated | truncated
 
   // model.*
