@@ -21,6 +21,14 @@
  *   readable message for the calling thread's most recent failure (thread-local; valid until
  *   that thread's next dia call). Nothing aborts the host process, for any input.
  *
+ * Finite outputs (what a controller may rely on)
+ *   An act call that returns DIA_OK wrote only finite actions (and chain values). Loading
+ *   refuses checkpoints whose stored floats exceed 1e15 in magnitude (docs/RELIABILITY.md),
+ *   which keeps every realistic network far from float32 overflow; should a loaded network
+ *   still overflow, the act call returns DIA_ERR_NON_FINITE instead of DIA_OK (a final
+ *   finite scan of the outputs, no allocation, cost linear in the output size). A controller
+ *   must treat any non-DIA_OK result as "no action this period" and never read the outputs.
+ *
  * Units and shapes
  *   Observations and actions cross this boundary in raw (un-normalised) units; the policy
  *   applies the checkpoint's min-max scaling in both directions (SPEC section 1).
@@ -60,12 +68,13 @@ typedef enum dia_status {
   DIA_OK = 0,
   DIA_ERR_NULL_ARGUMENT = 1,  /* a required pointer was NULL */
   DIA_ERR_SIZE_MISMATCH = 2,  /* an array length or a param struct size is wrong */
-  DIA_ERR_NON_FINITE = 3,     /* an observation holds NaN or Inf */
+  DIA_ERR_NON_FINITE = 3,     /* an observation holds NaN or Inf, or an output overflowed */
   DIA_ERR_IO = 4,             /* a file could not be opened or read */
   DIA_ERR_BAD_CHECKPOINT = 5, /* verification or semantic checks of a checkpoint failed */
   DIA_ERR_UNSUPPORTED = 6,    /* a valid checkpoint uses a feature this library lacks */
   DIA_ERR_OUT_OF_MEMORY = 7,  /* allocation failed (load or session creation only) */
   DIA_ERR_INVALID_ARGUMENT = 8 /* an argument outside its documented range */
+  /* Values are never renumbered; new codes are only appended. */
 } dia_status;
 
 typedef struct dia_policy dia_policy;   /* opaque, immutable, shared across threads */
@@ -110,6 +119,10 @@ DIA_API dia_status dia_policy_get_info(const dia_policy* policy, dia_policy_info
 
 /* ---- Session ---------------------------------------------------------------------- */
 
+/* Extension rule: later versions only append fields, and a new field's zero value means
+ * "this version's behaviour". dia_session_create accepts a larger struct_size (a program
+ * built against a newer dia.h) when every byte beyond this struct is zero, and returns
+ * DIA_ERR_UNSUPPORTED naming the byte otherwise; a smaller one is DIA_ERR_SIZE_MISMATCH. */
 typedef struct dia_session_params {
   size_t struct_size;     /* sizeof(dia_session_params); set by dia_session_default_params */
   uint64_t seed;          /* Philox key; default 0 */
@@ -135,7 +148,12 @@ DIA_API dia_status dia_session_reseed(dia_session* session, uint64_t seed);
 /* One chain: raw observation history obs[cond_steps * obs_dim] (oldest first) in, raw
  * action chunk actions[horizon_steps * action_dim] (row = time step) out. Non-finite
  * observations are rejected with DIA_ERR_NON_FINITE and the session's stream is left
- * unchanged. */
+ * unchanged (outputs untouched). Stream position after errors: an argument error
+ * (NULL, size, n, non-finite obs) leaves the noise stream where it was; DIA_ERR_NON_FINITE
+ * for an overflowed OUTPUT (finite obs) means the call ran and consumed its noise: the
+ * stream has advanced exactly as after DIA_OK (by n for a batch), so the k-th call that
+ * passed the argument checks always draws noise k, and the outputs hold unspecified values.
+ * The same holds for dia_policy_act_chain and dia_policy_act_batch. */
 DIA_API dia_status dia_policy_act(dia_session* session, const float* obs, size_t obs_len,
                                   float* actions, size_t actions_len);
 

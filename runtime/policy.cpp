@@ -406,7 +406,7 @@ Status Session::act_batch(size_t n, const float* obs_raw, float* actions_raw, fl
   S.sample(n, an, chain);
   S.policy->unnormalize_action(n, an, actions_raw);
   S.counter += n;
-  return Status::kOk;
+  return check_outputs(n, actions_raw, chain, message);
 }
 
 Status Session::act_batch_normalized(size_t n, const float* obs_normalized, float* actions_normalized,
@@ -423,6 +423,20 @@ Status Session::act_batch_normalized(size_t n, const float* obs_normalized, floa
     std::memcpy(S.obs_n.data() + j * static_cast<size_t>(S.P->O_pad), obs_normalized + j * O, sizeof(float) * O);
   S.sample(n, actions_normalized, chain);
   S.counter += n;
+  return check_outputs(n, actions_normalized, chain, message);
+}
+
+// The act half of the non-finite guard (issue 12): a model that passed load's magnitude
+// checks can still overflow float32 somewhere in the network; the caller then gets
+// kNonFinite, never kOk with NaN/Inf. One pass over the outputs, no early exit (fixed
+// work). The counter has already advanced: the call consumed its noise, as a successful
+// one does, so call k of a session always draws noise k (policy.h, dia.h).
+Status Session::check_outputs(size_t n, const float* actions, const float* chain,
+                              const char** message) const {
+  const detail::SessionImpl& S = *impl_;
+  bool ok = all_finite(actions, n * static_cast<size_t>(S.P->A));
+  if (chain) ok &= all_finite(chain, n * static_cast<size_t>(S.policy->chain_size()));
+  if (!ok) return fail(Status::kNonFinite, "the policy's output overflowed to NaN or Inf (checkpoint weights too large?)", message);
   return Status::kOk;
 }
 

@@ -117,6 +117,9 @@ class Session {
   // counter()+i; on success counter() advances by n. Errors (kNullArgument,
   // kInvalidArgument for n out of range, kNonFinite for NaN/Inf in obs) leave the counter
   // unchanged and the outputs untouched; *message (may be NULL) gets a static string.
+  // kNonFinite is also returned when an output (action or chain) is NaN or Inf although
+  // obs was finite (the network overflowed float32): then the counter HAS advanced by n
+  // and the outputs hold unspecified values.
   Status act_batch(size_t n, const float* obs_raw, float* actions_raw, float* chain,
                    const char** message = nullptr);
   // n = 1 convenience.
@@ -160,6 +163,8 @@ class Session {
   float sampling_std(int t) const;
 
  private:
+  Status check_outputs(size_t n, const float* actions, const float* chain,
+                       const char** message) const;
   std::unique_ptr<detail::SessionImpl> impl_;
 };
 

@@ -9,6 +9,9 @@ pkgs=(
   libmujoco-dev libgl-dev libhdf5-dev libyaml-cpp-dev libcli11-dev  # trainer, tasks (MuJoCo's CMake config needs OpenGL)
   gnuplot-nox                                                # path and learning-curve plots
   python3 python3-numpy python3-flatbuffers                  # the ctypes binding; reading .dia from the schema alone
+  clang-14 libclang-rt-14-dev                                # libFuzzer harnesses (bench/fuzz): GCC has no libFuzzer;
+                                                             # libclang-rt-14-dev holds the fuzzer/ASan/UBSan runtimes
+  util-linux                                                 # flock(1), used by the run-directory lock test
 )
 missing=()
 for p in "${pkgs[@]}"; do

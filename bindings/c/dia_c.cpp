@@ -148,17 +148,23 @@ dia_status dia_policy_load_file(const char* path, dia_policy** out_policy) {
   if (!path || !out_policy) return set_error(DIA_ERR_NULL_ARGUMENT, "path or out_policy is NULL");
   *out_policy = nullptr;
   try {
-    // Read the bytes here so I/O failures get DIA_ERR_IO and parse() sees only bytes.
-    std::FILE* f = std::fopen(path, "rb");
-    if (!f) return set_error(DIA_ERR_IO, "cannot open '%s': %s", path, std::strerror(errno));
-    std::vector<unsigned char> bytes;
-    unsigned char buf[1 << 16];
-    size_t got;
-    while ((got = std::fread(buf, 1, sizeof buf, f)) > 0) bytes.insert(bytes.end(), buf, buf + got);
-    const bool read_error = std::ferror(f) != 0;
-    std::fclose(f);
-    if (read_error) return set_error(DIA_ERR_IO, "error reading '%s'", path);
-    const dia_status st = load_bytes(bytes.data(), bytes.size(), out_policy);
+    // checkpoint::read_file refuses non-regular files (a FIFO would block) and files
+    // larger than any valid checkpoint before reading them, and names the path.
+    dia::PolicyModel model;
+    std::string error;
+    switch (dia::checkpoint::read_file_with_status(path, &model, &error)) {
+      case dia::checkpoint::LoadStatus::kOk:
+        break;
+      case dia::checkpoint::LoadStatus::kIoError:
+        return set_error(DIA_ERR_IO, "%s", error.c_str());
+      case dia::checkpoint::LoadStatus::kUnsupported:
+        return set_error(DIA_ERR_UNSUPPORTED, "unsupported checkpoint: %s", error.c_str());
+      case dia::checkpoint::LoadStatus::kOutOfMemory:
+        return set_error(DIA_ERR_OUT_OF_MEMORY, "checkpoint too large for memory: %s", error.c_str());
+      default:
+        return set_error(DIA_ERR_BAD_CHECKPOINT, "invalid checkpoint: %s", error.c_str());
+    }
+    const dia_status st = finish_load(std::move(model), out_policy);
     if (st != DIA_OK) {
       std::string m = t_message;
       return set_error(st, "%s: %s", path, m.c_str());
@@ -232,10 +238,25 @@ dia_status dia_session_create(const dia_policy* policy, const dia_session_params
   if (!policy || !params || !out_session)
     return set_error(DIA_ERR_NULL_ARGUMENT, "policy, params or out_session is NULL");
   *out_session = nullptr;
-  if (params->struct_size != sizeof(dia_session_params))
+  // A struct from a newer header (larger) is accepted when the fields this library does
+  // not know are all zero, which dia.h defines as their defaults; a nonzero one asks for
+  // something this library cannot do. Smaller than this version's struct is refused (this
+  // is the first version: there is no older layout).
+  if (params->struct_size < sizeof(dia_session_params))
     return set_error(DIA_ERR_SIZE_MISMATCH,
-                     "params->struct_size is %zu, expected %zu (use dia_session_default_params())",
+                     "params->struct_size is %zu, expected at least %zu (use dia_session_default_params())",
                      params->struct_size, sizeof(dia_session_params));
+  if (params->struct_size > (size_t{1} << 16))
+    return set_error(DIA_ERR_SIZE_MISMATCH, "params->struct_size is %zu, implausibly large",
+                     params->struct_size);
+  {
+    const auto* extra = reinterpret_cast<const unsigned char*>(params) + sizeof(dia_session_params);
+    for (size_t i = 0; i < params->struct_size - sizeof(dia_session_params); ++i)
+      if (extra[i] != 0)
+        return set_error(DIA_ERR_UNSUPPORTED,
+                         "params byte %zu (a field newer than this library, %s) is nonzero",
+                         sizeof(dia_session_params) + i, dia_version_string());
+  }
   if (params->max_batch < 1 || params->max_batch > 65536)
     return set_error(DIA_ERR_INVALID_ARGUMENT, "max_batch is %d, must be in [1, 65536]", params->max_batch);
   try {

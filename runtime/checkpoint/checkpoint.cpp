@@ -70,9 +70,19 @@ bool check_len(size_t got, uint64_t want, const std::string& field, Err e) {
   return true;
 }
 
+// Finite and within Limits::kMaxMagnitude (the load half of the non-finite guard).
+bool check_magnitude(float v, const std::string& field, Err e) {
+  if (!std::isfinite(v)) return fail(e, field, "not finite (" + fmt(v) + ")");
+  if (std::fabs(v) > Limits::kMaxMagnitude)
+    return fail(e, field,
+                "magnitude " + fmt(v) + " exceeds " + fmt(Limits::kMaxMagnitude) +
+                    " (float32 overflow risk; docs/RELIABILITY.md)");
+  return true;
+}
+
 bool check_finite(const std::vector<float>& v, const std::string& field, Err e) {
   for (size_t i = 0; i < v.size(); ++i)
-    if (!std::isfinite(v[i])) return fail(e, at(field, i), "not finite (" + fmt(v[i]) + ")");
+    if (!check_magnitude(v[i], at(field, i), e)) return false;
   return true;
 }
 
@@ -206,13 +216,13 @@ bool check_open_unit(const std::vector<float>& v, bool include_one, const std::s
 bool check_positive(float v, const std::string& field, Err e) {
   if (!std::isfinite(v) || !(v > 0.0f))
     return fail(e, field, "must be finite and > 0, got " + fmt(v));
-  return true;
+  return check_magnitude(v, field, e);
 }
 
 bool check_nonnegative(float v, const std::string& field, Err e) {
   if (!std::isfinite(v) || !(v >= 0.0f))
     return fail(e, field, "must be finite and >= 0, got " + fmt(v));
-  return true;
+  return check_magnitude(v, field, e);
 }
 
 bool validate_impl(const PolicyModel& m, Err e) {
@@ -808,7 +818,9 @@ bool parse(const void* data, size_t size, PolicyModel* out, std::string* error) 
 LoadStatus read_file_with_status(const std::string& path, PolicyModel* out,
                                  std::string* error) noexcept {
   try {
-    const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+    // O_NONBLOCK: opening a FIFO for reading would otherwise wait for a writer forever;
+    // the mode check below refuses it (and every other non-regular file) at once.
+    const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC | O_NONBLOCK);
     if (fd < 0) {
       fail(error, "", "cannot open '" + path + "': " + std::strerror(errno));
       return LoadStatus::kIoError;
@@ -826,10 +838,13 @@ LoadStatus read_file_with_status(const std::string& path, PolicyModel* out,
       fail(error, "", "'" + path + "' is not a regular file");
       return LoadStatus::kIoError;
     }
+    const int flags = ::fcntl(fd, F_GETFL);
+    if (flags >= 0) ::fcntl(fd, F_SETFL, flags & ~O_NONBLOCK);  // plain blocking reads
     const auto size = static_cast<uint64_t>(st.st_size);
-    if (size >= FLATBUFFERS_MAX_BUFFER_SIZE) {
+    if (size >= FLATBUFFERS_MAX_BUFFER_SIZE || size > Limits::kMaxFileBytes) {
       fail(error, "",
-           "'" + path + "' is " + std::to_string(size) + " bytes, beyond FlatBuffers' 2 GiB limit");
+           "'" + path + "' is " + std::to_string(size) + " bytes, larger than any valid checkpoint (" +
+               std::to_string(Limits::kMaxFileBytes) + " bytes at most)");
       return LoadStatus::kBadCheckpoint;
     }
     // uint64_t storage: 8-byte aligned, as parse() wants, without a second copy.

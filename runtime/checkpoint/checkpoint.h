@@ -39,6 +39,17 @@ struct Limits {
   static constexpr int32_t kMaxQHeads = 64;                       // Q ensemble size
   static constexpr uint64_t kMaxTotalFloats = uint64_t{1} << 28;  // all weights, 1 GiB
   static constexpr size_t kMaxTextBytes = size_t{1} << 24;        // each metadata string
+  // A file larger than every float and string at its limit (plus 64 MiB of tables) cannot
+  // be valid; read_file refuses it from its size before reading a byte (a huge sparse file
+  // costs nothing).
+  static constexpr uint64_t kMaxFileBytes = kMaxTotalFloats * 4 + (uint64_t{1} << 26);
+  // Non-finite guard (issue 12, docs/RELIABILITY.md): every stored float (weights, biases,
+  // normalisation bounds, clip values) must have |v| <= kMaxMagnitude. Trained networks hold
+  // values of order 1..1e3 and task bounds are physical quantities, so 1e15 never rejects a
+  // real model; beyond it, float32 products of a few layers overflow, and +-3.4e38 bounds
+  // make max - min infinite. A model inside the bound can still overflow in principle
+  // (many large layers), which is why act also checks its outputs (DIA_ERR_NON_FINITE).
+  static constexpr float kMaxMagnitude = 1e15f;
 };
 
 // The bytes of a .dia file for `model` (schema_version field = kSchemaVersion, whatever
@@ -64,6 +75,8 @@ LoadStatus read_file_with_status(const std::string& path, PolicyModel* out,
                                  std::string* error) noexcept;
 
 // Reads the whole file and parse()s it. The message names the path on I/O failure.
+// Only a regular file is read (a FIFO, device or directory is refused without blocking),
+// and one larger than Limits::kMaxFileBytes is refused before reading.
 bool read_file(const std::string& path, PolicyModel* out, std::string* error) noexcept;
 
 // Writes serialize(model) to `path` atomically: a temporary file in the same directory,

@@ -26,6 +26,10 @@ if(TARGET dia AND TARGET dia_finetune)
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/resume_cli.sh $<TARGET_FILE:dia> ${PROJECT_SOURCE_DIR}
                    env.reset_at_iteration=false env.max_episode_steps=30)
   set_tests_properties(finetune.ResumeCliFreshProcessNoResetAtIteration PROPERTIES TIMEOUT 600)
+  # issue 12: existing runs, locks, state checksums, effective config, bad logdirs.
+  add_test(NAME finetune.RunDirCli
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/rundir_cli.sh $<TARGET_FILE:dia> ${PROJECT_SOURCE_DIR})
+  set_tests_properties(finetune.RunDirCli PROPERTIES TIMEOUT 600)
   add_test(NAME finetune.ProbeCli
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/probe_cli.sh $<TARGET_FILE:dia> ${PROJECT_SOURCE_DIR})
   set_tests_properties(finetune.ProbeCli PROPERTIES TIMEOUT 600)

@@ -152,9 +152,11 @@ TEST(FinetuneLoop, ResumeRejectsOldOrDamagedState) {
     ft.run(o);
   }
   const std::string state = dir + "/checkpoint/state_1.bin";
-  const auto good = read_file_bytes(state);
+  // The payload, resealed after each mutation so the mutation reaches the field checks
+  // (the checksum itself is tested below and in RunState.ChecksumCatchesEveryByte).
+  const auto good = read_state_file(state);
   auto expect_error = [&](const std::vector<uint8_t>& bytes, const std::string& needle) {
-    write_file_atomic_bytes(state, bytes);
+    write_state_file(state, bytes);
     try {
       Finetuner::resume(dir);
       ADD_FAILURE() << "resumed from a bad state (" << needle << ")";
@@ -169,7 +171,17 @@ TEST(FinetuneLoop, ResumeRejectsOldOrDamagedState) {
   damaged[damaged.size() - 100] ^= 0x40;  // inside the env state (the file's last field)
   expect_error(damaged, "checksum");
   expect_error(std::vector<uint8_t>(good.begin(), good.end() - 5), "truncated");
-  write_file_atomic_bytes(state, good);
+  // issue 12: a byte flipped outside the env state, NOT resealed: the file checksum.
+  auto raw = seal_state(good);
+  raw[16] ^= 0x01;  // env_steps' low byte: used to resume with rc 0 and different metrics
+  write_file_atomic_bytes(state, raw);
+  try {
+    Finetuner::resume(dir);
+    ADD_FAILURE() << "resumed from a state with a flipped byte";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("checksum mismatch"), std::string::npos) << e.what();
+  }
+  write_state_file(state, good);
   EXPECT_EQ(Finetuner::resume(dir)->next_iteration(), 1);
 }
 
@@ -278,6 +290,30 @@ TEST(FinetuneLoop, NonFiniteStopsAndKeepsLastCheckpoint) {
   EXPECT_EQ(slurp("ft_run_nan/checkpoint/policy_2.dia"), policy_before);
   EXPECT_EQ(slurp("ft_run_nan/checkpoint/state_2.bin"), state_before);
   EXPECT_FALSE(fs::exists("ft_run_nan/checkpoint/policy_3.dia"));
+}
+
+TEST(RunState, ChecksumCatchesEveryByte) {
+  // issue 12: every byte of a sealed state file is covered (payload, magic, size, CRC).
+  std::vector<uint8_t> payload(300);
+  for (size_t i = 0; i < payload.size(); ++i) payload[i] = static_cast<uint8_t>(i * 7 + 3);
+  const auto sealed = seal_state(payload);
+  ASSERT_EQ(sealed.size(), payload.size() + 20);
+  EXPECT_EQ(unseal_state(sealed, "t"), payload);
+  for (size_t i = 0; i < sealed.size(); ++i)
+    for (uint8_t bit : {uint8_t{0x01}, uint8_t{0x80}}) {
+      auto bad = sealed;
+      bad[i] ^= bit;
+      EXPECT_THROW(unseal_state(bad, "t"), std::runtime_error) << "byte " << i;
+    }
+  for (size_t cut = 0; cut < sealed.size(); cut += 17)
+    EXPECT_THROW(unseal_state(std::vector<uint8_t>(sealed.begin(), sealed.begin() + cut), "t"), std::runtime_error);
+  // An unsealed (pre-checksum) file is refused with a message saying so.
+  try {
+    unseal_state(payload, "old.bin");
+    ADD_FAILURE();
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("no DIA_SUM1 checksum trailer"), std::string::npos) << e.what();
+  }
 }
 
 TEST(RunState, RoundTripAndTruncation) {

@@ -24,6 +24,13 @@ target_link_libraries(dia_runtime_c_abi_tests PRIVATE dia_shared dia_random_mode
 target_include_directories(dia_runtime_c_abi_tests PRIVATE ${PROJECT_SOURCE_DIR}/include)
 gtest_discover_tests(dia_runtime_c_abi_tests TEST_PREFIX "runtime.c_abi." DISCOVERY_TIMEOUT 60)
 
+# issue 12's runtime reproducers: non-finite guard, FIFO/oversized files, future params.
+add_executable(dia_runtime_reliability_tests test_reliability.cpp)
+target_link_libraries(dia_runtime_reliability_tests PRIVATE dia_shared dia_random_model
+                      GTest::gtest_main dia_warnings)
+target_include_directories(dia_runtime_reliability_tests PRIVATE ${PROJECT_SOURCE_DIR}/include)
+gtest_discover_tests(dia_runtime_reliability_tests TEST_PREFIX "runtime.reliability." DISCOVERY_TIMEOUT 60)
+
 # Zero allocations on the act paths: the ABI linked statically so the counting hooks see
 # every allocation the runtime makes (its own binary, no interposition questions).
 add_executable(dia_runtime_noalloc_tests test_runtime_noalloc.cpp $<TARGET_OBJECTS:dia_c_abi>)

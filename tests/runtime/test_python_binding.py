@@ -9,6 +9,7 @@ import os
 import shutil
 import struct
 import subprocess
+import sys
 import tempfile
 import unittest
 import zlib
@@ -202,6 +203,60 @@ class PythonBinding(unittest.TestCase):
         self.assertEqual(s.act(np.zeros(3)).shape, (2, 2))
         s.close()
         self.assertRaises(ValueError, s.act, np.zeros(3))
+
+    # ---- lifetime and argument ranges (issue 12) ---------------------------------------
+
+    def run_isolated(self, body):
+        """Runs `body` (Python source using dia, np and the path TINY_PATH) in a fresh
+        interpreter, so a segfault fails this test instead of killing the suite."""
+        code = "import numpy as np, dia\nTINY_PATH = %r\n" % self.tiny + body
+        r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                           timeout=60)
+        self.assertEqual(r.returncode, 0, "rc %d\nstdout: %s\nstderr: %s"
+                         % (r.returncode, r.stdout, r.stderr))
+        return r.stdout
+
+    def test_session_outlives_closed_policy(self):
+        """issue 12 #1: a Session made inside `with Policy.load(...)` acts after the block
+        (the C policy's free is deferred until the last session closes)."""
+        out = self.run_isolated(
+            "with dia.Policy.load(TINY_PATH) as p:\n"
+            "    s = dia.Session(p, seed=2)\n"
+            "    ref = dia.Session(p, seed=2)\n"
+            "    want = ref.act(np.zeros(3)); ref.close()\n"
+            "got = s.act(np.zeros(3))\n"
+            "assert (got == want).all(), (got, want)\n"
+            "try:\n"
+            "    dia.Session(p)\n"
+            "    raise SystemExit('Session on a closed policy did not raise')\n"
+            "except ValueError as e:\n"
+            "    print('refused:', e)\n"
+            "s.close()\n"
+            "p.close()\n"  # idempotent
+            "print('ok')\n")
+        self.assertIn("refused:", out)
+        self.assertIn("ok", out)
+
+    def test_policy_close_then_many_sessions_close(self):
+        self.run_isolated(
+            "p = dia.Policy.load(TINY_PATH)\n"
+            "ss = [dia.Session(p, seed=i) for i in range(3)]\n"
+            "p.close(); del p\n"
+            "for s in ss:\n"
+            "    assert s.act(np.zeros(3)).shape == (2, 2)\n"
+            "    s.close()\n"
+            "    s.close()\n")
+
+    def test_out_of_range_ints_rejected(self):
+        """issue 12 #5: ctypes would truncate 2**32+4 to 4; the binding refuses it."""
+        for kw in (dict(max_batch=2**32 + 4), dict(max_batch=2**31), dict(max_batch=0),
+                   dict(max_batch=-1), dict(seed=2**64), dict(seed=-1), dict(max_batch=2.5)):
+            with self.assertRaises((ValueError, TypeError), msg=str(kw)):
+                dia.Session(self.policy, **kw)
+        with dia.Session(self.policy, seed=2**64 - 1, max_batch=2) as s:
+            self.assertRaises(ValueError, s.reseed, 2**64)
+            self.assertRaises(ValueError, s.reseed, -5)
+            s.reseed(2**64 - 1)
 
     # ---- the file format, with only the standard library -------------------------------
 

@@ -14,3 +14,11 @@ add_executable(test_bc test_bc.cpp)
 target_link_libraries(test_bc PRIVATE dia_trainer GTest::gtest_main dia_warnings)
 target_compile_definitions(test_bc PRIVATE DIA_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gtest_discover_tests(test_bc TEST_PREFIX "trainer." DISCOVERY_TIMEOUT 60)
+
+# issue 12: `dia demos` on a full disk, --episodes 0, demo temp-dir leak, plot-paths into a
+# missing directory, a FIFO as a checkpoint (through the binary).
+if(TARGET dia)
+  add_test(NAME trainer.ReliabilityCli
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/reliability_cli.sh $<TARGET_FILE:dia>)
+  set_tests_properties(trainer.ReliabilityCli PROPERTIES TIMEOUT 300)
+endif()

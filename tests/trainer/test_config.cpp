@@ -105,5 +105,61 @@ TEST(Config, MalformedOverrides) {
             std::string::npos);
 }
 
+// issue 12: yaml-cpp accepts a repeated key (one silently wins); the loader refuses it.
+TEST(Config, DuplicateKeysAreRefused) {
+  const std::string e = error_of([] {
+    Config::from_string("seed: 1\ntrain:\n  gamma: 0.99\n  n_epochs: 3\n  gamma: 0.5\n", {}, "dup.yaml");
+  });
+  EXPECT_NE(e.find("duplicate key 'train.gamma'"), std::string::npos) << e;
+  EXPECT_NE(e.find("lines 3 and 5"), std::string::npos) << e;
+  EXPECT_NE(e.find("dup.yaml"), std::string::npos) << e;
+  EXPECT_NE(error_of([] { Config::from_string("seed: 1\nseed: 1\n"); }).find("duplicate key 'seed'"),
+            std::string::npos);
+  // Inside a list of mappings too; the same key in different mappings is fine.
+  EXPECT_NE(error_of([] { Config::from_string("a:\n  - {x: 1, x: 2}\n"); }).find("duplicate key 'a[0].x'"),
+            std::string::npos);
+  EXPECT_NO_THROW(Config::from_string("a: {x: 1}\nb: {x: 1}\n"));
+  // An override replaces a key (that is its purpose), never duplicates it.
+  Config c = Config::from_string("seed: 1\n", {"seed=2"});
+  EXPECT_EQ(c.get_int("seed"), 2);
+  EXPECT_NO_THROW(Config::from_string(c.dump()));
+}
+
+// Found by bench/fuzz (config harness): bytes that are not UTF-8 did not survive dump()
+// and load, so a run's config.yaml could name a different key or path than the run used.
+TEST(Config, InvalidUtf8IsRefused) {
+  EXPECT_NE(error_of([] { Config::from_string("a\xff: 1\n", {}, "bad.yaml"); }).find("not valid UTF-8 at byte 1"),
+            std::string::npos);
+  EXPECT_NE(error_of([] { Config::from_string("a: 1\n", {"a=\xc3"}); }).find("not valid UTF-8"), std::string::npos);
+  EXPECT_NE(error_of([] { Config::from_string("a: \xc0\xaf\n"); }).find("not valid UTF-8"), std::string::npos);
+  Config ok = Config::from_string("name: \xc3\xa9t\xc3\xa9 \xe2\x9c\x93\n");  // "été ✓"
+  EXPECT_EQ(Config::from_string(ok.dump()).get_string("name"), "\xc3\xa9t\xc3\xa9 \xe2\x9c\x93");
+}
+
+// issue 12: the dump is the effective configuration, every applied default included, so a
+// run's config.yaml states every value it used.
+TEST(Config, DumpRecordsEveryAppliedDefault) {
+  Config c = Config::from_string("train:\n  n_epochs: 3\n");
+  c.get_int("train.n_epochs", 99);
+  EXPECT_EQ(c.get_int("train.batch_size", 16), 16);
+  EXPECT_DOUBLE_EQ(c.get_double("model.lr", 0.25), 0.25);
+  EXPECT_EQ(c.get_string("name", std::string("run")), "run");
+  EXPECT_FALSE(c.get_bool("model.residual", false));
+  EXPECT_EQ(c.get_int_list("model.dims", std::vector<int64_t>{8, 8}), (std::vector<int64_t>{8, 8}));
+  EXPECT_FALSE(c.get_optional_double("model.clip").has_value());
+  EXPECT_NO_THROW(c.check_all_used());
+  Config back = Config::from_string(c.dump());
+  EXPECT_EQ(back.get_int("train.n_epochs"), 3);  // given: kept
+  EXPECT_EQ(back.get_int("train.batch_size"), 16);  // defaults: now explicit (no default given)
+  EXPECT_DOUBLE_EQ(back.get_double("model.lr"), 0.25);
+  EXPECT_EQ(back.get_string("name"), "run");
+  EXPECT_FALSE(back.get_bool("model.residual"));
+  EXPECT_EQ(back.get_int_list("model.dims"), (std::vector<int64_t>{8, 8}));
+  EXPECT_NE(c.dump().find("clip: ~"), std::string::npos) << c.dump();
+  // A required key stays an error and is not invented.
+  EXPECT_NE(error_of([&] { c.get_int("train.n_train_itr"); }).find("missing (required)"), std::string::npos);
+  EXPECT_EQ(c.dump().find("n_train_itr"), std::string::npos);
+}
+
 }  // namespace
 }  // namespace dia::test

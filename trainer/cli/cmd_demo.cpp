@@ -11,7 +11,9 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cerrno>
 #include <cmath>
+#include <memory>
 #include <cstring>
 #include <fstream>
 #include <iterator>
@@ -26,6 +28,7 @@
 #include "runtime/checkpoint/random_model.h"
 #include "trainer/cli/commands.h"
 #include "trainer/finetune/finetune.h"
+#include "trainer/finetune/run_dir.h"
 
 namespace dia::cli::embedded {
 extern const char* const kDemoFinetuneYaml;  // configs/demo/ft_dia.yaml
@@ -42,6 +45,27 @@ struct RuntimeDemoOptions {
 };
 
 namespace {
+
+// A mkdtemp directory removed on every way out of its scope (issue 12: an exception after
+// mkdtemp, e.g. an unwritable --keep path, leaked a 4 MB directory per call).
+class TempDir {
+ public:
+  explicit TempDir(const char* prefix) {
+    std::string t = (std::filesystem::temp_directory_path() / (std::string(prefix) + "-XXXXXX")).string();
+    if (!mkdtemp(t.data())) throw std::runtime_error("cannot create a temporary directory: " + std::string(std::strerror(errno)));
+    path_ = t;
+  }
+  ~TempDir() {
+    std::error_code ec;
+    std::filesystem::remove_all(path_, ec);
+  }
+  TempDir(const TempDir&) = delete;
+  TempDir& operator=(const TempDir&) = delete;
+  const std::filesystem::path& path() const { return path_; }
+
+ private:
+  std::filesystem::path path_;
+};
 
 void check(dia_status st, const char* what) {
   if (st != DIA_OK)
@@ -61,17 +85,15 @@ int run_runtime_demo(const RuntimeDemoOptions& opt) {
   // 1. The checkpoint to time: the given one, or random weights of the Avoid configuration
   //    (obs 4, act 2, Ta 4, residual [512]^3 ReLU, time_dim 16, K 20, K_ft 10: the
   //    defaults of RandomModelSpec) written to a temporary directory.
-  std::filesystem::path dir;
+  std::unique_ptr<TempDir> dir;
   std::string path = opt.checkpoint;
   if (path.empty()) {
     checkpoint::RandomModelSpec spec;
     spec.task_name = "avoid (random weights)";
     spec.creator = std::string("dia ") + dia_version_string() + " demo";
     const PolicyModel model = checkpoint::make_random_model(spec, opt.seed + 1);
-    std::string dir_template = (std::filesystem::temp_directory_path() / "dia-demo-XXXXXX").string();
-    if (!mkdtemp(dir_template.data())) throw std::runtime_error("cannot create a temporary directory");
-    dir = dir_template;
-    path = (dir / "avoid_random.dia").string();
+    dir = std::make_unique<TempDir>("dia-demo");
+    path = (dir->path() / "avoid_random.dia").string();
     checkpoint::write_file_atomic(path, model);
     if (!opt.keep_path.empty()) checkpoint::write_file_atomic(opt.keep_path, model);
     std::printf("dia %s: wrote %s (%ju bytes)\n", dia_version_string(), path.c_str(),
@@ -128,10 +150,6 @@ int run_runtime_demo(const RuntimeDemoOptions& opt) {
     dia_session_free(session);
   }
   dia_policy_free(policy);
-  if (!dir.empty()) {
-    std::error_code ec;
-    std::filesystem::remove_all(dir, ec);
-  }
   return 0;
 }
 
@@ -155,8 +173,14 @@ struct FinetuneDemoOptions {
 // The DIA fine-tuning demo; returns the fine-tuned checkpoint's path.
 std::string run_finetune_demo(const FinetuneDemoOptions& opt) {
   namespace fs = std::filesystem;
-  const fs::path cfg_dir = fs::path(opt.out) / "demo_config";
-  fs::create_directories(cfg_dir);
+  // The embedded YAML goes to a temporary directory, not into the run directory: the run
+  // directory must be new, empty or an earlier demo run when the run starts (run_dir.h).
+  // A copy is kept in the run as demo_config/ afterwards.
+  if (finetune::is_run_dir(opt.out) && !fs::exists(fs::path(opt.out) / "demo_config"))
+    throw std::runtime_error("--out " + opt.out + " holds a dia run that is not a demo run; the demo replaces only "
+                             "its own earlier runs (give another --out)");
+  const TempDir tmp("dia-demo-config");
+  const fs::path cfg_dir = tmp.path();
   write_text(cfg_dir / "ft_dia.yaml", embedded::kDemoFinetuneYaml);
   write_text(cfg_dir / "pretrain.yaml", embedded::kDemoPretrainYaml);
   std::vector<std::string> overrides = {"logdir=" + opt.out,
@@ -171,7 +195,13 @@ std::string run_finetune_demo(const FinetuneDemoOptions& opt) {
       bc_success = m.eval_success;
     }
   };
-  const std::string run_dir = finetune::run_finetune_from_config((cfg_dir / "ft_dia.yaml").string(), overrides, fo);
+  // Running the demo again replaces the previous demo run in --out (never another run:
+  // a non-empty directory that holds no dia run is refused).
+  const std::string run_dir = finetune::run_finetune_from_config((cfg_dir / "ft_dia.yaml").string(), overrides, fo,
+                                                                 finetune::ExistingRun::kOverwrite);
+  fs::create_directories(fs::path(run_dir) / "demo_config");
+  for (const char* f : {"ft_dia.yaml", "pretrain.yaml"})
+    fs::copy_file(cfg_dir / f, fs::path(run_dir) / "demo_config" / f, fs::copy_options::overwrite_existing);
   // checkpoint/latest names the iteration of the last complete save (trainer/finetune).
   std::string tag;
   {

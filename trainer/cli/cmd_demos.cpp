@@ -23,7 +23,7 @@ struct DemosArgs {
   std::string task;
   std::string variant;
   std::string out;
-  int episodes = 0;  // 0 = the task's default
+  int episodes = -1;  // unset = the task's default; an explicit value must be >= 1
   unsigned long long seed = 0;
 };
 
@@ -56,12 +56,13 @@ void print_summary(const std::string& task, const std::vector<models::Demo>& dem
 }
 
 void run_demos(const DemosArgs& a) {
+  if (a.episodes == 0) throw std::invalid_argument("--episodes must be >= 1");
   std::vector<models::Demo> demos;
   std::string env_args;
   if (a.task == "avoid") {
     if (a.variant.empty()) throw std::invalid_argument("--task avoid needs --variant m1|m2|m3");
     const auto v = models::avoid::variant_by_name(a.variant);
-    const int n = a.episodes > 0 ? a.episodes : 100;
+    const int n = a.episodes < 0 ? 100 : a.episodes;
     demos = models::avoid::make_demos(a.variant, n, a.seed);
     env_args = "{\"env_name\": \"avoid\", \"variant\": \"" + v.name + "\", \"final_modes\": [" +
                std::to_string(v.final_modes[0]) + ", " + std::to_string(v.final_modes[1]) +
@@ -69,7 +70,7 @@ void run_demos(const DemosArgs& a) {
                "\"obs_keys\": [\"state\"], \"seed\": " + std::to_string(a.seed) + "}";
   } else if (a.task == "lift") {
     if (!a.variant.empty()) throw std::invalid_argument("--variant applies to --task avoid only");
-    const int n = a.episodes > 0 ? a.episodes : 300;
+    const int n = a.episodes < 0 ? 300 : a.episodes;
     demos = models::lift::make_demos(n, a.seed);
     env_args = "{\"env_name\": \"lift\", \"obs_dim\": 19, \"action_dim\": 7, "
                "\"max_episode_steps\": 300, \"control_freq\": 20, \"obs_keys\": [\"state\"], "
@@ -89,8 +90,9 @@ void add_demos_command(CLI::App& app) {
   cmd->add_option("--task", args->task, "avoid or lift")->required();
   cmd->add_option("--variant", args->variant, "Avoid demonstration set: m1, m2 or m3");
   cmd->add_option("--out", args->out, "output .hdf5 file")->required();
-  cmd->add_option("--episodes", args->episodes, "number of demonstrations (avoid 100, lift 300)")
-      ->check(CLI::NonNegativeNumber);
+  // issue 12: --episodes 0 used to mean "the default" and wrote 100 episodes.
+  cmd->add_option("--episodes", args->episodes, "number of demonstrations, >= 1 (default: avoid 100, lift 300)")
+      ->check(CLI::PositiveNumber);
   cmd->add_option("--seed", args->seed, "seed of the demonstrators (default 0)");
   cmd->callback([args] { run_demos(*args); });
 }

@@ -8,6 +8,7 @@
 #include <array>
 #include <cstdio>
 #include <cstdlib>
+#include <filesystem>
 #include <fstream>
 #include <map>
 #include <memory>
@@ -94,6 +95,17 @@ std::vector<EefPath> paths_from_checkpoint(const PlotArgs& a) {
 void plot_avoid_paths(const std::vector<EefPath>& all, const std::string& out, const std::string& title_in,
                       int max_paths) {
   if (out.find('\'') != std::string::npos) throw std::invalid_argument("--out must not contain a quote");
+  {
+    // issue 12: a missing output directory used to surface as "gnuplot failed".
+    const std::filesystem::path parent = std::filesystem::path(out).parent_path();
+    const std::string dir = parent.empty() ? "." : parent.string();
+    std::error_code ec;
+    if (!std::filesystem::is_directory(dir, ec))
+      throw std::runtime_error("cannot write " + out + ": the directory " + dir + " does not exist");
+    if (::access(dir.c_str(), W_OK) != 0)
+      throw std::runtime_error("cannot write " + out + ": the directory " + dir + " is not writable");
+    if (std::filesystem::is_directory(out, ec)) throw std::runtime_error("cannot write " + out + ": it is a directory");
+  }
   std::vector<EefPath> paths = all;
   if (max_paths > 0 && static_cast<int>(paths.size()) > max_paths) paths.resize(max_paths);
   // Group by row-3 mode (-1: never reached row 3); collided paths get their own group.

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <fstream>
 #include <sstream>
 
@@ -48,6 +49,52 @@ bool in_range(double v, const Range& r) {
   return true;
 }
 
+// YAML text is Unicode (YAML 1.2, 5.2); yaml-cpp reads bytes that are not UTF-8 but its
+// emitter re-encodes them, so dump() would not give back the same keys and values (found by
+// bench/fuzz: a key with 0xFF bytes came back as another key). Refused with the offset.
+void check_utf8(const std::string& s, const std::string& what) {
+  size_t i = 0;
+  while (i < s.size()) {
+    const auto c = static_cast<unsigned char>(s[i]);
+    size_t n = c < 0x80 ? 1 : (c >> 5) == 0x6 ? 2 : (c >> 4) == 0xE ? 3 : (c >> 3) == 0x1E ? 4 : 0;
+    bool ok = n > 0 && i + n <= s.size();
+    uint32_t cp = n == 1 ? c : n == 2 ? (c & 0x1Fu) : n == 3 ? (c & 0x0Fu) : (c & 0x07u);
+    for (size_t k = 1; ok && k < n; ++k) {
+      const auto d = static_cast<unsigned char>(s[i + k]);
+      ok = (d >> 6) == 0x2;
+      cp = (cp << 6) | (d & 0x3Fu);
+    }
+    // Overlong forms, surrogates and values beyond U+10FFFF are not UTF-8 either.
+    if (ok && ((n == 2 && cp < 0x80) || (n == 3 && cp < 0x800) || (n == 4 && cp < 0x10000) ||
+               (cp >= 0xD800 && cp <= 0xDFFF) || cp > 0x10FFFF))
+      ok = false;
+    if (!ok) throw ConfigError(what + ": not valid UTF-8 at byte " + std::to_string(i));
+    i += n;
+  }
+}
+
+// yaml-cpp keeps every entry of a mapping with a repeated key (lookups then see only one
+// of them), so a duplicate is found by walking the parsed tree. Keys are compared as
+// written (scalars); the message names the dotted path and both lines.
+void check_no_duplicate_keys(const YAML::Node& node, const std::string& prefix, const std::string& source) {
+  if (node.IsMap()) {
+    std::vector<std::pair<std::string, int>> seen;
+    for (auto it = node.begin(); it != node.end(); ++it) {
+      const std::string k = it->first.IsScalar() ? it->first.Scalar() : scalar_text(it->first);
+      const int line = it->first.Mark().line + 1;
+      for (const auto& [sk, sline] : seen)
+        if (sk == k)
+          throw ConfigError(source + ": duplicate key '" + (prefix.empty() ? k : prefix + "." + k) + "' (lines " +
+                            std::to_string(sline) + " and " + std::to_string(line) + "); give each key once");
+      seen.emplace_back(k, line);
+      check_no_duplicate_keys(it->second, prefix.empty() ? k : prefix + "." + k, source);
+    }
+  } else if (node.IsSequence()) {
+    for (size_t i = 0; i < node.size(); ++i)
+      check_no_duplicate_keys(node[i], prefix + "[" + std::to_string(i) + "]", source);
+  }
+}
+
 }  // namespace
 
 Config Config::from_file(const std::string& path, const std::vector<std::string>& overrides) {
@@ -62,6 +109,7 @@ Config Config::from_string(const std::string& yaml, const std::vector<std::strin
                            const std::string& source) {
   Config c;
   c.source_ = source;
+  check_utf8(yaml, source);
   try {
     c.root_ = YAML::Load(yaml);
   } catch (const YAML::Exception& e) {
@@ -69,6 +117,7 @@ Config Config::from_string(const std::string& yaml, const std::vector<std::strin
   }
   if (c.root_.IsNull()) c.root_ = YAML::Node(YAML::NodeType::Map);
   if (!c.root_.IsMap()) throw ConfigError(source + ": the top level must be a mapping of keys");
+  check_no_duplicate_keys(c.root_, "", source);
   for (const auto& o : overrides) c.apply_override(o);
   return c;
 }
@@ -77,6 +126,7 @@ void Config::apply_override(const std::string& kv) {
   const auto eq = kv.find('=');
   if (eq == std::string::npos || eq == 0)
     throw ConfigError("override '" + kv + "' must have the form key.sub=value");
+  check_utf8(kv, "override");
   const std::string key = kv.substr(0, eq);
   const std::string text = kv.substr(eq + 1);
   std::vector<std::string> parts;
@@ -140,6 +190,7 @@ double Config::get_double(const std::string& key, std::optional<double> def, Ran
   if (!n.IsDefined() || n.IsNull()) {
     if (!def) fail(key, "missing (required)");
     v = *def;
+    record_default(key, YAML::Node(v));
   } else {
     if (!n.IsScalar()) fail(key, "expected a number, got '" + scalar_text(n) + "'");
     try {
@@ -161,6 +212,7 @@ int64_t Config::get_int(const std::string& key, std::optional<int64_t> def, Rang
   if (!n.IsDefined() || n.IsNull()) {
     if (!def) fail(key, "missing (required)");
     v = *def;
+    record_default(key, YAML::Node(v));
   } else {
     if (!n.IsScalar()) fail(key, "expected an integer, got '" + scalar_text(n) + "'");
     try {
@@ -179,6 +231,7 @@ bool Config::get_bool(const std::string& key, std::optional<bool> def) {
   const YAML::Node n = lookup(key);
   if (!n.IsDefined() || n.IsNull()) {
     if (!def) fail(key, "missing (required)");
+    record_default(key, YAML::Node(*def));
     return *def;
   }
   if (!n.IsScalar()) fail(key, "expected true or false, got '" + scalar_text(n) + "'");
@@ -197,6 +250,7 @@ std::string Config::get_string(const std::string& key, std::optional<std::string
   if (!n.IsDefined() || n.IsNull()) {
     if (!def) fail(key, "missing (required)");
     v = *def;
+    record_default(key, YAML::Node(v));
   } else {
     if (!n.IsScalar()) fail(key, "expected a string, got '" + scalar_text(n) + "'");
     v = n.Scalar();
@@ -221,6 +275,7 @@ std::vector<int64_t> Config::get_int_list(const std::string& key, std::optional<
   if (!n.IsDefined() || n.IsNull()) {
     if (!def) fail(key, "missing (required)");
     v = *def;
+    record_default(key, YAML::Node(v));
   } else {
     if (!n.IsSequence()) fail(key, "expected a list of integers like [512, 512], got '" + scalar_text(n) + "'");
     for (size_t i = 0; i < n.size(); ++i) {
@@ -247,6 +302,7 @@ std::vector<double> Config::get_double_list(const std::string& key, std::optiona
   if (!n.IsDefined() || n.IsNull()) {
     if (!def) fail(key, "missing (required)");
     v = *def;
+    record_default(key, YAML::Node(v));
   } else {
     if (!n.IsSequence()) fail(key, "expected a list of numbers, got '" + scalar_text(n) + "'");
     for (size_t i = 0; i < n.size(); ++i) {
@@ -270,6 +326,7 @@ std::vector<std::string> Config::get_string_list(const std::string& key,
   const YAML::Node n = lookup(key);
   if (!n.IsDefined() || n.IsNull()) {
     if (!def) fail(key, "missing (required)");
+    record_default(key, YAML::Node(*def));
     return *def;
   }
   if (!n.IsSequence()) fail(key, "expected a list of strings, got '" + scalar_text(n) + "'");
@@ -285,9 +342,29 @@ std::optional<double> Config::get_optional_double(const std::string& key, Range 
   const YAML::Node n = lookup(key);
   if (!n.IsDefined() || n.IsNull()) {
     used_.insert(key);
+    if (!n.IsDefined()) record_default(key, YAML::Node(YAML::NodeType::Null));
     return std::nullopt;
   }
   return get_double(key, std::nullopt, r);
+}
+
+void Config::record_default(const std::string& key, const YAML::Node& value) {
+  // Only where the path is (or can become) mappings; a key under a scalar was reported as
+  // unknown by check_all_used instead.
+  const auto parts = split_key(key);
+  YAML::Node cur;
+  cur.reset(root_);
+  for (size_t i = 0; i + 1 < parts.size(); ++i) {
+    YAML::Node next = cur[parts[i]];  // as apply_override: non-const access, then assign
+    if (!next.IsDefined() || next.IsNull()) {
+      cur[parts[i]] = YAML::Node(YAML::NodeType::Map);
+      next.reset(cur[parts[i]]);
+    } else if (!next.IsMap()) {
+      return;
+    }
+    cur.reset(next);
+  }
+  cur[parts.back()] = value;
 }
 
 void Config::ignore(const std::string& key_or_prefix) { ignored_.push_back(key_or_prefix); }

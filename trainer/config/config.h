@@ -5,7 +5,8 @@
 // that states the type, the default and the allowed range; the getter marks the key as
 // used. After reading, check_all_used() rejects whatever the file or the overrides
 // contained that nothing read, so a misspelt key is an error instead of a silent default.
-// Every error names the key (dotted path) and the source.
+// Every error names the key (dotted path) and the source. A key given twice in one mapping
+// is an error (yaml-cpp itself accepts it), naming both lines.
 #pragma once
 
 #include <optional>
@@ -68,12 +69,16 @@ class Config {
   void check_all_used() const;
   std::vector<std::string> unused_keys() const;
 
-  // The effective configuration (file + overrides) as YAML, for checkpoint metadata.
+  // The effective configuration as YAML, for checkpoint metadata and a run's config.yaml:
+  // file + overrides + every default a getter applied so far (a getter that falls back to
+  // its default records it in the tree), so after the program read its keys the dump
+  // states every value it used.
   std::string dump() const;
   const std::string& source() const { return source_; }
 
  private:
   YAML::Node lookup(const std::string& key) const;  // Null-type node when absent
+  void record_default(const std::string& key, const YAML::Node& value);
   [[noreturn]] void fail(const std::string& key, const std::string& what) const;
   YAML::Node root_;
   std::string source_;

@@ -6,11 +6,13 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
 #include <stdexcept>
+#include <vector>
 
 namespace dia::data {
 namespace {
@@ -86,10 +88,55 @@ void fsync_path(const std::string& path, bool directory) {
   ::close(fd);
 }
 
-void write_contents(const std::string& tmp, const DemoSet& set) {
-  Handle file(H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT), H5Fclose);
-  if (!file.ok()) throw std::runtime_error("cannot create file");
-  Handle data(H5Gcreate2(file.get(), "data", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Gclose);
+void write_contents_to(hid_t file, const DemoSet& set);
+
+// Builds the whole file in memory (HDF5's core driver, no backing store) and returns its
+// image. libhdf5 then never touches the disk: on a full disk, its own close path used to
+// fail half-way and crash at exit in H5F__close_cb (issue 12); plain POSIX writes below
+// fail cleanly instead. Demonstration sets are a few MB to tens of MB.
+std::vector<unsigned char> build_image(const DemoSet& set) {
+  Handle fapl(H5Pcreate(H5P_FILE_ACCESS), H5Pclose);
+  if (!fapl.ok() || H5Pset_fapl_core(fapl.get(), size_t{1} << 20, /*backing_store=*/0) < 0)
+    throw std::runtime_error("cannot set up HDF5's in-memory driver");
+  Handle file(H5Fcreate("dia-demos-in-memory.hdf5", H5F_ACC_TRUNC, H5P_DEFAULT, fapl.get()), H5Fclose);
+  if (!file.ok()) throw std::runtime_error("cannot create the in-memory HDF5 file");
+  write_contents_to(file.get(), set);
+  if (H5Fflush(file.get(), H5F_SCOPE_GLOBAL) < 0) throw std::runtime_error("flush failed");
+  const ssize_t n = H5Fget_file_image(file.get(), nullptr, 0);
+  if (n <= 0) throw std::runtime_error("cannot size the HDF5 file image");
+  std::vector<unsigned char> image(static_cast<size_t>(n));
+  if (H5Fget_file_image(file.get(), image.data(), image.size()) != n)
+    throw std::runtime_error("cannot copy the HDF5 file image");
+  return image;
+}
+
+// Writes the image to `tmp` (created exclusively) and fsyncs it; throws with errno's text
+// (e.g. "No space left on device") after removing the partial file.
+void write_image(const std::string& tmp, const std::vector<unsigned char>& image) {
+  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0644);
+  if (fd < 0) throw std::runtime_error("cannot create " + tmp + ": " + std::strerror(errno));
+  size_t off = 0;
+  int err = 0;
+  while (off < image.size()) {
+    const ssize_t w = ::write(fd, image.data() + off, image.size() - off);
+    if (w < 0 && errno == EINTR) continue;
+    if (w < 0) {
+      err = errno;
+      break;
+    }
+    off += static_cast<size_t>(w);
+  }
+  if (!err && ::fsync(fd) != 0) err = errno;
+  if (::close(fd) != 0 && !err) err = errno;
+  if (err) {
+    ::unlink(tmp.c_str());
+    throw std::runtime_error("cannot write " + std::to_string(image.size()) + " bytes to " + tmp + ": " +
+                             std::strerror(err));
+  }
+}
+
+void write_contents_to(hid_t file, const DemoSet& set) {
+  Handle data(H5Gcreate2(file, "data", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Gclose);
   if (!data.ok()) throw std::runtime_error("cannot create group /data");
   long long total = 0;
   for (const auto& e : set.episodes) total += e.num_samples;
@@ -132,7 +179,6 @@ void write_contents(const std::string& tmp, const DemoSet& set) {
       write_dataset(g.get(), "dones", H5T_STD_U8LE, H5T_NATIVE_UINT8, 1, &n, ep.dones.data(), ctx);
     }
   }
-  if (H5Fflush(file.get(), H5F_SCOPE_GLOBAL) < 0) throw std::runtime_error("flush failed");
 }
 
 // ---- reading ------------------------------------------------------------------------
@@ -252,13 +298,17 @@ void write_robomimic_hdf5(const std::string& path, const DemoSet& set) {
   if (!parent.empty()) std::filesystem::create_directories(parent, ec);
   if (ec) fail(path, "cannot create the directory " + parent.string() + ": " + ec.message());
   const std::string tmp = path + ".tmp." + std::to_string(::getpid());
+  std::vector<unsigned char> image;
   try {
-    write_contents(tmp, set);
+    image = build_image(set);
   } catch (const std::exception& e) {
-    std::remove(tmp.c_str());
+    fail(path, std::string("building the demonstration file failed: ") + e.what());
+  }
+  try {
+    write_image(tmp, image);
+  } catch (const std::exception& e) {
     fail(path, std::string("writing demonstrations failed: ") + e.what());
   }
-  fsync_path(tmp, false);
   if (std::rename(tmp.c_str(), path.c_str()) != 0) {
     std::remove(tmp.c_str());
     fail(path, "cannot rename the temporary file into place");

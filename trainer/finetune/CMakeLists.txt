@@ -16,6 +16,7 @@ if(TARGET dia_trainer AND TARGET dia_models)
     critics.cpp
     evaluate.cpp
     run_state.cpp
+    run_dir.cpp
     ppo_update.cpp
     q_update.cpp
     probe.cpp

@@ -711,7 +711,7 @@ void Finetuner::Impl::save_checkpoint() {
   const std::string tag = std::to_string(itr);
   const std::string dia = (ckpt_dir() / ("policy_" + tag + ".dia")).string();
   checkpoint::write_file_atomic(dia, snapshot());
-  write_file_atomic_bytes((ckpt_dir() / ("state_" + tag + ".bin")).string(), state_bytes());
+  write_state_file((ckpt_dir() / ("state_" + tag + ".bin")).string(), state_bytes());  // + checksum
   // The pointer is written last: a crash before it leaves the previous pair in charge.
   write_text_atomic((ckpt_dir() / "latest").string(), tag + "\n");
   last_ckpt = dia;
@@ -761,7 +761,7 @@ std::unique_ptr<Finetuner> Finetuner::resume(const std::string& run_dir) {
   auto impl = std::make_unique<Impl>();
   const CriticWeights cw = *saved.critics;
   impl->init(cfg, saved, text, &cw);
-  impl->load_state(read_file_bytes((dir / "checkpoint" / ("state_" + tag + ".bin")).string()));
+  impl->load_state(read_state_file((dir / "checkpoint" / ("state_" + tag + ".bin")).string()));
   if (std::to_string(impl->itr) != tag) throw std::runtime_error(run_dir + ": state and checkpoint disagree");
   impl->last_ckpt = dia;
   return std::unique_ptr<Finetuner>(new Finetuner(std::move(impl)));

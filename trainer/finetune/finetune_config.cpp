@@ -75,7 +75,8 @@ FinetuneConfig load_finetune_config(config::Config& c) {
   f.best_reward_threshold_for_success = c.get_optional_double("env.best_reward_threshold_for_success");
 
   // train.*
-  f.n_train_itr = static_cast<int>(c.get_int("train.n_train_itr", 51, Range::at_least(1)));
+  // Required (issue 12): the run's length is never a silent default.
+  f.n_train_itr = static_cast<int>(c.get_int("train.n_train_itr", std::nullopt, Range::at_least(1)));
   f.n_critic_warmup_itr = static_cast<int>(c.get_int("train.n_critic_warmup_itr", 1, Range::at_least(0)));
   f.n_steps = static_cast<int>(c.get_int("train.n_steps", 25, Range::at_least(1)));
   f.gamma = c.get_double("train.gamma", 0.99, Range::closed(0, 1));

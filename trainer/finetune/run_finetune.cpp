@@ -9,6 +9,7 @@
 #include "trainer/dataset/from_demos.h"
 #include "trainer/dataset/robomimic_hdf5.h"
 #include "trainer/finetune/finetune.h"
+#include "trainer/finetune/run_dir.h"
 
 namespace fs = std::filesystem;
 
@@ -28,9 +29,21 @@ void write_avoid_demos(const std::string& path, const std::string& variant, int 
 std::string run_finetune_from_config(const std::string& config_path,
                                      const std::vector<std::string>& overrides,
                                      const FinetuneOptions& opt) {
+  return run_finetune_from_config(config_path, overrides, opt, ExistingRun::kRefuse);
+}
+
+std::string run_finetune_from_config(const std::string& config_path, const std::vector<std::string>& overrides,
+                                     const FinetuneOptions& opt, ExistingRun mode) {
   auto c = config::Config::from_file(config_path, overrides);
   FinetuneConfig cfg = load_finetune_config(c);
+  // The effective configuration: the getters recorded every default they applied, so
+  // config.yaml in the run states every value the run used (issue 12).
   const std::string text = c.dump();
+  // Before anything is written: a directory meant for this run, this process's alone.
+  check_run_dir_path(cfg.logdir);
+  check_fresh_run_dir(cfg.logdir, mode);  // before the lock file: a refused dir stays untouched
+  const RunDirLock lock(cfg.logdir);
+  prepare_fresh_run_dir(cfg.logdir, mode, lock);
   std::string base_path = cfg.base_policy_path;
   if (base_path.empty()) {
     // Demo path: generate demonstrations, pre-train a small BC policy, fine-tune it.

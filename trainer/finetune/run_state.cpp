@@ -1,6 +1,7 @@
 #include "trainer/finetune/run_state.h"
 
 #include <fcntl.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <cerrno>
@@ -8,6 +9,8 @@
 #include <fstream>
 #include <iterator>
 #include <stdexcept>
+
+#include "runtime/checkpoint/checkpoint.h"
 
 namespace dia::finetune {
 
@@ -160,10 +163,74 @@ void write_text_atomic(const std::string& path, const std::string& text) {
   write_file_atomic_bytes(path, std::vector<uint8_t>(text.begin(), text.end()));
 }
 
-std::vector<uint8_t> read_file_bytes(const std::string& path) {
-  std::ifstream f(path, std::ios::binary);
-  if (!f) throw std::runtime_error("cannot open " + path);
-  return std::vector<uint8_t>(std::istreambuf_iterator<char>(f), std::istreambuf_iterator<char>());
+std::vector<uint8_t> read_file_bytes(const std::string& path, uint64_t max_bytes) {
+  // O_NONBLOCK so a FIFO cannot block the open; the mode check refuses it.
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC | O_NONBLOCK);
+  if (fd < 0) throw std::runtime_error("cannot open " + path + ": " + std::strerror(errno));
+  struct Closer {
+    int fd;
+    ~Closer() { ::close(fd); }
+  } closer{fd};
+  struct stat st {};
+  if (::fstat(fd, &st) != 0) throw std::runtime_error("cannot stat " + path + ": " + std::strerror(errno));
+  if (!S_ISREG(st.st_mode)) throw std::runtime_error(path + " is not a regular file");
+  if (static_cast<uint64_t>(st.st_size) > max_bytes)
+    throw std::runtime_error(path + " is " + std::to_string(st.st_size) + " bytes, more than the " +
+                             std::to_string(max_bytes) + " this file can hold");
+  const int flags = ::fcntl(fd, F_GETFL);
+  if (flags >= 0) ::fcntl(fd, F_SETFL, flags & ~O_NONBLOCK);
+  std::vector<uint8_t> b(static_cast<size_t>(st.st_size));
+  size_t done = 0;
+  while (done < b.size()) {
+    const ssize_t r = ::read(fd, b.data() + done, b.size() - done);
+    if (r < 0 && errno == EINTR) continue;
+    if (r < 0) throw std::runtime_error("cannot read " + path + ": " + std::strerror(errno));
+    if (r == 0) throw std::runtime_error(path + " shrank while being read");
+    done += static_cast<size_t>(r);
+  }
+  return b;
+}
+
+namespace {
+constexpr char kSumMagic[8] = {'D', 'I', 'A', '_', 'S', 'U', 'M', '1'};
+constexpr size_t kTrailer = 8 + 8 + 4;
+}  // namespace
+
+std::vector<uint8_t> seal_state(std::vector<uint8_t> payload) {
+  const uint64_t n = payload.size();
+  payload.insert(payload.end(), kSumMagic, kSumMagic + 8);
+  for (int i = 0; i < 8; ++i) payload.push_back(static_cast<uint8_t>(n >> (8 * i)));
+  const uint32_t crc = checkpoint::detail::crc32(payload.data(), payload.size());
+  for (int i = 0; i < 4; ++i) payload.push_back(static_cast<uint8_t>(crc >> (8 * i)));
+  return payload;
+}
+
+std::vector<uint8_t> unseal_state(std::vector<uint8_t> b, const std::string& what) {
+  const std::string p = "trainer state " + what + ": ";
+  if (b.size() < kTrailer) throw std::runtime_error(p + "truncated file (" + std::to_string(b.size()) + " bytes)");
+  const size_t t = b.size() - kTrailer;
+  if (std::memcmp(b.data() + t, kSumMagic, 8) != 0)
+    throw std::runtime_error(p + "no DIA_SUM1 checksum trailer (damaged, truncated, or written by an older "
+                                 "dia without checksums; restart the run)");
+  uint64_t n = 0;
+  for (int i = 0; i < 8; ++i) n |= static_cast<uint64_t>(b[t + 8 + i]) << (8 * i);
+  uint32_t stored = 0;
+  for (int i = 0; i < 4; ++i) stored |= static_cast<uint32_t>(b[t + 16 + i]) << (8 * i);
+  const uint32_t crc = checkpoint::detail::crc32(b.data(), t + 16);
+  if (crc != stored)
+    throw std::runtime_error(p + "checksum mismatch (the file is damaged; resume from an earlier "
+                                 "checkpoint by editing checkpoint/latest, or restart the run)");
+  if (n != t) throw std::runtime_error(p + "size field " + std::to_string(n) + " != payload " + std::to_string(t));
+  b.resize(t);
+  return b;
+}
+
+void write_state_file(const std::string& path, const std::vector<uint8_t>& payload) {
+  write_file_atomic_bytes(path, seal_state(payload));
+}
+
+std::vector<uint8_t> read_state_file(const std::string& path) {
+  return unseal_state(read_file_bytes(path), path);
 }
 
 }  // namespace dia::finetune

@@ -55,6 +55,20 @@ class ByteReader {
 // tmp + fsync + rename + directory fsync. Throws std::runtime_error naming the path.
 void write_file_atomic_bytes(const std::string& path, const std::vector<uint8_t>& bytes);
 void write_text_atomic(const std::string& path, const std::string& text);
-std::vector<uint8_t> read_file_bytes(const std::string& path);
+// Reads a whole regular file (a FIFO or device is refused without blocking; a file over
+// max_bytes is refused before reading). Throws std::runtime_error naming the path.
+std::vector<uint8_t> read_file_bytes(const std::string& path, uint64_t max_bytes = uint64_t{1} << 34);
+
+// Trainer state files (checkpoint/state_N.bin) carry a checksum over every byte (issue 12:
+// a flipped byte outside the env-state section used to resume silently). Layout: the
+// payload, then a 20-byte trailer: "DIA_SUM1" (8 bytes), the payload size (u64 LE), and
+// the CRC-32 (IEEE, as zlib.crc32, u32 LE) of payload + magic + size. CRC-32 detects every
+// error burst of up to 32 bits, so any single changed byte is always caught.
+std::vector<uint8_t> seal_state(std::vector<uint8_t> payload);
+// The payload of a sealed file; throws std::runtime_error("trainer state <what>: ...")
+// naming the failure (too short, no trailer, size or checksum mismatch).
+std::vector<uint8_t> unseal_state(std::vector<uint8_t> file, const std::string& what);
+void write_state_file(const std::string& path, const std::vector<uint8_t>& payload);
+std::vector<uint8_t> read_state_file(const std::string& path);
 
 }  // namespace dia::finetune

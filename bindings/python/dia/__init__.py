@@ -13,6 +13,12 @@ trees next to this source tree (build*/lib/libdia.so), else by the system loader
 Rules of include/dia.h hold here too: a Policy may be shared by threads, a Session is used
 by one thread at a time. Every failure raises DiaError(status, message). Observations may
 be any float array of the right total size; they are converted to contiguous float32.
+
+Lifetime: a Session keeps its Policy's C handle alive. Policy.close() (or the end of its
+with-block) while sessions are open only marks the policy closed: no new Session may be
+made from it, and the C policy is freed when the last of its sessions closes. Integer
+arguments are range-checked here (seed in [0, 2**64), max_batch in [1, 2**31)) because
+ctypes would silently truncate them.
 """
 
 from __future__ import annotations
@@ -227,12 +233,30 @@ class PolicyInfo:
         return (self.ft_denoising_steps + 1, self.horizon_steps, self.action_dim)
 
 
+def _int_in(name: str, value, lo: int, hi: int) -> int:
+    """`value` as an int in [lo, hi]; bool and non-integral values are refused (TypeError),
+    out-of-range ones raise ValueError instead of wrapping in ctypes."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise TypeError(f"dia: {name} must be an int, got {type(value).__name__}")
+    v = int(value)
+    if not lo <= v <= hi:
+        raise ValueError(f"dia: {name} = {v} is outside [{lo}, {hi}]")
+    return v
+
+
+_UINT64_MAX = 2**64 - 1
+_INT32_MAX = 2**31 - 1
+
+
 class Policy(_Owned):
     """An immutable loaded checkpoint (dia_policy). Use Policy.load or Policy.from_bytes."""
 
     def __init__(self, _handle: ctypes.c_void_p):
         self._lib = _load_library()
         self._handle = _handle
+        self._lock = threading.Lock()
+        self._sessions = 0      # open Sessions using _handle
+        self._closed = False    # close() was called; free when _sessions drops to 0
         info = _PolicyInfo()
         info.struct_size = ctypes.sizeof(_PolicyInfo)
         _check(self._lib.dia_policy_get_info(self._handle, ctypes.byref(info)))
@@ -267,10 +291,36 @@ class Policy(_Owned):
         return cls(handle)
 
     def close(self) -> None:
-        """Frees the policy. Sessions made from it keep it alive until they are closed."""
-        if getattr(self, "_handle", None):
+        """Closes the policy: no new Session can be made from it. The C policy is freed now
+        if no Session uses it, else when the last of its Sessions closes."""
+        lock = getattr(self, "_lock", None)
+        if lock is None:  # __init__ did not finish
+            return
+        with lock:
+            self._closed = True
+            self._free_if_unused_locked()
+
+    @property
+    def closed(self) -> bool:
+        return self._closed
+
+    def _free_if_unused_locked(self) -> None:
+        if self._closed and self._sessions == 0 and self._handle:
             self._lib.dia_policy_free(self._handle)
             self._handle = None
+
+    def _acquire(self):
+        """A new Session's claim on the C handle (ValueError if the policy is closed)."""
+        with self._lock:
+            if self._closed or not self._handle:
+                raise ValueError("dia.Session needs an open dia.Policy (this one is closed)")
+            self._sessions += 1
+            return self._handle
+
+    def _release(self) -> None:
+        with self._lock:
+            self._sessions -= 1
+            self._free_if_unused_locked()
 
     def __repr__(self):
         i = self.info
@@ -289,27 +339,39 @@ class Session(_Owned):
 
     def __init__(self, policy: Policy, seed: int = 0, deterministic: bool = True,
                  max_batch: int = 1):
-        if not isinstance(policy, Policy) or not policy._handle:
-            raise ValueError("dia.Session needs an open dia.Policy")
-        self._lib = policy._lib
-        self._policy = policy  # freed after this session (include/dia.h's rule)
         self._handle = None
-        params = self._lib.dia_session_default_params()
-        params.seed = int(seed) & 0xFFFFFFFFFFFFFFFF
-        params.deterministic = 1 if deterministic else 0
-        params.max_batch = int(max_batch)
-        handle = ctypes.c_void_p()
-        _check(self._lib.dia_session_create(policy._handle, ctypes.byref(params),
-                                            ctypes.byref(handle)))
+        self._policy = None
+        if not isinstance(policy, Policy):
+            raise ValueError("dia.Session needs an open dia.Policy")
+        seed = _int_in("seed", seed, 0, _UINT64_MAX)
+        max_batch = _int_in("max_batch", max_batch, 1, _INT32_MAX)
+        self._lib = policy._lib
+        policy_handle = policy._acquire()
+        try:
+            params = self._lib.dia_session_default_params()
+            params.seed = seed
+            params.deterministic = 1 if deterministic else 0
+            params.max_batch = max_batch
+            handle = ctypes.c_void_p()
+            _check(self._lib.dia_session_create(policy_handle, ctypes.byref(params),
+                                                ctypes.byref(handle)))
+        except BaseException:
+            policy._release()
+            raise
+        # The policy's C handle stays alive until this session releases it (include/dia.h:
+        # free a policy only after its sessions).
+        self._policy = policy
         self._handle = handle
-        self.max_batch = int(max_batch)
+        self.max_batch = max_batch
         self.info = policy.info
 
     def close(self) -> None:
         if getattr(self, "_handle", None):
             self._lib.dia_session_free(self._handle)
             self._handle = None
-        self._policy = None
+        policy, self._policy = getattr(self, "_policy", None), None
+        if policy is not None:
+            policy._release()
 
     def _live(self):
         if not self._handle:
@@ -318,7 +380,7 @@ class Session(_Owned):
 
     def reseed(self, seed: int) -> None:
         """Restarts the noise stream at `seed` (the call counter returns to 0)."""
-        _check(self._lib.dia_session_reseed(self._live(), int(seed) & 0xFFFFFFFFFFFFFFFF))
+        _check(self._lib.dia_session_reseed(self._live(), _int_in("seed", seed, 0, _UINT64_MAX)))
 
     def act(self, obs) -> np.ndarray:
         """Raw observation history (cond_steps*obs_dim floats, oldest first) -> raw action

@@ -1,0 +1,53 @@
+#!/usr/bin/env bash
+# Builds the libFuzzer harnesses with Debian's clang 14 (-fsanitize=fuzzer,address,undefined)
+# into OUT_DIR (default build-fuzz/): fuzz_checkpoint, fuzz_hdf5, fuzz_config, fuzz_state.
+# The project itself builds with GCC; the harnesses compile the few sources they test
+# directly, so this needs no second CMake tree. Usage: bench/fuzz/build.sh [OUT_DIR]
+set -euo pipefail
+root=$(cd "$(dirname "$0")/../.." && pwd)
+out=$(mkdir -p "${1:-$root/build-fuzz}" && cd "${1:-$root/build-fuzz}" && pwd)
+CXX=${CXX:-clang++-14}
+command -v "$CXX" > /dev/null || { echo "fuzz: $CXX not found (apt-get install clang-14 libclang-rt-14-dev)"; exit 1; }
+mkdir -p "$out/generated" "$out/obj"
+flatc --cpp --scoped-enums -o "$out/generated" "$root/runtime/checkpoint/dia_checkpoint.fbs"
+# -O1 -g: the usual fuzzing trade-off (fast enough, readable reports). The sources get the
+# sanitizers and fuzzer coverage; the harness main comes from -fsanitize=fuzzer.
+flags=(-std=c++17 -O1 -g -fno-omit-frame-pointer -fsanitize=fuzzer-no-link,address,undefined
+       -fno-sanitize-recover=undefined -ffp-contract=off -mavx2 -mfma -mf16c
+       -I"$root" -I"$root/include" -I"$out/generated" -I/usr/include/eigen3 -I/usr/include/hdf5/serial
+       -Wall -Wextra)
+link=(-fsanitize=fuzzer,address,undefined)
+compile() {  # compile SRC -> obj/NAME.o (skipped when newer than SRC)
+  local src=$1 obj="$out/obj/$(echo "$1" | tr / _).o"
+  if [ ! "$obj" -nt "$root/$src" ]; then "$CXX" "${flags[@]}" -c "$root/$src" -o "$obj"; fi
+  echo "$obj"
+}
+runtime_srcs=(runtime/checkpoint/checkpoint.cpp runtime/ddpm.cpp runtime/kernels.cpp runtime/policy.cpp
+              bindings/c/dia_c.cpp)
+pids=()
+declare -A objs
+for s in "${runtime_srcs[@]}" trainer/dataset/robomimic_hdf5.cpp trainer/config/config.cpp \
+         trainer/finetune/run_state.cpp bench/fuzz/fuzz_checkpoint.cpp bench/fuzz/fuzz_hdf5.cpp \
+         bench/fuzz/fuzz_config.cpp bench/fuzz/fuzz_state.cpp runtime/checkpoint/random_model.cpp \
+         bench/fuzz/make_seeds.cpp; do
+  # At most FUZZ_JOBS compilers at once (default 2: the CI machine has 2 cores).
+  while [ "$(jobs -rp | wc -l)" -ge "${FUZZ_JOBS:-2}" ]; do wait -n; done
+  compile "$s" > /dev/null &
+  pids+=($!)
+  objs[$s]="$out/obj/$(echo "$s" | tr / _).o"
+done
+for p in "${pids[@]}"; do wait "$p"; done
+rt=()
+for s in "${runtime_srcs[@]}"; do rt+=("${objs[$s]}"); done
+"$CXX" "${link[@]}" "${objs[bench/fuzz/fuzz_checkpoint.cpp]}" "${rt[@]}" -o "$out/fuzz_checkpoint"
+"$CXX" "${link[@]}" "${objs[bench/fuzz/fuzz_hdf5.cpp]}" "${objs[trainer/dataset/robomimic_hdf5.cpp]}" \
+  -L/usr/lib/x86_64-linux-gnu/hdf5/serial -lhdf5 -o "$out/fuzz_hdf5"
+"$CXX" "${link[@]}" "${objs[bench/fuzz/fuzz_config.cpp]}" "${objs[trainer/config/config.cpp]}" -lyaml-cpp \
+  -o "$out/fuzz_config"
+"$CXX" "${link[@]}" "${objs[bench/fuzz/fuzz_state.cpp]}" "${objs[trainer/finetune/run_state.cpp]}" \
+  "${objs[runtime/checkpoint/checkpoint.cpp]}" -o "$out/fuzz_state"
+# The seed generator (not a fuzzer; its output is committed in bench/fuzz/corpus/).
+"$CXX" -fsanitize=address,undefined "${objs[bench/fuzz/make_seeds.cpp]}" "${objs[runtime/checkpoint/random_model.cpp]}" \
+  "${objs[runtime/checkpoint/checkpoint.cpp]}" "${objs[runtime/ddpm.cpp]}" "${objs[trainer/finetune/run_state.cpp]}" \
+  -o "$out/make_seeds"
+echo "fuzz: harnesses in $out"

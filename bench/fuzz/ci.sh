@@ -1,0 +1,5 @@
+#!/usr/bin/env bash
+# CI step (scripts/test.sh): every libFuzzer harness for FUZZ_SECONDS (default 30) from
+# the seed corpora. Fails on any crash, sanitizer report or harness assertion.
+set -euo pipefail
+exec bash "$(dirname "$0")/run.sh" -t "${FUZZ_SECONDS:-30}" "$@"

@@ -1,0 +1,72 @@
+# The demo: a short DIA fine-tuning run on Avoid M1 that fits in a few minutes on 2 cores.
+# With no base_policy_path it first generates scripted M1 demonstrations and pre-trains a
+# small BC policy (configs/demo/pretrain.yaml), then fine-tunes it with DIA. Smaller than
+# the paper's configuration (configs/avoid_m1/ft_dia.yaml) in the policy (K 10, K_ft 5,
+# [128]^3), the critics ([64]^3), the number of iterations (25) and epochs (5), and with a
+# 5x larger actor learning rate so that 25 iterations show learning; the algorithm and
+# every other setting are the paper's. About a minute on 2 cores.
+method: dia
+name: demo_avoid_m1_ft_dia
+logdir: runs/demo
+bootstrap:
+  pretrain_config: configs/demo/pretrain.yaml
+  demos_variant: m1
+  demos_episodes: 60
+
+seed: 1                       # seed 42 gains less (BC -1.80 -> 2.53 after 25 iterations); docs/FINETUNE.md
+env_name: avoid
+obs_dim: 4
+action_dim: 2
+denoising_steps: 10
+ft_denoising_steps: 5
+cond_steps: 1
+horizon_steps: 4
+act_steps: 4
+
+env:
+  n_envs: 50
+  n_threads: 2
+  max_episode_steps: 100
+  reset_at_iteration: true
+  best_reward_threshold_for_success: 2
+
+train:
+  n_train_itr: 25
+  n_critic_warmup_itr: 1
+  n_steps: 25
+  gamma: 0.99
+  actor_lr: 5e-5
+  actor_lr_scheduler: {first_cycle_steps: 100, warmup_steps: 2, min_lr: 1e-5}
+  critic_lr: 1e-3
+  critic_lr_scheduler: {first_cycle_steps: 100, warmup_steps: 2, min_lr: 1e-3}
+  save_model_freq: 10
+  val_freq: 10
+  reward_scale_running: true
+  gae_lambda: 0.95
+  batch_size: 625
+  batch_size_unit: decisions
+  update_epochs: 5
+  vf_coef: 0.5
+  target_kl: 1
+
+model:
+  gamma_denoising: 0.95
+  clip_ploss_coef: 0.1
+  clip_ploss_coef_base: 0.1
+  clip_ploss_coef_rate: 1
+  min_sampling_denoising_std: 0.1
+  min_logprob_denoising_std: 0.1
+  critic: {mlp_dims: [64, 64, 64], activation_type: Mish, residual_style: true}
+
+dia:
+  alpha: 0.5
+  lambda_in: 0.95
+  q_lr: 3e-4
+  q_heads: 2
+  q_tau: 1.0
+  q_target_update: iteration   # SPEC 6.1 (once per iteration); step: after every Q gradient step (docs/FINETUNE.md)
+  q_update_epochs: 5
+  q_network: {mlp_dims: [64, 64, 64]}
+  vk_lr: 1e-3
+  vk_update_epochs: 5
+  vk_network: {mlp_dims: [64, 64, 64], time_dim: 32}

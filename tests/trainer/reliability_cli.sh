@@ -1,0 +1,85 @@
+#!/usr/bin/env bash
+# issue 12's CLI failures outside fine-tuning, reproduced through the `dia` binary:
+#  - `dia demos` on a full disk: a clear error, exit 1, no crash at exit (it segfaulted in
+#    H5F__close_cb), no partial file. The disk is full twice: RLIMIT_FSIZE with SIGXFSZ
+#    ignored (writes fail with EFBIG; works unprivileged), and a 64 KiB tmpfs when this
+#    process may mount one (root; skipped otherwise, the first case still runs).
+#  - `dia demos --episodes 0` is an error (it wrote 100 episodes).
+#  - `dia demo --runtime-only --keep <unwritable>` leaves no temporary directory.
+#  - `dia plot-paths --out <missing dir>/x.png` names the directory, not gnuplot.
+#  - a FIFO as --checkpoint does not hang.
+# Usage: reliability_cli.sh DIA_BINARY
+set -euo pipefail
+dia=$1
+work=$(mktemp -d)
+mnt=""
+cleanup() {
+  [ -n "$mnt" ] && umount "$mnt" 2> /dev/null || true
+  rm -rf "$work"
+}
+trap cleanup EXIT
+cd "$work"
+fail() { echo "FAIL: $*"; exit 1; }
+# expect_error NEEDLE CMD...: exit status 1..125 (an error, not a signal) and NEEDLE on stderr.
+expect_error() {
+  local needle=$1; shift
+  local rc=0
+  "$@" > out.txt 2> err.txt || rc=$?
+  { [ "$rc" -ge 1 ] && [ "$rc" -le 125 ]; } || { cat err.txt; fail "rc $rc for: $*"; }
+  grep -qF -- "$needle" err.txt || { cat out.txt err.txt; fail "no '$needle' in the error of: $*"; }
+}
+
+# ---- dia demos on a full disk ----------------------------------------------------------
+full_disk_case() {  # $1 = output path on a "full" filesystem, rest = wrapper
+  local out=$1; shift
+  local rc=0
+  "$@" "$dia" demos --task avoid --variant m1 --out "$out" > out.txt 2> err.txt || rc=$?
+  [ "$rc" -eq 1 ] || { cat err.txt; fail "demos on a full disk: rc $rc (139 = the old segfault)"; }
+  grep -q "writing demonstrations failed" err.txt || { cat err.txt; fail "unclear full-disk error"; }
+  grep -qE "No space left on device|File too large" err.txt || { cat err.txt; fail "error lacks the cause"; }
+  [ -e "$out" ] && fail "a partial $out exists"
+  ls "$(dirname "$out")" | grep -q "\.tmp\." && fail "a temporary file was left behind"
+  return 0
+}
+fsize() { (trap '' XFSZ; ulimit -f 64; exec "$@"); }
+full_disk_case "$work/fsize.hdf5" fsize
+mkdir -p tiny
+if mount -t tmpfs -o size=64k tmpfs tiny 2> /dev/null; then
+  mnt=$work/tiny
+  full_disk_case "$work/tiny/demos.hdf5"
+  echo "tmpfs case ran"
+else
+  echo "tmpfs case skipped (cannot mount; the RLIMIT_FSIZE case ran)"
+fi
+# The same command with room succeeds (the fix did not break writing).
+"$dia" demos --task avoid --variant m1 --episodes 5 --out ok.hdf5 > /dev/null
+[ -s ok.hdf5 ] || fail "demos with room wrote nothing"
+
+# ---- --episodes 0 ------------------------------------------------------------------------
+expect_error "--episodes" "$dia" demos --task avoid --variant m1 --episodes 0 --out zero.hdf5
+[ -e zero.hdf5 ] && fail "--episodes 0 wrote a file"
+
+# ---- demo --runtime-only --keep <unwritable>: no temp dir leak ---------------------------
+export TMPDIR=$work/tmp
+mkdir -p "$TMPDIR"
+for i in 1 2 3; do
+  expect_error "no/such/dir" "$dia" demo --runtime-only --calls 1 --keep "$work/no/such/dir/k.dia"
+done
+[ -z "$(ls -A "$TMPDIR")" ] || { ls -la "$TMPDIR"; fail "demo leaked temporary directories"; }
+"$dia" demo --runtime-only --calls 2 --keep "$work/kept.dia" > /dev/null
+[ -s kept.dia ] || fail "--keep did not write"
+[ -z "$(ls -A "$TMPDIR")" ] || fail "a successful demo left its temporary directory"
+unset TMPDIR
+
+# ---- plot-paths into a missing directory -----------------------------------------------
+expect_error "does not exist" "$dia" plot-paths --dataset ok.hdf5 --out "$work/missing/p.png"
+grep -q gnuplot err.txt && { cat err.txt; fail "the error blames gnuplot"; }
+
+# ---- a FIFO as a checkpoint ---------------------------------------------------------------
+mkfifo pipe.dia
+rc=0
+timeout 20 "$dia" eval --checkpoint pipe.dia --task avoid > out.txt 2> err.txt || rc=$?
+[ "$rc" -eq 124 ] && fail "dia eval hung on a FIFO"
+[ "$rc" -ne 0 ] || fail "a FIFO was accepted as a checkpoint"
+grep -q "not a regular file" err.txt || { cat err.txt; fail "unclear FIFO error"; }
+echo "CLI reliability checks passed"
