@@ -37,7 +37,9 @@ for h in "${harnesses[@]}"; do
   cmd=("$bin" "${limit[@]}" -rss_limit_mb=2048 -max_len=65536 -timeout=10
        -artifact_prefix="$work/" -print_final_stats=1 "$work/corpus")
   rc=0
-  ASAN_OPTIONS=detect_leaks=1:allocator_may_return_null=1 "${cmd[@]}" > "$work/log.txt" 2>&1 || rc=$?
+  # Leaks are detected per input; lsan.supp names the one inside libhdf5 we cannot fix.
+  LSAN_OPTIONS="suppressions=$root/bench/fuzz/lsan.supp:print_suppressions=0" \
+    ASAN_OPTIONS=detect_leaks=1:allocator_may_return_null=1 "${cmd[@]}" > "$work/log.txt" 2>&1 || rc=$?
   execs=$(grep -Eo 'stat::number_of_executed_units: *[0-9]+' "$work/log.txt" | grep -Eo '[0-9]+$' || true)
   [ -n "$execs" ] || execs=$(grep -Eo '^#[0-9]+' "$work/log.txt" | tail -1 | tr -d '#' || true)
   crashes=$(ls "$work" | grep -cE '^(crash|leak|timeout|oom)-' || true)

@@ -132,6 +132,14 @@ TEST(Config, InvalidUtf8IsRefused) {
             std::string::npos);
   EXPECT_NE(error_of([] { Config::from_string("a: 1\n", {"a=\xc3"}); }).find("not valid UTF-8"), std::string::npos);
   EXPECT_NE(error_of([] { Config::from_string("a: \xc0\xaf\n"); }).find("not valid UTF-8"), std::string::npos);
+  // Control characters, raw or from escapes (bench/fuzz: NULs in override keys).
+  EXPECT_NE(error_of([] { Config::from_string(std::string("a\0b: 1\n", 7)); }).find("control character 0x00"),
+            std::string::npos);
+  EXPECT_NE(error_of([] { Config::from_string("a: \"x\\x01y\"\n"); }).find("control character 0x01"),
+            std::string::npos);
+  EXPECT_NE(error_of([] { Config::from_string("a: 1\n", {std::string("b\0c=1", 5)}); }).find("control character"),
+            std::string::npos);
+  EXPECT_NO_THROW(Config::from_string("a: \"tab\\there\"\nb: 1\r\n"));
   Config ok = Config::from_string("name: \xc3\xa9t\xc3\xa9 \xe2\x9c\x93\n");  // "été ✓"
   EXPECT_EQ(Config::from_string(ok.dump()).get_string("name"), "\xc3\xa9t\xc3\xa9 \xe2\x9c\x93");
 }

@@ -69,6 +69,12 @@ void check_utf8(const std::string& s, const std::string& what) {
                (cp >= 0xD800 && cp <= 0xDFFF) || cp > 0x10FFFF))
       ok = false;
     if (!ok) throw ConfigError(what + ": not valid UTF-8 at byte " + std::to_string(i));
+    // YAML's printable set (1.2, 5.1): no C0 control character but tab, LF and CR, no DEL.
+    // A NUL or an escape such as "\x01" inside a key made dump() emit text that did not
+    // load back (found by bench/fuzz).
+    if (n == 1 && ((c < 0x20 && c != '\t' && c != '\n' && c != '\r') || c == 0x7F))
+      throw ConfigError(what + ": control character 0x" + "0123456789abcdef"[c >> 4] + "0123456789abcdef"[c & 15] +
+                        " at byte " + std::to_string(i));
     i += n;
   }
 }
@@ -76,12 +82,17 @@ void check_utf8(const std::string& s, const std::string& what) {
 // yaml-cpp keeps every entry of a mapping with a repeated key (lookups then see only one
 // of them), so a duplicate is found by walking the parsed tree. Keys are compared as
 // written (scalars); the message names the dotted path and both lines.
+// Also checks every scalar (key or value) after parsing: a double-quoted "\xFF" escape
+// decodes to a byte that is not UTF-8 although the text was (found by bench/fuzz).
 void check_no_duplicate_keys(const YAML::Node& node, const std::string& prefix, const std::string& source) {
-  if (node.IsMap()) {
+  if (node.IsScalar()) {
+    check_utf8(node.Scalar(), source + ": value of '" + prefix + "'");
+  } else if (node.IsMap()) {
     std::vector<std::pair<std::string, int>> seen;
     for (auto it = node.begin(); it != node.end(); ++it) {
       const std::string k = it->first.IsScalar() ? it->first.Scalar() : scalar_text(it->first);
       const int line = it->first.Mark().line + 1;
+      check_utf8(k, source + ": a key under '" + prefix + "' (line " + std::to_string(line) + ")");
       for (const auto& [sk, sline] : seen)
         if (sk == k)
           throw ConfigError(source + ": duplicate key '" + (prefix.empty() ? k : prefix + "." + k) + "' (lines " +
@@ -141,6 +152,7 @@ void Config::apply_override(const std::string& kv) {
   } catch (const YAML::Exception& e) {
     throw ConfigError("override '" + kv + "': value is not valid YAML: " + e.what());
   }
+  check_no_duplicate_keys(value, key, "override '" + key + "'");
   YAML::Node cur;
   cur.reset(root_);
   std::string path;
