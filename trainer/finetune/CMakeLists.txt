@@ -15,6 +15,7 @@ if(TARGET dia_trainer AND TARGET dia_models)
     finetune_config.cpp
     critics.cpp
     evaluate.cpp
+    run_dir.cpp
     ppo_update.cpp
     chunk_pool.h
     q_update.cpp
