@@ -92,17 +92,36 @@ _lib_lock = threading.Lock()
 
 
 def _candidates():
+    """Where libdia is looked for, in this order (README, "Use it in your project"):
+
+    1. DIA_LIBRARY, a path to libdia.so: explicit, so nothing else is tried (a stale
+       installed copy must never stand in for the build the caller named);
+    2. the installed prefix: when this package is installed under PREFIX/lib/pythonX.Y/
+       site-packages (pip, a venv) and `cmake --install` used the same PREFIX, the
+       PREFIX/lib (or lib64, lib/<multiarch>) copy of libdia.so.<ABI major>;
+    3. the build trees of the source tree this file sits in (build*/lib/libdia.so);
+    4. the system loader's search path (e.g. /usr/local/lib after ldconfig).
+    """
     env = os.environ.get("DIA_LIBRARY")
     if env:
-        return [env]  # explicit: no fallback that could load a different build
+        return [env]
+    soname = "libdia.so.0"  # the ABI this module speaks: include/dia.h's DIA_VERSION_MAJOR
     here = os.path.dirname(os.path.abspath(__file__))
-    repo = os.path.normpath(os.path.join(here, "..", "..", ".."))
     found = []
+    site = os.path.dirname(here)
+    if os.path.basename(site) in ("site-packages", "dist-packages"):
+        # PREFIX/lib/pythonX.Y/site-packages/dia, or Debian's PREFIX/lib/python3/dist-packages/dia
+        prefix = os.path.normpath(os.path.join(site, "..", "..", ".."))
+        for libdir in ["lib", "lib64"] + sorted(glob.glob(os.path.join(prefix, "lib", "*-linux-gnu"))):
+            p = os.path.join(prefix, libdir, soname)
+            if os.path.exists(p):
+                found.append(p)
+    repo = os.path.normpath(os.path.join(here, "..", "..", ".."))
     for pattern in ("build/lib/libdia.so", "build*/lib/libdia.so"):
         for p in sorted(glob.glob(os.path.join(repo, pattern))):
             if p not in found:
                 found.append(p)
-    found.append("libdia.so")  # the system loader's search path
+    found.append(soname)  # the system loader's search path
     return found
 
 
