@@ -1,5 +1,10 @@
 cmake_minimum_required(VERSION 3.25)
-project(dia VERSION 0.1.0 LANGUAGES C CXX)
+# One home for the version: include/dia.h's DIA_VERSION_MAJOR/MINOR/PATCH. The project
+# version, libdia.so's VERSION and SOVERSION, diaConfigVersion.cmake, dia.pc and
+# `dia --version` all derive from it (cmake/DiaVersion.cmake).
+include(${CMAKE_CURRENT_SOURCE_DIR}/cmake/DiaVersion.cmake)
+project(dia VERSION ${DIA_HEADER_VERSION} LANGUAGES C CXX)
+include(GNUInstallDirs)  # CMAKE_INSTALL_LIBDIR etc., used by the targets' install interfaces
 
 # One build for both halves. The runtime (runtime/, bindings/c) needs only Eigen and
 # FlatBuffers; the trainer and the MuJoCo tasks are optional so a controller build
@@ -81,3 +86,7 @@ endif()
 if(DIA_BUILD_BENCH)
   add_subdirectory(bench)
 endif()
+
+# cmake --install: dia.h, libdia.so, the CMake package (dia::dia), dia.pc, the dia program;
+# and the test that builds examples/ against an installed prefix.
+include(cmake/DiaInstall.cmake)

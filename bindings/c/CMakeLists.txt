@@ -18,7 +18,9 @@ set_target_properties(dia_shared PROPERTIES
   VERSION ${PROJECT_VERSION}
   SOVERSION ${PROJECT_VERSION_MAJOR}
   LINK_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/dia.map)
-target_include_directories(dia_shared PUBLIC ${PROJECT_SOURCE_DIR}/include)
+# The source include/ when built here, the prefix's include/ when found as dia::dia.
+target_include_directories(dia_shared PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
+                                              $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(dia_shared PRIVATE dia_runtime dia_warnings)
 target_link_options(dia_shared PRIVATE
   -Wl,--version-script=${CMAKE_CURRENT_SOURCE_DIR}/dia.map -Wl,--no-undefined)

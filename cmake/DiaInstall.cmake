@@ -1,0 +1,77 @@
+# What `cmake --install` puts under the prefix, for programs that use dia:
+#   include/dia.h
+#   lib/libdia.so -> libdia.so.<major> -> libdia.so.<version>  (SONAME libdia.so.<major>)
+#   lib/cmake/dia/diaConfig.cmake, diaConfigVersion.cmake, diaTargets*.cmake  (dia::dia)
+#   lib/pkgconfig/dia.pc
+#   bin/dia  (with DIA_BUILD_TRAINER; finds its libdia.so through RUNPATH $ORIGIN/../lib)
+# libdia.so is self-contained (the runtime is linked in statically, only dia_ symbols are
+# exported), so neither the CMake package nor dia.pc carries dependencies: a consumer
+# needs no Eigen or FlatBuffers. examples/ shows both ways; scripts/test-install.sh
+# (ctest install.examples) installs into a temporary prefix and builds and runs them.
+include(GNUInstallDirs)
+include(CMakePackageConfigHelpers)
+
+set_target_properties(dia_shared PROPERTIES EXPORT_NAME dia)
+install(TARGETS dia_shared EXPORT diaTargets
+  LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR} NAMELINK_COMPONENT Development
+  COMPONENT Runtime)
+install(FILES ${PROJECT_SOURCE_DIR}/include/dia.h DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}
+  COMPONENT Development)
+
+set(_dia_cmake_dir ${CMAKE_INSTALL_LIBDIR}/cmake/dia)
+install(EXPORT diaTargets NAMESPACE dia:: DESTINATION ${_dia_cmake_dir} COMPONENT Development)
+configure_package_config_file(${CMAKE_CURRENT_LIST_DIR}/diaConfig.cmake.in
+  ${CMAKE_CURRENT_BINARY_DIR}/diaConfig.cmake INSTALL_DESTINATION ${_dia_cmake_dir})
+# dia.h: a library whose major version differs is not ABI compatible (SOVERSION = major).
+write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/diaConfigVersion.cmake
+  VERSION ${PROJECT_VERSION} COMPATIBILITY SameMajorVersion)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/diaConfig.cmake ${CMAKE_CURRENT_BINARY_DIR}/diaConfigVersion.cmake
+  DESTINATION ${_dia_cmake_dir} COMPONENT Development)
+
+# dia.pc: absolute paths of this prefix (a relocated tree: pkg-config --define-prefix).
+if(IS_ABSOLUTE "${CMAKE_INSTALL_LIBDIR}")
+  set(DIA_PC_LIBDIR "${CMAKE_INSTALL_LIBDIR}")
+else()
+  set(DIA_PC_LIBDIR "\${prefix}/${CMAKE_INSTALL_LIBDIR}")
+endif()
+if(IS_ABSOLUTE "${CMAKE_INSTALL_INCLUDEDIR}")
+  set(DIA_PC_INCLUDEDIR "${CMAKE_INSTALL_INCLUDEDIR}")
+else()
+  set(DIA_PC_INCLUDEDIR "\${prefix}/${CMAKE_INSTALL_INCLUDEDIR}")
+endif()
+set(DIA_INSTALL_PREFIX "@DIA_INSTALL_PREFIX@")  # kept for the install step below
+configure_file(${CMAKE_CURRENT_LIST_DIR}/dia.pc.in ${CMAKE_CURRENT_BINARY_DIR}/dia.pc.in.configured @ONLY)
+# The prefix is known only at install time (cmake --install --prefix P), so the file is
+# finished then.
+install(CODE "
+  file(READ \"${CMAKE_CURRENT_BINARY_DIR}/dia.pc.in.configured\" _pc)
+  string(REPLACE \"@DIA_INSTALL_PREFIX@\" \"\${CMAKE_INSTALL_PREFIX}\" _pc \"\${_pc}\")
+  file(WRITE \"${CMAKE_CURRENT_BINARY_DIR}/dia.pc\" \"\${_pc}\")
+" COMPONENT Development)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/dia.pc DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig
+  COMPONENT Development)
+
+if(TARGET dia)
+  # The program runs from the prefix without LD_LIBRARY_PATH.
+  file(RELATIVE_PATH _dia_bin_to_lib ${CMAKE_INSTALL_PREFIX}/${CMAKE_INSTALL_BINDIR}
+       ${CMAKE_INSTALL_PREFIX}/${CMAKE_INSTALL_LIBDIR})
+  set_target_properties(dia PROPERTIES INSTALL_RPATH "$ORIGIN/${_dia_bin_to_lib}")
+  install(TARGETS dia RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT Runtime)
+endif()
+
+# The installed-package test: install this tree into a temporary prefix, build
+# examples/cmake_consumer and examples/c_pkgconfig against it, pip-install the Python
+# binding into a venv there, and check all three act identically. Not in the sanitizer
+# tree (its libdia needs the ASan runtime in every consumer).
+if(DIA_BUILD_TESTS AND TARGET dia)
+  # `dia --version` prints libdia's string, which must be CMake's project version (both
+  # come from include/dia.h).
+  add_test(NAME cli.version COMMAND $<TARGET_FILE:dia> --version)
+  string(REPLACE "." "\\." _dia_version_re "${PROJECT_VERSION}")
+  set_tests_properties(cli.version PROPERTIES PASS_REGULAR_EXPRESSION "^dia ${_dia_version_re}\n$")
+endif()
+if(DIA_BUILD_TESTS AND NOT DIA_SANITIZE)
+  add_test(NAME install.examples
+           COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/test-install.sh ${CMAKE_BINARY_DIR})
+  set_tests_properties(install.examples PROPERTIES TIMEOUT 600 LABELS install)
+endif()
