@@ -97,8 +97,15 @@ cleanup() {
   exit $rc
 }
 trap cleanup EXIT
-trap 'exit 130' INT
-trap 'exit 143' TERM
+# A signal stops the step running in the chroot (its own process group, so everything it
+# started) before the cleanup unmounts; bash runs these traps while it waits for it.
+child=""
+on_signal() {
+  if [ -n "$child" ]; then kill -TERM -- "-$child" 2>/dev/null; wait "$child" 2>/dev/null; fi
+  exit "$1"
+}
+trap 'on_signal 130' INT
+trap 'on_signal 143' TERM
 
 phase "extract the pristine chroot into $root"
 tar -C "$root" --numeric-owner -xf "$tarball"
@@ -116,10 +123,13 @@ git clone -q --no-hardlinks "$repo" "$root/root/dia"
 git -C "$root/root/dia" checkout -q "$head"
 rm -rf "$root/root/dia/.git/hooks"
 
-in_chroot() {
-  chroot "$root" /usr/bin/env -i HOME=/root LANG=C.UTF-8 TERM=dumb \
+in_chroot() {  # in_chroot COMMAND: runs COMMAND as root in the chroot's checkout, clean env
+  setsid chroot "$root" /usr/bin/env -i HOME=/root LANG=C.UTF-8 TERM=dumb \
     PATH=/usr/local/sbin:/usr/local/bin:/usr/sbin:/usr/bin:/sbin:/bin \
-    bash -c "cd /root/dia && $1"
+    bash -c "cd /root/dia && $1" </dev/null &
+  child=$!
+  wait "$child"   # fails (and set -e stops the check) when COMMAND fails
+  child=""
 }
 timed() {  # timed NAME COMMAND: runs COMMAND in the chroot and reports its duration
   local s=$SECONDS
