@@ -35,9 +35,14 @@ add_library(dia_models STATIC
   demos.h rng.h
   avoid/avoid_env.h avoid/avoid_env.cpp
   avoid/avoid_demos.h avoid/avoid_demos.cpp
+  avoid/avoid_tracking.h avoid/avoid_tracking.cpp
   lift/lift_env.h lift/lift_env.cpp
   lift/lift_demos.h lift/lift_demos.cpp
   ${avoid_xml} ${lift_xml}
 )
 target_include_directories(dia_models PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(dia_models PUBLIC mujoco::mujoco Threads::Threads PRIVATE dia_warnings)
+
+# Fits the Avoid tracking plant to D3IL's statistics (models/README.md); not run by tests.
+add_executable(dia_avoid_plant_fit avoid/plant_fit_main.cpp)
+target_link_libraries(dia_avoid_plant_fit PRIVATE dia_models dia_warnings)

@@ -52,6 +52,15 @@ struct EnvOptions {
   // 0 = the task's own episode length (Avoid 100, Lift 300). Demonstrators use longer
   // episodes (Avoid demos run up to 200 steps).
   int max_episode_steps = 0;
+  // Avoid only (models/README.md "Avoid"; Lift ignores them):
+  // plant "tracking" (D3IL's lagging Cartesian tracking, fitted) or "stiff" (a near-ideal
+  // servo); timing "d3il" (a step returns the observation and reward of the state before
+  // its substeps, as D3IL's gym wrapper does) or "post" (those of the state after them);
+  // collision_check "step" (contacts at step boundaries, D3IL) or "substep" (after every
+  // 1 ms substep).
+  std::string plant = "tracking";
+  std::string timing = "d3il";
+  std::string collision_check = "step";
 };
 
 class Env {

@@ -1,9 +1,13 @@
 # Behaviour-cloning pre-training for Avoid M1: `dia pretrain --config configs/avoid_m1/pretrain.yaml`.
 # Values are DPPO's cfg/d3il/pretrain/avoid_m1/pre_diffusion_mlp.yaml and the paper's table
 # "Training hyperparameters" (actor [512]^3, time embedding 16, K 20, Ta 4), under DPPO's key
-# names. Demonstrations: `dia demos --task avoid --variant m1 --out data/avoid_m1.hdf5` (docs/DATASETS.md).
-# DPPO's 15000 epochs take hours on a CPU; for a quick policy override, e.g.
-#   dia pretrain --config configs/avoid_m1/pretrain.yaml train.n_epochs=500 train.lr_scheduler.first_cycle_steps=500
+# names. Demonstrations: `dia demos --task avoid --variant m1 --out data/avoid_m1.hdf5`, DPPO's
+# set size (8 demonstrations, 4 per route; docs/DATASETS.md), or D3IL's human data through
+# `dia import-d3il DIR --variant m1 --out data/avoid_m1.hdf5`. On 8 demonstrations (about
+# 600 steps, ~38 minibatches of 16 per epoch) DPPO trains 5000 epochs: ~190k optimiser steps.
+# EMA (SPEC 3): copied every 10th minibatch until epoch 20, then decay 0.995 every 10th.
+# For a quicker policy override, e.g.
+#   dia pretrain --config configs/avoid_m1/pretrain.yaml train.n_epochs=1000 train.lr_scheduler.first_cycle_steps=1000
 name: avoid_m1_pre_diffusion_mlp_ta4_td20
 logdir: runs/avoid_m1/pretrain
 train_dataset_path: data/avoid_m1.hdf5
@@ -20,17 +24,17 @@ act_steps: 4
 cond_steps: 1
 
 train:
-  n_epochs: 15000
+  n_epochs: 5000
   batch_size: 16
   learning_rate: 1e-4
   weight_decay: 1e-6
   lr_scheduler:
-    first_cycle_steps: 15000
+    first_cycle_steps: 5000
     warmup_steps: 100
     min_lr: 1e-5
   epoch_start_ema: 20
   update_ema_freq: 10
-  save_model_freq: 1000
+  save_model_freq: 500
 
 model:
   predict_epsilon: true

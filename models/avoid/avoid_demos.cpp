@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
+#include <utility>
 
 #include "models/avoid/avoid_env.h"
 #include "models/env.h"
@@ -40,81 +41,54 @@ Range pass_range(int mode) {
   }
 }
 
-// Centripetal Catmull-Rom through the points, sampled densely and re-parameterised by arc
-// length: a smooth curve with no overshoot loops, whatever the waypoint spacing.
-class Path {
+// The desired path as x over y: the humans never move backwards in y (TASKS.md), so the
+// path is a function of y, a cubic Hermite spline through the waypoints with finite-
+// difference tangents (Catmull-Rom on non-uniform knots).
+class PathXofY {
  public:
-  explicit Path(const std::vector<P2>& pts) {
-    const std::size_t n = pts.size();
-    std::vector<P2> q;
-    q.reserve(n + 2);
-    q.push_back({2 * pts[0].x - pts[1].x, 2 * pts[0].y - pts[1].y});
-    q.insert(q.end(), pts.begin(), pts.end());
-    q.push_back({2 * pts[n - 1].x - pts[n - 2].x, 2 * pts[n - 1].y - pts[n - 2].y});
-    auto tj = [](double t, P2 a, P2 b) {
-      return t + std::pow(std::hypot(b.x - a.x, b.y - a.y), 0.5) + 1e-9;
-    };
-    samples_.push_back(pts[0]);
-    for (std::size_t i = 1; i + 2 < q.size(); ++i) {
-      const P2 p0 = q[i - 1], p1 = q[i], p2 = q[i + 1], p3 = q[i + 2];
-      const double t0 = 0, t1 = tj(t0, p0, p1), t2 = tj(t1, p1, p2), t3 = tj(t2, p2, p3);
-      constexpr int kPerSegment = 200;
-      for (int k = 1; k <= kPerSegment; ++k) {
-        const double t = t1 + (t2 - t1) * k / kPerSegment;
-        auto lerp = [](P2 a, P2 b, double ta, double tb, double tt) {
-          const double w = (tt - ta) / (tb - ta);
-          return P2{a.x + (b.x - a.x) * w, a.y + (b.y - a.y) * w};
-        };
-        const P2 a1 = lerp(p0, p1, t0, t1, t), a2 = lerp(p1, p2, t1, t2, t), a3 = lerp(p2, p3, t2, t3, t);
-        const P2 b1 = lerp(a1, a2, t0, t2, t), b2 = lerp(a2, a3, t1, t3, t);
-        samples_.push_back(lerp(b1, b2, t1, t2, t));
-      }
-    }
-    arc_.assign(samples_.size(), 0.0);
-    for (std::size_t i = 1; i < samples_.size(); ++i) {
-      arc_[i] = arc_[i - 1] + std::hypot(samples_[i].x - samples_[i - 1].x,
-                                         samples_[i].y - samples_[i - 1].y);
-    }
+  explicit PathXofY(std::vector<P2> pts) : p_(std::move(pts)) {
+    const std::size_t n = p_.size();
+    m_.assign(n, 0.0);
+    for (std::size_t i = 1; i + 1 < n; ++i) m_[i] = (p_[i + 1].x - p_[i - 1].x) / (p_[i + 1].y - p_[i - 1].y);
+    m_[0] = (p_[1].x - p_[0].x) / (p_[1].y - p_[0].y);
+    m_[n - 1] = (p_[n - 1].x - p_[n - 2].x) / (p_[n - 1].y - p_[n - 2].y);
   }
-  double length() const { return arc_.back(); }
-  P2 at(double s) const {  // point at arc length s (clamped to the ends)
-    if (s <= 0) return samples_.front();
-    if (s >= length()) return samples_.back();
-    const auto it = std::upper_bound(arc_.begin(), arc_.end(), s);
-    const std::size_t i = static_cast<std::size_t>(it - arc_.begin());
-    const double w = (s - arc_[i - 1]) / std::max(arc_[i] - arc_[i - 1], 1e-12);
-    return {samples_[i - 1].x + (samples_[i].x - samples_[i - 1].x) * w,
-            samples_[i - 1].y + (samples_[i].y - samples_[i - 1].y) * w};
+  double y_begin() const { return p_.front().y; }
+  double y_end() const { return p_.back().y; }
+  double x_at(double y) const {
+    if (y <= p_.front().y) return p_.front().x;
+    if (y >= p_.back().y) return p_.back().x;
+    std::size_t i = 1;
+    while (p_[i].y < y) ++i;
+    const P2 a = p_[i - 1], b = p_[i];
+    const double h = b.y - a.y, t = (y - a.y) / h, t2 = t * t, t3 = t2 * t;
+    return (2 * t3 - 3 * t2 + 1) * a.x + (t3 - 2 * t2 + t) * h * m_[i - 1] + (-2 * t3 + 3 * t2) * b.x +
+           (t3 - t2) * h * m_[i];
   }
   // Smallest gap between the rod's surface and any obstacle's along the path.
   double clearance() const {
     double c = 1e9;
-    for (const P2& p : samples_) {
-      for (const auto& o : kObstacles) c = std::min(c, std::hypot(p.x - o.x, p.y - o.y) - o.r - kRodRadius);
+    for (double y = y_begin(); y <= y_end(); y += 0.001) {
+      const double x = x_at(y);
+      for (const auto& o : kObstacles) c = std::min(c, std::hypot(x - o.x, y - o.y) - o.r - kRodRadius);
     }
     return c;
   }
-  // Arc length at which the path first reaches height y.
-  double arc_at_y(double y) const {
-    for (std::size_t i = 0; i < samples_.size(); ++i) {
-      if (samples_[i].y >= y) return arc_[i];
-    }
-    return length();
-  }
   bool within_x(double lo, double hi) const {
-    for (const P2& p : samples_) {
-      if (p.x < lo || p.x > hi) return false;
+    for (double y = y_begin(); y <= y_end(); y += 0.001) {
+      const double x = x_at(y);
+      if (x < lo || x > hi) return false;
     }
     return true;
   }
 
  private:
-  std::vector<P2> samples_;
-  std::vector<double> arc_;
+  std::vector<P2> p_;
+  std::vector<double> m_;
 };
 
-// One sampled "human": waypoints through the chosen gaps with random lateral offsets,
-// row crossing angles and detours between rows.
+// One sampled "human": waypoints through the chosen gaps (strictly increasing y) with
+// random lateral offsets, crossing skews and detours between rows.
 std::vector<P2> sample_waypoints(int final_mode, Rng& rng) {
   const int modes[3] = {1, 2, final_mode};
   double px[3];
@@ -125,87 +99,98 @@ std::vector<P2> sample_waypoints(int final_mode, Rng& rng) {
   std::vector<P2> w;
   w.push_back({kStartX, kStartY});
   // Some people set off straight ahead before turning towards the first gap.
-  if (rng.chance(0.5)) w.push_back({kStartX + rng.uniform(-0.01, 0.03), kStartY + rng.uniform(0.05, 0.09)});
+  if (rng.chance(0.5)) w.push_back({kStartX + rng.uniform(-0.01, 0.02), kStartY + rng.uniform(0.05, 0.09)});
   for (int r = 0; r < 3; ++r) {
     const double ry = kRowY[static_cast<std::size_t>(r)];
-    const double dy_in = rng.uniform(0.035, 0.06), dy_out = rng.uniform(0.035, 0.06);
-    const double skew = rng.uniform(-0.012, 0.012);  // crossing not quite straight
-    w.push_back({px[r] - skew, ry - dy_in});
-    w.push_back({px[r] + skew, ry + dy_out});
-    if (r < 2) {
+    double dy_out = 0;
+    if (rng.chance(0.5)) {
+      // A diagonal crossing through one point in the gap.
+      w.push_back({px[r], ry});
+    } else {
+      // A straighter crossing between an entry and an exit point, slightly skewed.
+      const double dy_in = rng.uniform(0.02, 0.04);
+      dy_out = rng.uniform(0.02, 0.04);
+      const double skew = rng.uniform(-0.008, 0.008);
+      w.push_back({px[r] - skew, ry - dy_in});
+      w.push_back({px[r] + skew, ry + dy_out});
+    }
+    if (r < 2 && rng.chance(0.3)) {
       // A detour point between this row and the next: curvature varies person to person.
       const double ny = kRowY[static_cast<std::size_t>(r + 1)];
-      const double my = 0.5 * (ry + dy_out + ny - 0.045);
-      const double mx = 0.5 * (px[r] + px[r + 1]) + rng.uniform(-0.03, 0.03);
-      if (rng.chance(0.7)) w.push_back({mx, my});
+      const double my = 0.5 * (ry + dy_out + ny - 0.06);
+      w.push_back({0.5 * (px[r] + px[r + 1]) + rng.uniform(-0.025, 0.025), my});
     }
   }
-  const double end_x = std::clamp(px[2] + rng.uniform(-0.06, 0.06), 0.24, 0.76);
-  w.push_back({end_x, kGoalY + rng.uniform(0.03, 0.06)});
-  w.push_back({end_x + rng.uniform(-0.02, 0.02), kGoalY + 0.15});  // run-out beyond the goal
+  const double end_x = std::clamp(px[2] + rng.uniform(-0.04, 0.04), 0.24, 0.76);
+  w.push_back({end_x, kGoalY + rng.uniform(0.02, 0.05)});
   return w;
 }
 
 }  // namespace
 
-Demo make_demo(int final_mode, uint64_t seed, int max_attempts) {
+Demo make_demo(int final_mode, uint64_t seed, int max_attempts, const EnvOptions& env_options) {
   Rng rng(seed);
   const Range check = pass_range(final_mode);  // throws for an unsupported mode
   (void)check;
-  EnvOptions opt;
+  EnvOptions opt = env_options;
   opt.max_episode_steps = kDemoMaxSteps;
   AvoidEnv env(opt);
   for (int attempt = 1; attempt <= max_attempts; ++attempt) {
-    const Path path(sample_waypoints(final_mode, rng));
-    // Geometric pre-check: keep 8 mm from every obstacle and inside the arena.
-    if (path.clearance() < 0.008 || !path.within_x(kXMin + 0.03, kXMax - 0.03)) continue;
+    const PathXofY path(sample_waypoints(final_mode, rng));
+    // Geometric pre-check of the desired path: 6 mm from every obstacle, inside the arena.
+    if (path.clearance() < 0.006 || !path.within_x(kXMin + 0.03, kXMax - 0.03)) continue;
 
-    // Speed profile: a ramp-up, then a wandering speed around a per-person pace.
-    const double goal_arc = path.arc_at_y(kGoalY);
-    // Steps to reach the goal line: every demonstration must finish well inside the
-    // 100-step episode that BC policies and fine-tuning are evaluated on (TASKS.md), or
-    // the cloned policy learns a pace that never reaches y > 0.4 in time.
-    const double goal_steps = rng.uniform(40.0, 80.0);
-    const double base = goal_arc / goal_steps;
-    const double ramp = rng.uniform(3.0, 10.0);
-    const double amp = rng.uniform(0.0, 0.35), period = rng.uniform(25.0, 80.0);
+    // Pace in y: a per-person fraction of the speed cap with a slow wander, so that y runs
+    // at the cap on part of the steps (about half for the humans); a short ramp-up.
+    const double pace = rng.uniform(0.9, 1.3);
+    const double amp = rng.uniform(0.3, 0.7), period = rng.uniform(15.0, 40.0);
     const double phase = rng.uniform(0.0, 6.283185307179586);
-    const double noise = rng.uniform(0.0, 0.0006);
-    const int extra = rng.integer(3, 8);  // steps kept after crossing y = 0.4
+    const double ramp = rng.uniform(2.0, 6.0);
+    const double noise = rng.uniform(0.0, 0.0004);  // hand jitter in x
+    const int hold = rng.integer(1, 3);             // steps the desired point rests at the end
 
     Demo d;
     d.obs_dim = kObsDim;
     d.action_dim = kActionDim;
     d.seed = seed;
     d.attempts = attempt;
-    std::vector<float> obs = env.reset(seed);
-    double s = 0.0;
-    int after_goal = -1;
-    bool ok = true;
+    env.reset(seed);
     StepResult r;
-    for (int t = 0; t < kDemoMaxSteps; ++t) {
-      const double v = base * std::min(1.0, (t + 1) / ramp) *
-                       (1.0 + amp * std::sin(6.283185307179586 * t / period + phase));
-      s += std::max(v, 0.2 * base);
-      const P2 target = path.at(s);
-      // Feedback on the desired position: noise perturbs single actions but never
-      // accumulates into a drift of the path.
-      const float a[2] = {static_cast<float>(target.x - env.desired_x() + rng.normal(0.0, noise)),
-                          static_cast<float>(target.y - env.desired_y() + rng.normal(0.0, noise))};
-      d.obs.insert(d.obs.end(), obs.begin(), obs.end());
+    bool ok = true;
+    int held = 0;
+    for (int t = 0; t < kDemoMaxSteps && held < hold; ++t) {
+      double dy = 0, dx = 0;
+      if (env.desired_y() < path.y_end() - 1e-9) {
+        const double f = std::min(1.0, (t + 1) / ramp) *
+                         pace * (1.0 + amp * std::sin(6.283185307179586 * t / period + phase));
+        dy = std::clamp(f, 0.15, 1.0) * kDemoSpeedCap;
+        dy = std::min(dy, path.y_end() - env.desired_y());
+        // Slow down in y where the path turns so steeply that x would exceed the cap.
+        for (int k = 0; k < 20 && std::fabs(path.x_at(env.desired_y() + dy) - env.desired_x()) > kDemoSpeedCap; ++k) {
+          dy *= 0.8;
+        }
+        dx = path.x_at(env.desired_y() + dy) - env.desired_x() + rng.normal(0.0, noise);
+      } else {
+        ++held;
+      }
+      // The humans' limits, on the float actions the env receives.
+      const float a[2] = {std::clamp(static_cast<float>(dx), -kDemoSpeedCapF, kDemoSpeedCapF),
+                          std::clamp(static_cast<float>(dy), 0.0f, kDemoSpeedCapF)};
+      // The state the action is chosen from (D3IL's recording: des_c_pos[t], c_pos[t]).
+      const float o[4] = {static_cast<float>(env.desired_x()), static_cast<float>(env.desired_y()),
+                          static_cast<float>(env.actual_x()), static_cast<float>(env.actual_y())};
+      d.obs.insert(d.obs.end(), o, o + 4);
       d.actions.insert(d.actions.end(), a, a + 2);
       r = env.step(a, 2);
       d.rewards.push_back(static_cast<float>(r.reward));
-      obs = r.obs;
       ++d.num_steps;
       if (r.info.collided) {
         ok = false;
         break;
       }
-      if (after_goal < 0 && env.actual_y() > kGoalY) after_goal = 0;
-      if (after_goal >= 0 && ++after_goal > extra) break;
     }
-    if (!ok || after_goal < 0) continue;
+    if (!ok || env.actual_y() <= kGoalY) continue;
+    if (d.num_steps < kDemoMinLength || d.num_steps > kDemoMaxLength) continue;
     const auto& m = r.info.modes;
     if (m[0] != 1 || m[1] != 2 || m[2] != final_mode) continue;
     d.modes = m;
@@ -218,14 +203,15 @@ Demo make_demo(int final_mode, uint64_t seed, int max_attempts) {
                            " attempts");
 }
 
-std::vector<Demo> make_demos(const std::string& variant, int episodes, uint64_t seed) {
+std::vector<Demo> make_demos(const std::string& variant, int episodes, uint64_t seed,
+                             const EnvOptions& env_options) {
   const Variant v = variant_by_name(variant);
   if (episodes < 1) throw std::invalid_argument("avoid demos: episodes must be >= 1");
   std::vector<Demo> out;
   out.reserve(static_cast<std::size_t>(episodes));
   for (int i = 0; i < episodes; ++i) {
     out.push_back(make_demo(v.final_modes[static_cast<std::size_t>(i % 2)],
-                            derive_seed(seed, static_cast<uint64_t>(i), 0)));
+                            derive_seed(seed, static_cast<uint64_t>(i), 0), 500, env_options));
   }
   return out;
 }

@@ -30,6 +30,18 @@ StepResult drive_to(AvoidEnv& env, double x, double y, int steps, double max_ste
   return r;
 }
 
+// dia's original Avoid: stiff servo, observation and reward after the substeps,
+// collisions every substep. The physics and reward tests below use it so that each
+// asserts one thing; the D3IL semantics have their own tests.
+EnvOptions legacy(int max_episode_steps = 0) {
+  EnvOptions o;
+  o.max_episode_steps = max_episode_steps;
+  o.plant = "stiff";
+  o.timing = "post";
+  o.collision_check = "substep";
+  return o;
+}
+
 }  // namespace
 
 TEST(AvoidEnv, SizesAndInitialObservation) {
@@ -47,7 +59,7 @@ TEST(AvoidEnv, SizesAndInitialObservation) {
 }
 
 TEST(AvoidEnv, TracksADeltaClosely) {
-  AvoidEnv env;
+  AvoidEnv env(legacy());
   env.reset(0);
   const float a[2] = {0.01f, 0.015f};
   const StepResult r = env.step(a, 2);
@@ -62,7 +74,7 @@ TEST(AvoidEnv, TracksADeltaClosely) {
 }
 
 TEST(AvoidEnv, RodStopsAtObstacleAndCollisionIsPermanent) {
-  AvoidEnv env;
+  AvoidEnv env(legacy());
   env.reset(0);
   // Straight up at x = 0.5 into row 1's obstacle (centre y -0.1, radius 0.03): the rod's
   // surface touches it when its centre is at y = -0.14.
@@ -84,7 +96,7 @@ TEST(AvoidEnv, RodStopsAtObstacleAndCollisionIsPermanent) {
 }
 
 TEST(AvoidEnv, FirstContactStepIsAlreadyPenalised) {
-  AvoidEnv env;
+  AvoidEnv env(legacy());
   env.reset(0);
   drive_to(env, 0.5, -0.28, 10);
   bool seen = false;
@@ -103,7 +115,7 @@ TEST(AvoidEnv, FirstContactStepIsAlreadyPenalised) {
 }
 
 TEST(AvoidEnv, OutOfBoundsPenaltyIsNotPermanent) {
-  AvoidEnv env;
+  AvoidEnv env(legacy());
   env.reset(0);
   StepResult r = drive_to(env, 0.17, -0.28, 60);
   EXPECT_LT(env.actual_x(), 0.2);
@@ -115,9 +127,7 @@ TEST(AvoidEnv, OutOfBoundsPenaltyIsNotPermanent) {
 }
 
 TEST(AvoidEnv, ModesLatchAndMode5RewardsEachStep) {
-  EnvOptions opt;
-  opt.max_episode_steps = 200;  // this hand-made path takes its time
-  AvoidEnv env(opt);
+  AvoidEnv env(legacy(200));  // this hand-made path takes its time
   env.reset(0);
   // Row 1 right of its obstacle (mode 1), row 2 left of 0.425 (mode 2), row 3 left of
   // 0.35 (mode 5), then past the goal line.
@@ -150,7 +160,7 @@ TEST(AvoidEnv, ModesLatchAndMode5RewardsEachStep) {
 }
 
 TEST(AvoidEnv, OtherFinalModeEarnsOnlyTheGoal) {
-  AvoidEnv env;
+  AvoidEnv env(legacy());
   env.reset(0);
   drive_to(env, 0.6, -0.18, 30);
   drive_to(env, 0.6, 0.0, 30);
@@ -224,7 +234,8 @@ TEST(AvoidEnv, RejectsBadInput) {
 TEST(AvoidEnv, LargeRandomActionsNeverPassThroughObstacles) {
   // Deltas up to 5 cm per step (several times the demonstrations'), random walks over the
   // arena: contacts must hold the rod outside every obstacle, within a few mm.
-  AvoidEnv env;
+  for (const EnvOptions& opt : {legacy(), EnvOptions{}}) {  // both plants
+  AvoidEnv env(opt);
   uint64_t state = 99;
   auto next = [&] {
     state ^= state << 13;
@@ -246,4 +257,5 @@ TEST(AvoidEnv, LargeRandomActionsNeverPassThroughObstacles) {
     }
   }
   EXPECT_GT(contacts, 0) << "the walk should have hit obstacles";
+  }
 }

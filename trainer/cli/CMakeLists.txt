@@ -7,6 +7,7 @@ add_executable(dia
   cmd_finetune.cpp
   cmd_eval.cpp
   cmd_probe.cpp
+  cmd_import_d3il.cpp
 )
 target_link_libraries(dia PRIVATE dia_trainer CLI11::CLI11 dia_warnings)
 # `dia demo` loads its checkpoint through the C ABI, as a controller would (issue 2).
@@ -29,3 +30,18 @@ add_custom_command(OUTPUT ${_demo_cfg}
           ${CMAKE_CURRENT_SOURCE_DIR}/embed_demo_configs.cmake
   COMMENT "Embedding configs/demo")
 target_sources(dia PRIVATE ${_demo_cfg})
+
+# `dia import-d3il` carries scripts/import_d3il.py and runs it with the system python3
+# (Debian's numpy reads the pickles' arrays), not whatever python3 is first on PATH.
+find_program(DIA_IMPORT_PYTHON NAMES python3 PATHS /usr/bin NO_DEFAULT_PATH)
+if(NOT DIA_IMPORT_PYTHON)
+  set(DIA_IMPORT_PYTHON python3)
+endif()
+target_compile_definitions(dia PRIVATE DIA_PYTHON="${DIA_IMPORT_PYTHON}")
+set(_import_py ${CMAKE_CURRENT_BINARY_DIR}/import_d3il_py.cpp)
+add_custom_command(OUTPUT ${_import_py}
+  COMMAND ${CMAKE_COMMAND} -DIN=${PROJECT_SOURCE_DIR}/scripts/import_d3il.py -DOUT=${_import_py}
+          -DSYMBOL=kImportD3ilPy -P ${CMAKE_CURRENT_SOURCE_DIR}/embed_script.cmake
+  DEPENDS ${PROJECT_SOURCE_DIR}/scripts/import_d3il.py ${CMAKE_CURRENT_SOURCE_DIR}/embed_script.cmake
+  COMMENT "Embedding scripts/import_d3il.py")
+target_sources(dia PRIVATE ${_import_py})

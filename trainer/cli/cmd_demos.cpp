@@ -61,11 +61,12 @@ void run_demos(const DemosArgs& a) {
   if (a.task == "avoid") {
     if (a.variant.empty()) throw std::invalid_argument("--task avoid needs --variant m1|m2|m3");
     const auto v = models::avoid::variant_by_name(a.variant);
-    const int n = a.episodes > 0 ? a.episodes : 100;
+    const int n = a.episodes > 0 ? a.episodes : models::avoid::kDefaultEpisodes;
     demos = models::avoid::make_demos(a.variant, n, a.seed);
     env_args = "{\"env_name\": \"avoid\", \"variant\": \"" + v.name + "\", \"final_modes\": [" +
                std::to_string(v.final_modes[0]) + ", " + std::to_string(v.final_modes[1]) +
                "], \"obs_dim\": 4, \"action_dim\": 2, \"max_episode_steps\": 100, "
+               "\"plant\": \"tracking\", \"timing\": \"d3il\", "
                "\"obs_keys\": [\"state\"], \"seed\": " + std::to_string(a.seed) + "}";
   } else if (a.task == "lift") {
     if (!a.variant.empty()) throw std::invalid_argument("--variant applies to --task avoid only");
@@ -89,7 +90,7 @@ void add_demos_command(CLI::App& app) {
   cmd->add_option("--task", args->task, "avoid or lift")->required();
   cmd->add_option("--variant", args->variant, "Avoid demonstration set: m1, m2 or m3");
   cmd->add_option("--out", args->out, "output .hdf5 file")->required();
-  cmd->add_option("--episodes", args->episodes, "number of demonstrations (avoid 100, lift 300)")
+  cmd->add_option("--episodes", args->episodes, "number of demonstrations (avoid 8, lift 300)")
       ->check(CLI::NonNegativeNumber);
   cmd->add_option("--seed", args->seed, "seed of the demonstrators (default 0)");
   cmd->callback([args] { run_demos(*args); });

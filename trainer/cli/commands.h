@@ -15,5 +15,6 @@ void add_plot_paths_command(CLI::App& app); // cmd_plot_paths.cpp — Avoid path
 void add_finetune_command(CLI::App& app);   // cmd_finetune.cpp  — DPPO / DIA
 void add_eval_command(CLI::App& app);       // cmd_eval.cpp
 void add_probe_command(CLI::App& app);      // cmd_probe.cpp
+void add_import_d3il_command(CLI::App& app); // cmd_import_d3il.cpp — D3IL pickles -> HDF5
 
 }  // namespace dia::cli
