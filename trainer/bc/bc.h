@@ -1,9 +1,10 @@
 // Behaviour-cloning pre-training of the diffusion actor (SPEC 3), as DPPO's
 // agent/pretrain/train_diffusion_agent.py: per epoch, shuffled minibatches of chunks,
 // loss = MSE(net(x_t, t, obs), eps) with t ~ U{0..K-1}, eps ~ N(0, I),
-// x_t = sqrt(abar_t) x0 + sqrt(1 - abar_t) eps; AdamW; after the epoch the LR scheduler
-// steps and, every update_ema_freq epochs, the EMA updates (copying before
-// epoch_start_ema). The result is a PolicyModel whose two actors hold the EMA weights.
+// x_t = sqrt(abar_t) x0 + sqrt(1 - abar_t) eps; AdamW; after every update_ema_freq-th
+// optimiser step the EMA moves (a copy while epoch < epoch_start_ema; ema_step below);
+// after the epoch the LR scheduler steps. The result is a PolicyModel whose two actors hold
+// the EMA weights.
 #pragma once
 
 #include <cstdint>
@@ -62,12 +63,15 @@ struct EpochStats {
   double seconds; // wall time since the start
 };
 
+struct BcState;  // bc_state.h
+
 struct BcOptions {
   bool progress = true;           // progress bar on stderr (plain lines when not a TTY)
   std::string metrics_csv;        // per-epoch metrics; empty = none
   std::string checkpoint_path;    // final .dia; empty = do not write
   std::string config_text;        // stored in the checkpoint metadata
   std::function<void(const EpochStats&)> on_epoch;  // optional observer (tests)
+  const BcState* resume = nullptr;  // continue from this state (bc_state.h); must match cfg
 };
 
 struct BcResult {
@@ -75,14 +79,27 @@ struct BcResult {
   std::vector<EpochStats> epochs;
 };
 
+// DPPO's EMA cadence (agent/pretrain/train_diffusion_agent.py, SPEC 3): after the optimiser
+// step with 0-based global index cnt_batch, the EMA moves when cnt_batch % update_ema_freq
+// == 0 (the first step included), copying while the 1-based epoch < epoch_start_ema.
+enum class EmaStep { kNone, kCopy, kAverage };
+EmaStep ema_step(int64_t cnt_batch, int64_t epoch, const BcConfig& cfg);
+
 // Trains on an already-built dataset (its normalisation goes into the model).
 BcResult train_bc(const BcConfig& cfg, const data::ChunkDataset& dataset, const Normalization& norm,
                   const BcOptions& opt = {});
 
-// Reads cfg.train_dataset_path, builds the dataset, trains, writes logdir/metrics.csv and
-// logdir/checkpoint/final.dia (the path is returned in *checkpoint_path if given).
+// Reads cfg.train_dataset_path, builds the dataset, trains, writes logdir/config.yaml,
+// logdir/metrics.csv and logdir/checkpoint/final.dia (the path is returned in
+// *checkpoint_path if given). With train.save_model_freq > 0, every save_model_freq epochs
+// also checkpoint/state_<epoch>.dia (the EMA policy), checkpoint/bc_state_<epoch>.bin (the
+// trainer state) and checkpoint/latest.
 BcResult run_pretrain(const BcConfig& cfg, const std::string& config_text, std::string* checkpoint_path = nullptr,
-                      bool progress = true);
+                      bool progress = true, const BcState* resume = nullptr);
+
+// `dia pretrain --resume RUN_DIR`: the run's config.yaml and its latest BC state; continues
+// to train.n_epochs and ends as the uninterrupted run would have, bit for bit.
+BcResult resume_pretrain(const std::string& run_dir, std::string* checkpoint_path = nullptr, bool progress = true);
 
 // The SPEC 3 loss on one minibatch: fills x_t, eps, t from rng; returns the loss and, if
 // backward, accumulates dLoss/dparams into the actor. Exposed for tests and the bench.
