@@ -239,6 +239,48 @@ TEST(EnvState, RestoreBeforeResetAndNotStarted) {
   EXPECT_NO_THROW(env->step(a, 2));
 }
 
+TEST(EnvState, AvoidOtherOptionsRoundTrip) {
+  // dia's original Avoid (stiff, post-step timing, substep collisions) and the tracking
+  // plant with substep collisions: the tracking reference, the dead-time set-point and the
+  // last observation are part of the state.
+  EnvOptions legacy;
+  legacy.plant = "stiff";
+  legacy.timing = "post";
+  legacy.collision_check = "substep";
+  round_trip({"avoid", 40, 60, legacy});
+  EnvOptions sub;
+  sub.collision_check = "substep";
+  round_trip({"avoid", 33, 40, sub});
+  legacy.max_episode_steps = 40;
+  restore_at_every_step("avoid", 60, legacy);
+}
+
+TEST(EnvState, AvoidRejectsAnotherConfiguration) {
+  // A buffer saved by an env with another plant, timing, collision check or tracking
+  // parameters is rejected and leaves the env unchanged.
+  AvoidEnv target;
+  target.reset(0);
+  const float a[2] = {0.01f, 0.01f};
+  target.step(a, 2);
+  const auto before = target.save_state();
+  std::vector<EnvOptions> others(3);
+  others[0].plant = "stiff";
+  others[1].timing = "post";
+  others[2].collision_check = "substep";
+  for (const auto& o : others) {
+    AvoidEnv src(o);
+    src.reset(0);
+    EXPECT_THROW(target.restore_state(src.save_state()), std::invalid_argument);
+    EXPECT_EQ(target.save_state(), before);
+  }
+  avoid::TrackingParams p;
+  p.zeta = 0.3;
+  AvoidEnv src(EnvOptions{}, p);
+  src.reset(0);
+  EXPECT_THROW(target.restore_state(src.save_state()), std::invalid_argument);
+  EXPECT_EQ(target.save_state(), before);
+}
+
 TEST(EnvState, AvoidRejectsBadBuffers) { rejects_bad_buffers("avoid", "lift"); }
 TEST(EnvState, LiftRejectsBadBuffers) { rejects_bad_buffers("lift", "avoid"); }
 
