@@ -1,7 +1,8 @@
 // dia_avoid_plant_fit: fits the tracking plant's (omega, zeta, v_max) to D3IL's tracking
 // statistics (TASKS.md) on the scripted demonstrations, by grid search, and prints the
 // statistics of both plants (models/README.md "The tracking plant" records a run).
-// Usage: dia_avoid_plant_fit [episodes per variant, default 8] [seed, default 0] [variants, default m1]
+// Usage: dia_avoid_plant_fit [episodes per variant, default 8] [seed, default 0] [variants, default
+// m1]
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -20,11 +21,14 @@ namespace {
 double loss(const avoid::TrackingStats& s) {
   auto l = [](double v, double target) { return std::fabs(v / target - 1.0); };
   return std::max({l(s.median_error, avoid::kD3ilMedianError), l(s.p95_error, avoid::kD3ilP95Error),
-                   l(s.lag_steps, avoid::kD3ilLagSteps), l(s.max_overshoot, avoid::kD3ilMaxOvershoot)});
+                   l(s.lag_steps, avoid::kD3ilLagSteps),
+                   l(s.max_overshoot, avoid::kD3ilMaxOvershoot)});
 }
 void print(const char* what, const avoid::TrackingStats& s) {
-  std::printf("%-28s median %.4f m, p95 %.4f m, lag %.2f steps, overshoot max %.4f / median %.4f m (%d boundaries)\n",
-              what, s.median_error, s.p95_error, s.lag_steps, s.max_overshoot, s.median_overshoot, s.steps);
+  std::printf(
+      "%-28s median %.4f m, p95 %.4f m, lag %.2f steps, overshoot max %.4f / median %.4f m (%d "
+      "boundaries)\n",
+      what, s.median_error, s.p95_error, s.lag_steps, s.max_overshoot, s.median_overshoot, s.steps);
 }
 }  // namespace
 
@@ -57,8 +61,8 @@ int main(int argc, char** argv) {
       }
     }
   }
-  std::printf("best: omega %.1f, zeta %.2f, v_max %.2f, delay %d substeps (loss %.4f)\n", best.omega, best.zeta,
-              best.v_max, best.delay_substeps, best_loss);
+  std::printf("best: omega %.1f, zeta %.2f, v_max %.2f, delay %d substeps (loss %.4f)\n",
+              best.omega, best.zeta, best.v_max, best.delay_substeps, best_loss);
   print("tracking plant (best):", avoid::tracking_stats(demos, {}, best));
   return 0;
 }

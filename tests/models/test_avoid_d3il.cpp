@@ -36,8 +36,10 @@ TEST(AvoidD3il, DefaultsAreTrackingPlantAndD3ilTiming) {
   bad = {};
   bad.collision_check = "never";
   EXPECT_THROW(AvoidEnv{bad}, std::invalid_argument);
-  EXPECT_THROW(AvoidEnv(EnvOptions{}, avoid::TrackingParams{-1.0, 0.2, 0.0}), std::invalid_argument);
-  EXPECT_THROW(AvoidEnv(EnvOptions{}, avoid::TrackingParams{500.0, 0.2, 0.0}), std::invalid_argument);
+  EXPECT_THROW(AvoidEnv(EnvOptions{}, avoid::TrackingParams{-1.0, 0.2, 0.0}),
+               std::invalid_argument);
+  EXPECT_THROW(AvoidEnv(EnvOptions{}, avoid::TrackingParams{500.0, 0.2, 0.0}),
+               std::invalid_argument);
 }
 
 TEST(AvoidD3il, ObservationAndRewardDescribeThePreStepState) {
@@ -48,8 +50,9 @@ TEST(AvoidD3il, ObservationAndRewardDescribeThePreStepState) {
   StepResult r = env.step(a, 2);
   EXPECT_EQ(r.obs, o0);
   EXPECT_EQ(env.observation(), o0);
-  const std::vector<float> after1 = {static_cast<float>(env.desired_x()), static_cast<float>(env.desired_y()),
-                                     static_cast<float>(env.actual_x()), static_cast<float>(env.actual_y())};
+  const std::vector<float> after1 = {
+      static_cast<float>(env.desired_x()), static_cast<float>(env.desired_y()),
+      static_cast<float>(env.actual_x()), static_cast<float>(env.actual_y())};
   EXPECT_FLOAT_EQ(after1[0], 0.535f);
   EXPECT_GT(after1[3], -0.28f);  // the rod did move during step 1
   // Step 2 returns the state step 1 left (the state its own substeps start from).
@@ -105,7 +108,8 @@ TEST(AvoidD3il, SubstepCheckFindsAtLeastTheBoundaryContacts) {
     a.reset(0);
     b.reset(0);
     for (int t = 0; t < 100; ++t) {
-      const float u[2] = {static_cast<float>(0.08 * next() - 0.04), static_cast<float>(0.08 * next() - 0.025)};
+      const float u[2] = {static_cast<float>(0.08 * next() - 0.04),
+                          static_cast<float>(0.08 * next() - 0.025)};
       const auto ra = a.step(u, 2), rb = b.step(u, 2);
       // Same plant and actions: the same motion, only the check differs.
       ASSERT_EQ(a.actual_x(), b.actual_x());

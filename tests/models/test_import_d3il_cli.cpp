@@ -44,7 +44,8 @@ std::vector<Rec> episode(double x1, double x2, double x3, int extra = 0) {
 void write_txt(const fs::path& dir, const std::string& name, const std::vector<Rec>& e) {
   std::FILE* f = std::fopen((dir / (name + ".txt")).c_str(), "w");
   ASSERT_NE(f, nullptr);
-  for (const Rec& r : e) std::fprintf(f, "%.17g %.17g 0.12 %.17g %.17g 0.12\n", r.dx, r.dy, r.cx, r.cy);
+  for (const Rec& r : e)
+    std::fprintf(f, "%.17g %.17g 0.12 %.17g %.17g 0.12\n", r.dx, r.dy, r.cx, r.cy);
   std::fclose(f);
 }
 
@@ -74,7 +75,8 @@ class ImportD3il : public ::testing::Test {
   void TearDown() override { fs::remove_all(root); }
   void make_pickles(const fs::path& src, const fs::path& dst) {
     const std::string cmd = std::string(DIA_TEST_PYTHON) + " " + DIA_SOURCE_DIR +
-                            "/tests/models/d3il/make_pickles.py " + src.string() + " " + dst.string();
+                            "/tests/models/d3il/make_pickles.py " + src.string() + " " +
+                            dst.string();
     ASSERT_EQ(std::system(cmd.c_str()), 0);
   }
   // DPPO's rule on the records defined here: obs[t] = (des[t], c[t]), action[t] =
@@ -102,7 +104,8 @@ class ImportD3il : public ::testing::Test {
 
 TEST_F(ImportD3il, NoFilterKeepsEveryEpisodeInNameOrder) {
   const fs::path out = root / "all.hdf5";
-  ASSERT_EQ(run("import-d3il " + (root / "pkl").string() + " --out " + out.string(), root / "log"), 0)
+  ASSERT_EQ(run("import-d3il " + (root / "pkl").string() + " --out " + out.string(), root / "log"),
+            0)
       << slurp(root / "log");
   const auto set = data::read_robomimic_hdf5(out.string());
   ASSERT_EQ(set.episodes.size(), 4u);
@@ -116,7 +119,8 @@ TEST_F(ImportD3il, VariantFiltersLikeDppo) {
       {"m1", {"ep_125", "ep_126"}}, {"m2", {"ep_125", "ep_127"}}, {"m3", {"ep_125"}}};
   for (const auto& [variant, names] : kept) {
     const fs::path out = root / (variant + ".hdf5");
-    ASSERT_EQ(run("import-d3il " + (root / "pkl").string() + " --variant " + variant + " --out " + out.string(),
+    ASSERT_EQ(run("import-d3il " + (root / "pkl").string() + " --variant " + variant + " --out " +
+                      out.string(),
                   root / "log"),
               0)
         << slurp(root / "log");
@@ -134,29 +138,40 @@ TEST_F(ImportD3il, BadInputNamesTheFileAndWritesNothing) {
   fs::create_directories(root / "txt_bad");
   write_txt(root / "txt_bad", "bad_missing_c_pos", eps["ep_125"]);
   make_pickles(root / "txt_bad", root / "pkl_bad");
-  EXPECT_NE(run("import-d3il " + (root / "pkl_bad").string() + " --out " + out.string(), root / "log"), 0);
-  EXPECT_NE(slurp(root / "log").find("bad_missing_c_pos.pkl: robot.c_pos missing"), std::string::npos)
+  EXPECT_NE(
+      run("import-d3il " + (root / "pkl_bad").string() + " --out " + out.string(), root / "log"),
+      0);
+  EXPECT_NE(slurp(root / "log").find("bad_missing_c_pos.pkl: robot.c_pos missing"),
+            std::string::npos)
       << slurp(root / "log");
   EXPECT_FALSE(fs::exists(out));
   // Not a pickle at all.
   fs::remove_all(root / "pkl_bad");
   fs::create_directories(root / "pkl_bad");
   std::ofstream(root / "pkl_bad" / "junk.pkl") << "not a pickle";
-  EXPECT_NE(run("import-d3il " + (root / "pkl_bad").string() + " --out " + out.string(), root / "log"), 0);
-  EXPECT_NE(slurp(root / "log").find("junk.pkl: not a readable pickle"), std::string::npos) << slurp(root / "log");
+  EXPECT_NE(
+      run("import-d3il " + (root / "pkl_bad").string() + " --out " + out.string(), root / "log"),
+      0);
+  EXPECT_NE(slurp(root / "log").find("junk.pkl: not a readable pickle"), std::string::npos)
+      << slurp(root / "log");
   EXPECT_FALSE(fs::exists(out));
   // No python to run the reader; a missing directory; an unknown variant.
   EXPECT_NE(run("import-d3il " + (root / "pkl").string() + " --variant m3 --out " + out.string() +
                     " --python /nonexistent/python3",
                 root / "log"),
             0);
-  EXPECT_NE(run("import-d3il " + (root / "nope").string() + " --out " + out.string(), root / "log"), 0);
+  EXPECT_NE(run("import-d3il " + (root / "nope").string() + " --out " + out.string(), root / "log"),
+            0);
   EXPECT_NE(slurp(root / "log").find("not a directory"), std::string::npos);
-  EXPECT_NE(run("import-d3il " + (root / "pkl").string() + " --variant m4 --out " + out.string(), root / "log"), 0);
+  EXPECT_NE(run("import-d3il " + (root / "pkl").string() + " --variant m4 --out " + out.string(),
+                root / "log"),
+            0);
   EXPECT_NE(slurp(root / "log").find("unknown --variant 'm4'"), std::string::npos);
   EXPECT_FALSE(fs::exists(out));
   // An existing output is left intact by a failed import.
   std::ofstream(out) << "keep me";
-  EXPECT_NE(run("import-d3il " + (root / "pkl_bad").string() + " --out " + out.string(), root / "log"), 0);
+  EXPECT_NE(
+      run("import-d3il " + (root / "pkl_bad").string() + " --out " + out.string(), root / "log"),
+      0);
   EXPECT_EQ(slurp(out), "keep me");
 }

@@ -69,7 +69,8 @@ struct TmpDir {
 
 // Parses the tool's text (scripts/import_d3il.py documents it). Every malformed line is an
 // error naming its line number: the HDF5 is written only from a complete, checked file.
-data::DemoSet parse_episodes(const std::string& path, int* files_read, std::vector<std::string>* dropped) {
+data::DemoSet parse_episodes(const std::string& path, int* files_read,
+                             std::vector<std::string>* dropped) {
   std::ifstream f(path);
   if (!f) throw std::runtime_error("import-d3il: the reader wrote no output");
   std::string line;
@@ -84,7 +85,8 @@ data::DemoSet parse_episodes(const std::string& path, int* files_read, std::vect
   };
   if (!next() || line != "dia-d3il 1") fail("expected the header 'dia-d3il 1'");
   int kept = 0;
-  if (!next() || std::sscanf(line.c_str(), "kept %d of %d", &kept, files_read) != 2) fail("expected 'kept K of N'");
+  if (!next() || std::sscanf(line.c_str(), "kept %d of %d", &kept, files_read) != 2)
+    fail("expected 'kept K of N'");
   data::DemoSet set;
   set.env_name = "avoid";
   set.action_dim = 2;
@@ -135,9 +137,11 @@ data::DemoSet parse_episodes(const std::string& path, int* files_read, std::vect
 }
 
 void run_import(const ImportArgs& a) {
-  if (!std::filesystem::is_directory(a.dir)) throw std::invalid_argument("import-d3il: " + a.dir + ": not a directory");
+  if (!std::filesystem::is_directory(a.dir))
+    throw std::invalid_argument("import-d3il: " + a.dir + ": not a directory");
   if (!a.variant.empty() && a.variant != "m1" && a.variant != "m2" && a.variant != "m3")
-    throw std::invalid_argument("import-d3il: unknown --variant '" + a.variant + "' (m1, m2 or m3)");
+    throw std::invalid_argument("import-d3il: unknown --variant '" + a.variant +
+                                "' (m1, m2 or m3)");
   TmpDir tmp;
   const std::string script = (tmp.path / "import_d3il.py").string();
   const std::string text = (tmp.path / "episodes.txt").string();
@@ -152,7 +156,9 @@ void run_import(const ImportArgs& a) {
     argv.push_back(a.variant);
   }
   const int rc = run_process(argv);
-  if (rc != 0) throw std::runtime_error("import-d3il: the reader failed (exit " + std::to_string(rc) + "); nothing written");
+  if (rc != 0)
+    throw std::runtime_error("import-d3il: the reader failed (exit " + std::to_string(rc) +
+                             "); nothing written");
   int files = 0;
   std::vector<std::string> dropped;
   data::DemoSet set = parse_episodes(text, &files, &dropped);
@@ -164,14 +170,16 @@ void run_import(const ImportArgs& a) {
   }
   std::sort(lengths.begin(), lengths.end());
   set.env_args = "{\"env_name\": \"avoid\", \"source\": \"d3il\", \"variant\": \"" +
-                 (a.variant.empty() ? std::string("all") : a.variant) + "\", \"files_read\": " +
-                 std::to_string(files) + ", \"obs_dim\": 4, \"action_dim\": 2, \"max_episode_steps\": 100, "
+                 (a.variant.empty() ? std::string("all") : a.variant) +
+                 "\", \"files_read\": " + std::to_string(files) +
+                 ", \"obs_dim\": 4, \"action_dim\": 2, \"max_episode_steps\": 100, "
                  "\"obs_keys\": [\"state\"]}";
   data::write_robomimic_hdf5(a.out, set);
   std::printf("dia import-d3il: %s -> %s (%s)\n", a.dir.c_str(), a.out.c_str(),
               a.variant.empty() ? "no filter" : ("DPPO's " + a.variant + " filter").c_str());
-  std::printf("  kept %zu of %d files, steps %lld, length min %d / median %d / max %d\n", set.episodes.size(),
-              files, steps, lengths.front(), lengths[lengths.size() / 2], lengths.back());
+  std::printf("  kept %zu of %d files, steps %lld, length min %d / median %d / max %d\n",
+              set.episodes.size(), files, steps, lengths.front(), lengths[lengths.size() / 2],
+              lengths.back());
   for (const auto& d : dropped) std::printf("  dropped %s\n", d.c_str());
 }
 
@@ -181,11 +189,14 @@ void add_import_d3il_command(CLI::App& app) {
   auto args = std::make_shared<ImportArgs>();
   const char* env_python = std::getenv("DIA_PYTHON");
   args->python = env_python && *env_python ? env_python : DIA_PYTHON;
-  auto* cmd = app.add_subcommand("import-d3il", "Convert D3IL avoiding demonstrations (pickles) to robomimic HDF5");
+  auto* cmd = app.add_subcommand(
+      "import-d3il", "Convert D3IL avoiding demonstrations (pickles) to robomimic HDF5");
   cmd->add_option("dir", args->dir, "directory of D3IL per-episode pickle files")->required();
   cmd->add_option("--out", args->out, "output .hdf5 file")->required();
-  cmd->add_option("--variant", args->variant, "apply DPPO's mode filter: m1, m2 or m3 (default: keep all)");
-  cmd->add_option("--python", args->python, "Python 3 with numpy (default $DIA_PYTHON or " DIA_PYTHON ")");
+  cmd->add_option("--variant", args->variant,
+                  "apply DPPO's mode filter: m1, m2 or m3 (default: keep all)");
+  cmd->add_option("--python", args->python,
+                  "Python 3 with numpy (default $DIA_PYTHON or " DIA_PYTHON ")");
   cmd->callback([args] { run_import(*args); });
 }
 
