@@ -31,7 +31,9 @@ namespace {
 
 using namespace dia;
 using Clock = std::chrono::steady_clock;
-double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+double since(Clock::time_point t0) {
+  return std::chrono::duration<double>(Clock::now() - t0).count();
+}
 
 double load1() {
   double l[3] = {0, 0, 0};
@@ -45,7 +47,8 @@ double weights(nn::Mlp<float>& m) {
   return w;
 }
 double weights(nn::DiffusionMlp<float>& n) {
-  return weights(n.mlp()) + static_cast<double>(n.time_mlp().fc1.W.size() + n.time_mlp().fc2.W.size());
+  return weights(n.mlp()) +
+         static_cast<double>(n.time_mlp().fc1.W.size() + n.time_mlp().fc2.W.size());
 }
 
 // SGEMM rate (FLOP/s) of Y = W X with W 512x512 and X 512 x cols, on `threads` threads at
@@ -65,7 +68,9 @@ double sgemm_rate(int threads, int cols) {
   for (int round = 0; round < 5; ++round) {
     const auto t0 = Clock::now();
     auto task = [&](int i) {
-      for (int r = 0; r < 10; ++r) m[static_cast<size_t>(i)].Y.noalias() = m[static_cast<size_t>(i)].W * m[static_cast<size_t>(i)].X;
+      for (int r = 0; r < 10; ++r)
+        m[static_cast<size_t>(i)].Y.noalias() =
+            m[static_cast<size_t>(i)].W * m[static_cast<size_t>(i)].X;
     };
     pool.run(threads, task);
     best = std::min(best, since(t0));
@@ -96,9 +101,10 @@ struct Run {
   double bound[4] = {0, 0, 0, 0};  // rollout, advantages, update, critics (s)
 };
 
-Run run_one(const std::string& task, const std::string& config, const std::vector<std::string>& extra, int itrs,
-            double rate2, double env1) {
-  const std::string dir = (std::filesystem::temp_directory_path() / ("dia_bench_ft_" + task)).string();
+Run run_one(const std::string& task, const std::string& config,
+            const std::vector<std::string>& extra, int itrs, double rate2, double env1) {
+  const std::string dir =
+      (std::filesystem::temp_directory_path() / ("dia_bench_ft_" + task)).string();
   std::filesystem::remove_all(dir);
   std::vector<std::string> ov = {"train.n_train_itr=" + std::to_string(itrs), "train.val_freq=0",
                                  "train.save_model_freq=100000", "logdir=" + dir};
@@ -120,8 +126,11 @@ Run run_one(const std::string& task, const std::string& config, const std::vecto
 
   // FLOPs from the shapes.
   const Dimensions& d = base.dims;
-  auto actor = nn::make_actor<float>(d, nn::NetworkConfig{{spec.mlp_dims.begin(), spec.mlp_dims.end()}, spec.time_dim,
-                                                          spec.activation, spec.residual_style});
+  auto actor =
+      nn::make_actor<float>(d, nn::NetworkConfig{{spec.mlp_dims.begin(), spec.mlp_dims.end()},
+                                                 spec.time_dim,
+                                                 spec.activation,
+                                                 spec.residual_style});
   auto value = nn::make_value<float>(d, cfg.critic);
   auto qh = nn::make_q_head<float>(d, cfg.q_network);
   auto vk = nn::make_inner_value<float>(d, cfg.vk_network);
@@ -130,7 +139,8 @@ Run run_one(const std::string& task, const std::string& config, const std::vecto
   const double K = cfg.denoising_steps;
   const double M = std::min<double>(cfg.decisions_per_minibatch(), B);
   const bool dia = cfg.uses_dia_critics();
-  const double P = (cfg.inner_target == finetune::InnerTarget::kGaeReturn && !cfg.flat_gae) ? Kf + 1 : Kf;
+  const double P =
+      (cfg.inner_target == finetune::InnerTarget::kGaeReturn && !cfg.flat_gae) ? Kf + 1 : Kf;
   const double H = cfg.q_heads;
   const bool actor_on = r.m.itr >= cfg.n_critic_warmup_itr;
   const double env_steps = B * cfg.act_steps;
@@ -140,9 +150,12 @@ Run run_one(const std::string& task, const std::string& config, const std::vecto
   if (dia) {
     const double qb = std::min<double>(cfg.q_batch_size, B);
     const double q_steps = cfg.q_update_epochs * std::max(1.0, std::floor(B / qb));
-    const bool per_step = cfg.q_target_update == finetune::QTargetUpdate::kStep && cfg.q_target == finetune::QTarget::kTd0;
-    const double q_flops = q_steps * H * qb * 6 * Wq + (per_step ? q_steps * H * qb * 2 * Wq : H * B * 2 * Wq);
-    const double vk_flops = cfg.vk_update_epochs * std::max(1.0, std::floor(B / M)) * M * P * 6 * Wk;
+    const bool per_step = cfg.q_target_update == finetune::QTargetUpdate::kStep &&
+                          cfg.q_target == finetune::QTarget::kTd0;
+    const double q_flops =
+        q_steps * H * qb * 6 * Wq + (per_step ? q_steps * H * qb * 2 * Wq : H * B * 2 * Wq);
+    const double vk_flops =
+        cfg.vk_update_epochs * std::max(1.0, std::floor(B / M)) * M * P * 6 * Wk;
     r.bound[3] = (q_flops + vk_flops) / rate2;
   }
   return r;
@@ -156,11 +169,13 @@ void print(const char* name, const Run& r) {
   double tb = 0, tm = 0;
   for (int i = 0; i < 4; ++i) {
     if (t[i] < 1e-6 && r.bound[i] == 0) continue;
-    std::printf("  %-11s %10.3f %10.3f %8.2f\n", names[i], t[i], r.bound[i], r.bound[i] > 0 ? t[i] / r.bound[i] : 0.0);
+    std::printf("  %-11s %10.3f %10.3f %8.2f\n", names[i], t[i], r.bound[i],
+                r.bound[i] > 0 ? t[i] / r.bound[i] : 0.0);
     tb += r.bound[i];
     tm += t[i];
   }
-  std::printf("  %-11s %10.3f %10.3f %8.2f   (t_total %.3f s)\n", "sum", tm, tb, tm / tb, r.m.t_total);
+  std::printf("  %-11s %10.3f %10.3f %8.2f   (t_total %.3f s)\n", "sum", tm, tb, tm / tb,
+              r.m.t_total);
 }
 
 }  // namespace
@@ -182,9 +197,10 @@ int main(int argc, char** argv) {
   std::printf("dia_bench_finetune: load %.2f at start, train.n_threads %d\n", load1(), threads);
   const int cols = 1563;  // the Avoid update's chunk width: 625 decisions x K_ft 10 / 4 chunks
   const double r1 = sgemm_rate(1, cols), r2 = sgemm_rate(2, cols);
-  std::printf("SGEMM 512x512x%d: %.1f GFLOP/s on 1 thread, %.1f GFLOP/s on 2 (x%.2f)\n", cols, r1 / 1e9, r2 / 1e9,
-              r2 / r1);
-  const std::vector<std::string> tasks = lift ? std::vector<std::string>{"avoid", "lift"} : std::vector<std::string>{"avoid"};
+  std::printf("SGEMM 512x512x%d: %.1f GFLOP/s on 1 thread, %.1f GFLOP/s on 2 (x%.2f)\n", cols,
+              r1 / 1e9, r2 / 1e9, r2 / r1);
+  const std::vector<std::string> tasks =
+      lift ? std::vector<std::string>{"avoid", "lift"} : std::vector<std::string>{"avoid"};
   for (const auto& task : tasks) {
     const double e1 = env_rate(task, task == "lift" ? 5000 : 50000);
     std::printf("%s env: %.0f steps/s on 1 thread\n", task.c_str(), e1);

@@ -30,7 +30,8 @@ std::string yaml(const std::string& method, const std::string& logdir) {
          "  batch_size: 125\n  update_epochs: 3\n  target_kl: 1\n  max_grad_norm: 1.0\n"
          "model:\n  critic: {mlp_dims: [32, 32, 32], activation_type: Mish, residual_style: true}\n"
          "dia:\n  alpha: 0.5\n  q_heads: 2\n  q_update_epochs: 3\n  vk_update_epochs: 3\n"
-         "  q_network: {mlp_dims: [32, 32, 32]}\n  vk_network: {mlp_dims: [32, 32, 32], time_dim: 32}\n";
+         "  q_network: {mlp_dims: [32, 32, 32]}\n  vk_network: {mlp_dims: [32, 32, 32], time_dim: "
+         "32}\n";
 }
 
 constexpr int kStages = 5;
@@ -38,7 +39,8 @@ using Counts = std::array<long, kStages>;
 
 // Allocations per stage for every iteration of a 3-iteration run.
 std::vector<Counts> stage_allocations(const std::string& method) {
-  const std::string dir = (std::filesystem::temp_directory_path() / ("dia_ft_alloc_" + method)).string();
+  const std::string dir =
+      (std::filesystem::temp_directory_path() / ("dia_ft_alloc_" + method)).string();
   std::filesystem::remove_all(dir);
   const std::string text = yaml(method, dir);
   auto c = config::Config::from_string(text, {});
@@ -79,9 +81,12 @@ void expect_no_allocation_after_first(const std::string& method) {
   // in use and this test could not fail).
   EXPECT_GT(counts[0][static_cast<int>(Stage::kUpdate)], 0);
   for (size_t i = 1; i < counts.size(); ++i) {
-    EXPECT_EQ(counts[i][static_cast<int>(Stage::kUpdate)], 0) << method << " itr " << i << ": PPO update";
-    EXPECT_EQ(counts[i][static_cast<int>(Stage::kAdvantages)], 0) << method << " itr " << i << ": advantages";
-    EXPECT_EQ(counts[i][static_cast<int>(Stage::kCritics)], 0) << method << " itr " << i << ": DIA critics";
+    EXPECT_EQ(counts[i][static_cast<int>(Stage::kUpdate)], 0)
+        << method << " itr " << i << ": PPO update";
+    EXPECT_EQ(counts[i][static_cast<int>(Stage::kAdvantages)], 0)
+        << method << " itr " << i << ": advantages";
+    EXPECT_EQ(counts[i][static_cast<int>(Stage::kCritics)], 0)
+        << method << " itr " << i << ": DIA critics";
   }
 }
 
@@ -96,5 +101,9 @@ TEST(FinetuneAlloc, HooksSeeAllocations) {
   EXPECT_GE(alloc_hooks::g_allocs.load(), 2);
 }
 
-TEST(FinetuneAlloc, DppoStagesAllocateNothingAfterFirstIteration) { expect_no_allocation_after_first("dppo"); }
-TEST(FinetuneAlloc, DiaStagesAllocateNothingAfterFirstIteration) { expect_no_allocation_after_first("dia"); }
+TEST(FinetuneAlloc, DppoStagesAllocateNothingAfterFirstIteration) {
+  expect_no_allocation_after_first("dppo");
+}
+TEST(FinetuneAlloc, DiaStagesAllocateNothingAfterFirstIteration) {
+  expect_no_allocation_after_first("dia");
+}

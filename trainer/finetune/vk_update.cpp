@@ -10,12 +10,14 @@
 
 namespace dia::finetune {
 
-double update_inner_value(Critics& critics, const VkData& d, int epochs, int minibatch, std::vector<int>& inds,
-                          PhiloxStream& rng, int64_t itr, VkUpdateWorkspace& ws) {
+double update_inner_value(Critics& critics, const VkData& d, int epochs, int minibatch,
+                          std::vector<int>& inds, PhiloxStream& rng, int64_t itr,
+                          VkUpdateWorkspace& ws) {
   const int B = d.n_decisions, P = d.positions;
   const int M = std::min(minibatch, B);
   if (M < 1 || static_cast<int>(inds.size()) != B)
-    throw std::invalid_argument("update_inner_value: minibatch must be >= 1 and inds must hold every decision");
+    throw std::invalid_argument(
+        "update_inner_value: minibatch must be >= 1 and inds must hold every decision");
   const int num_batch = std::max(1, B / M);
   auto& reps = critics.vk_replicas();
   const int C = reps.size();
@@ -50,7 +52,8 @@ double update_inner_value(Critics& critics, const VkData& d, int epochs, int min
         for (int i = 0; i < r.size; ++i)
           for (int k = 0; k < P; ++k) {
             const int j = i * P + k;
-            const double diff = v(0, j) - (*d.targets)[static_cast<size_t>(idx[r.begin + i]) * P + k];
+            const double diff =
+                v(0, j) - (*d.targets)[static_cast<size_t>(idx[r.begin + i]) * P + k];
             ws.diff[static_cast<size_t>(r.begin) * P + j] = diff;
             ch.dvk(0, j) = static_cast<float>(2.0 * diff / M);
           }
@@ -64,7 +67,8 @@ double update_inner_value(Critics& critics, const VkData& d, int epochs, int min
       double l = 0;  // summed in (i, k) order whatever ran where
       for (const double diff : ws.diff) l += diff * diff;
       l /= M;
-      if (!std::isfinite(l)) throw NonFiniteError("non-finite V_k loss at iteration " + std::to_string(itr));
+      if (!std::isfinite(l))
+        throw NonFiniteError("non-finite V_k loss at iteration " + std::to_string(itr));
       reps.reduce_grads();
       critics.vk_opt.step();
       vkl += l;

@@ -16,8 +16,8 @@ namespace dia::finetune {
 // Columns b * positions + k (decision b, position k) of the iteration's V_k inputs.
 struct VkData {
   int n_decisions = 0, positions = 0;
-  const MatF* obs = nullptr;                  // [O x B*P]
-  const MatF* x = nullptr;                    // [A x B*P] x_{t,k}
+  const MatF* obs = nullptr;                    // [O x B*P]
+  const MatF* x = nullptr;                      // [A x B*P] x_{t,k}
   const std::vector<float>* targets = nullptr;  // [B*P]
 };
 
@@ -34,7 +34,8 @@ struct VkUpdateWorkspace {
 // epochs over minibatches of `minibatch` decisions (the last partial one skipped, as the PPO
 // update), `inds` (every decision) shuffled in place with rng once per epoch. Returns the
 // mean loss over minibatches; throws NonFiniteError (finetune.h) naming itr.
-double update_inner_value(Critics& critics, const VkData& data, int epochs, int minibatch, std::vector<int>& inds,
-                          PhiloxStream& rng, int64_t itr, VkUpdateWorkspace& ws);
+double update_inner_value(Critics& critics, const VkData& data, int epochs, int minibatch,
+                          std::vector<int>& inds, PhiloxStream& rng, int64_t itr,
+                          VkUpdateWorkspace& ws);
 
 }  // namespace dia::finetune

@@ -27,9 +27,10 @@ inline Range chunk_range(int n, int c, int n_chunks = kChunks) {
   return {static_cast<int>(b), static_cast<int>(e - b)};
 }
 
-// Float networks only (the trainer's). The master network (chunk 0, the one the optimiser steps) and n - 1 copies with their own
-// workspaces and gradient buffers. Not copyable or movable: it holds pointers into the
-// copies' storage and into the master's (which must not move either, as for AdamW).
+// Float networks only (the trainer's). The master network (chunk 0, the one the optimiser steps)
+// and n - 1 copies with their own workspaces and gradient buffers. Not copyable or movable: it
+// holds pointers into the copies' storage and into the master's (which must not move either, as for
+// AdamW).
 template <class Net>
 class Replicas {
  public:
