@@ -25,9 +25,11 @@
 namespace alloc_hooks {
 std::atomic<bool> g_counting{false};
 std::atomic<long> g_allocs{0};
+// -DDIA_ALLOC_TRACE: also print a backtrace of every counted allocation (to find one).
 #ifdef DIA_ALLOC_TRACE
 }
 #include <execinfo.h>
+#include <unistd.h>
 namespace alloc_hooks {
 inline void count() {
   if (g_counting.load(std::memory_order_relaxed)) {

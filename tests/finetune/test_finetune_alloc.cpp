@@ -10,6 +10,7 @@
 
 #include "ft_test_util.h"
 #include "trainer/finetune/finetune.h"
+#include "trainer/nn/networks.h"
 // Last: the replacement malloc family must follow the system headers' declarations.
 #include "alloc_hooks.h"
 
@@ -106,4 +107,40 @@ TEST(FinetuneAlloc, DppoStagesAllocateNothingAfterFirstIteration) {
 }
 TEST(FinetuneAlloc, DiaStagesAllocateNothingAfterFirstIteration) {
   expect_no_allocation_after_first("dia");
+}
+
+// The loop tests' networks are narrow, so their GEMMs pack into blocks below Eigen's
+// default stack limit anyway. The paper's actor ([512]^3, 1563 columns: one update chunk of
+// Avoid) has blocks of ~0.5-0.9 MB, which Eigen heap-allocates on every product unless
+// EIGEN_STACK_ALLOCATION_LIMIT is raised (trainer/CMakeLists.txt): forward + backward of the
+// second pass must allocate nothing.
+TEST(FinetuneAlloc, PaperSizeActorPassAllocatesNothingAfterTheFirst) {
+#if defined(DIA_TEST_ASAN)
+  GTEST_SKIP() << "ASan owns malloc; the count would be partial";
+#endif
+  Dimensions d;
+  d.obs_dim = 4;
+  d.action_dim = 2;
+  d.horizon_steps = 4;
+  d.act_steps = 4;
+  d.cond_steps = 1;
+  auto actor = nn::make_actor<float>(d, nn::NetworkConfig{{512, 512, 512}, 16, Activation::kReLU, true});
+  PhiloxStream rng(1, 0);
+  actor.init_pytorch(rng);
+  const int cols = 1563;
+  const nn::Mat<float> x = nn::Mat<float>::Random(8, cols), obs = nn::Mat<float>::Random(4, cols);
+  const nn::Mat<float> dy = nn::Mat<float>::Random(8, cols);
+  std::vector<int> t(cols);
+  for (int i = 0; i < cols; ++i) t[i] = i % 10;
+  auto pass = [&] {
+    actor.forward(x, t, obs);
+    actor.zero_grad();
+    actor.backward(dy);
+  };
+  pass();
+  alloc_hooks::g_allocs = 0;
+  alloc_hooks::g_counting = true;
+  pass();
+  alloc_hooks::g_counting = false;
+  EXPECT_EQ(alloc_hooks::g_allocs.load(), 0);
 }
