@@ -10,6 +10,7 @@
 
 #include "ft_test_util.h"
 #include "trainer/finetune/finetune.h"
+#include "trainer/nn/networks.h"
 // Last: the replacement malloc family must follow the system headers' declarations.
 #include "alloc_hooks.h"
 
@@ -30,7 +31,8 @@ std::string yaml(const std::string& method, const std::string& logdir) {
          "  batch_size: 125\n  update_epochs: 3\n  target_kl: 1\n  max_grad_norm: 1.0\n"
          "model:\n  critic: {mlp_dims: [32, 32, 32], activation_type: Mish, residual_style: true}\n"
          "dia:\n  alpha: 0.5\n  q_heads: 2\n  q_update_epochs: 3\n  vk_update_epochs: 3\n"
-         "  q_network: {mlp_dims: [32, 32, 32]}\n  vk_network: {mlp_dims: [32, 32, 32], time_dim: 32}\n";
+         "  q_network: {mlp_dims: [32, 32, 32]}\n  vk_network: {mlp_dims: [32, 32, 32], time_dim: "
+         "32}\n";
 }
 
 constexpr int kStages = 5;
@@ -38,7 +40,8 @@ using Counts = std::array<long, kStages>;
 
 // Allocations per stage for every iteration of a 3-iteration run.
 std::vector<Counts> stage_allocations(const std::string& method) {
-  const std::string dir = (std::filesystem::temp_directory_path() / ("dia_ft_alloc_" + method)).string();
+  const std::string dir =
+      (std::filesystem::temp_directory_path() / ("dia_ft_alloc_" + method)).string();
   std::filesystem::remove_all(dir);
   const std::string text = yaml(method, dir);
   auto c = config::Config::from_string(text, {});
@@ -79,9 +82,12 @@ void expect_no_allocation_after_first(const std::string& method) {
   // in use and this test could not fail).
   EXPECT_GT(counts[0][static_cast<int>(Stage::kUpdate)], 0);
   for (size_t i = 1; i < counts.size(); ++i) {
-    EXPECT_EQ(counts[i][static_cast<int>(Stage::kUpdate)], 0) << method << " itr " << i << ": PPO update";
-    EXPECT_EQ(counts[i][static_cast<int>(Stage::kAdvantages)], 0) << method << " itr " << i << ": advantages";
-    EXPECT_EQ(counts[i][static_cast<int>(Stage::kCritics)], 0) << method << " itr " << i << ": DIA critics";
+    EXPECT_EQ(counts[i][static_cast<int>(Stage::kUpdate)], 0)
+        << method << " itr " << i << ": PPO update";
+    EXPECT_EQ(counts[i][static_cast<int>(Stage::kAdvantages)], 0)
+        << method << " itr " << i << ": advantages";
+    EXPECT_EQ(counts[i][static_cast<int>(Stage::kCritics)], 0)
+        << method << " itr " << i << ": DIA critics";
   }
 }
 
@@ -96,5 +102,45 @@ TEST(FinetuneAlloc, HooksSeeAllocations) {
   EXPECT_GE(alloc_hooks::g_allocs.load(), 2);
 }
 
-TEST(FinetuneAlloc, DppoStagesAllocateNothingAfterFirstIteration) { expect_no_allocation_after_first("dppo"); }
-TEST(FinetuneAlloc, DiaStagesAllocateNothingAfterFirstIteration) { expect_no_allocation_after_first("dia"); }
+TEST(FinetuneAlloc, DppoStagesAllocateNothingAfterFirstIteration) {
+  expect_no_allocation_after_first("dppo");
+}
+TEST(FinetuneAlloc, DiaStagesAllocateNothingAfterFirstIteration) {
+  expect_no_allocation_after_first("dia");
+}
+
+// The loop tests' networks are narrow, so their GEMMs pack into blocks below Eigen's
+// default stack limit anyway. The paper's actor ([512]^3, 1563 columns: one update chunk of
+// Avoid) has blocks of ~0.5-0.9 MB, which Eigen heap-allocates on every product unless
+// EIGEN_STACK_ALLOCATION_LIMIT is raised (trainer/CMakeLists.txt): forward + backward of the
+// second pass must allocate nothing.
+TEST(FinetuneAlloc, PaperSizeActorPassAllocatesNothingAfterTheFirst) {
+#if defined(DIA_TEST_ASAN)
+  GTEST_SKIP() << "ASan owns malloc; the count would be partial";
+#endif
+  Dimensions d;
+  d.obs_dim = 4;
+  d.action_dim = 2;
+  d.horizon_steps = 4;
+  d.act_steps = 4;
+  d.cond_steps = 1;
+  auto actor = nn::make_actor<float>(d, nn::NetworkConfig{{512, 512, 512}, 16, Activation::kReLU, true});
+  PhiloxStream rng(1, 0);
+  actor.init_pytorch(rng);
+  const int cols = 1563;
+  const nn::Mat<float> x = nn::Mat<float>::Random(8, cols), obs = nn::Mat<float>::Random(4, cols);
+  const nn::Mat<float> dy = nn::Mat<float>::Random(8, cols);
+  std::vector<int> t(cols);
+  for (int i = 0; i < cols; ++i) t[i] = i % 10;
+  auto pass = [&] {
+    actor.forward(x, t, obs);
+    actor.zero_grad();
+    actor.backward(dy);
+  };
+  pass();
+  alloc_hooks::g_allocs = 0;
+  alloc_hooks::g_counting = true;
+  pass();
+  alloc_hooks::g_counting = false;
+  EXPECT_EQ(alloc_hooks::g_allocs.load(), 0);
+}
