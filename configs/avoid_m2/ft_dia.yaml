@@ -26,6 +26,9 @@ env:
   n_threads: 2
   max_episode_steps: 100
   reset_at_iteration: true
+  plant: tracking             # ours: D3IL's lagging tracking plant (models/README.md); stiff = session-1 servo
+  timing: d3il                # ours: obs and reward of the pre-step state, as D3IL's wrapper; post = after
+  collision_check: step       # ours: at step boundaries, as D3IL; substep = every 1 ms substep
   best_reward_threshold_for_success: 2
 
 train:

@@ -217,7 +217,8 @@ TEST(FinetuneLoop, AblationSwitchesRunAndDiffer) {
   const std::vector<std::vector<std::string>> switches = {
       {"dia.flat_gae=true"}, {"dia.inner_target=gae_return"}, {"dia.inner_deltas=gaussian"},
       {"dia.scale_match=false"}, {"dia.q_target=td0"}, {"dia.q_target=td0", "dia.q_target_update=iteration"},
-      {"dia.q_replay_iterations=2"}, {"dia.q_batch_size=32"}};
+      {"dia.q_replay_iterations=2"}, {"dia.q_batch_size=32"}, {"env.plant=stiff"}, {"env.timing=post"},
+      {"env.collision_check=substep"}};
   const auto td0 = run_rows(small_yaml("dia", "ft_run_abl_td0"), {"train.n_train_itr=2", "dia.q_target=td0"});
   for (const auto& sw : switches) {
     std::string tag;
@@ -237,6 +238,8 @@ TEST(FinetuneLoop, UnknownKeyIsAnError) {
   EXPECT_THROW(load(small_yaml("dia", "x"), {"train.n_train_itrs=3"}), config::ConfigError);
   EXPECT_THROW(load(small_yaml("dia", "x"), {"dia.inner_target=foo"}), config::ConfigError);
   EXPECT_THROW(load(small_yaml("dia", "x"), {"dia.q_target_update=epoch"}), config::ConfigError);
+  EXPECT_THROW(load(small_yaml("dia", "x"), {"env.plant=soft"}), config::ConfigError);
+  EXPECT_THROW(load(small_yaml("dia", "x"), {"dia.q_target=td1"}), config::ConfigError);
 }
 
 // End to end: the demo config (configs/demo/ft_dia.yaml, the lead's `dia demo`) generates

@@ -18,6 +18,7 @@ namespace dia::cli {
 void add_eval_command(CLI::App& app) {
   struct Args {
     std::string checkpoint, task = "avoid", paths_png, json;
+    std::string plant = "tracking", timing = "d3il", collision_check = "step";
     int episodes = 50, threads = 2;
     unsigned long long seed = 0;
     bool deterministic = false;
@@ -32,6 +33,12 @@ void add_eval_command(CLI::App& app) {
   cmd->add_flag("--deterministic", a->deterministic, "deterministic sampling (SPEC 3), else exploring");
   cmd->add_option("--paths-png", a->paths_png, "Avoid: draw the end-effector paths to this PNG");
   cmd->add_option("--json", a->json, "also write the summary as JSON to this file");
+  cmd->add_option("--plant", a->plant, "Avoid: tracking (D3IL's lag, default) or stiff")
+      ->check(CLI::IsMember({"tracking", "stiff"}));
+  cmd->add_option("--timing", a->timing, "Avoid: d3il (pre-step obs and reward, default) or post")
+      ->check(CLI::IsMember({"d3il", "post"}));
+  cmd->add_option("--collision-check", a->collision_check, "Avoid: step (default) or substep")
+      ->check(CLI::IsMember({"step", "substep"}));
   cmd->callback([a] {
     PolicyModel m;
     std::string err;
@@ -44,6 +51,9 @@ void add_eval_command(CLI::App& app) {
     o.seed = a->seed;
     o.deterministic = a->deterministic;
     o.record_paths = !a->paths_png.empty();
+    o.plant = a->plant;
+    o.timing = a->timing;
+    o.collision_check = a->collision_check;
     const auto r = finetune::evaluate_policy(m, o);
     std::printf("episodes %d | return %.3f +- %.3f | success rate %.3f | time to first success %s\n", r.episodes,
                 r.mean_return, r.sd_return, r.success_rate,

@@ -24,6 +24,9 @@ EvalResult evaluate_policy(const PolicyModel& model, const EvalOptions& opt) {
   const int n_envs = std::max(1, std::min(opt.n_envs, opt.episodes));
   models::EnvOptions eo;
   eo.max_episode_steps = opt.max_episode_steps;
+  eo.plant = opt.plant;
+  eo.timing = opt.timing;
+  eo.collision_check = opt.collision_check;
   models::VecEnv venv(opt.task, n_envs, std::min(opt.n_threads, n_envs), eo);
   if (venv.obs_dim() != policy->obs_dim() || venv.action_dim() != policy->action_dim())
     throw std::runtime_error("evaluate: the checkpoint's obs/action sizes do not match task " + opt.task);

@@ -20,6 +20,7 @@ struct EvalOptions {
   int n_envs = 50;            // parallel envs per round (<= episodes)
   int n_threads = 2;
   int max_episode_steps = 0;  // 0 = the task's own
+  std::string plant = "tracking", timing = "d3il", collision_check = "step";  // Avoid (models/env.h)
   double success_threshold = -1;  // < 0: the task's best_reward_threshold_for_success
   bool record_paths = false;  // keep every episode's end-effector path
 };

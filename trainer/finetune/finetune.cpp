@@ -301,6 +301,9 @@ void Finetuner::Impl::init(FinetuneConfig c, PolicyModel base, std::string text,
   clip_coef = clip_coefficients(K, cfg.clip_ploss_coef_base, cfg.clip_ploss_coef, cfg.clip_ploss_coef_rate);
   models::EnvOptions eo;
   eo.max_episode_steps = cfg.max_episode_steps;
+  eo.plant = cfg.plant;
+  eo.timing = cfg.timing;
+  eo.collision_check = cfg.collision_check;
   venv = std::make_unique<models::VecEnv>(cfg.env_name, cfg.n_envs, std::min(cfg.n_threads, cfg.n_envs), eo);
   if (venv->obs_dim() != d.obs_dim || venv->action_dim() != d.action_dim)
     throw std::runtime_error("task " + cfg.env_name + " has obs/action sizes " +
@@ -317,6 +320,9 @@ EvalResult Finetuner::Impl::evaluate_now() const {
   eo.deterministic = true;
   eo.seed = eval_seed(cfg.seed);  // the same start states and noise at every evaluation
   eo.max_episode_steps = cfg.max_episode_steps;
+  eo.plant = cfg.plant;
+  eo.timing = cfg.timing;
+  eo.collision_check = cfg.collision_check;
   if (cfg.best_reward_threshold_for_success) eo.success_threshold = *cfg.best_reward_threshold_for_success;
   return evaluate_policy(snapshot(), eo);
 }

@@ -72,6 +72,9 @@ FinetuneConfig load_finetune_config(config::Config& c) {
   f.n_threads = static_cast<int>(c.get_int("env.n_threads", 2, Range::at_least(1)));
   f.train_n_threads = static_cast<int>(c.get_int("train.n_threads", 2, Range::at_least(1)));
   f.max_episode_steps = static_cast<int>(c.get_int("env.max_episode_steps", 0, Range::at_least(0)));
+  f.plant = c.get_string("env.plant", f.plant, {"tracking", "stiff"});
+  f.timing = c.get_string("env.timing", f.timing, {"d3il", "post"});
+  f.collision_check = c.get_string("env.collision_check", f.collision_check, {"step", "substep"});
   f.reset_at_iteration = c.get_bool("env.reset_at_iteration", true);
   f.best_reward_threshold_for_success = c.get_optional_double("env.best_reward_threshold_for_success");
 

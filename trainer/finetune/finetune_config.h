@@ -48,6 +48,10 @@ struct FinetuneConfig {
   int n_threads = 2;           // env.n_threads (ours): VecEnv worker threads
   int train_n_threads = 2;     // train.n_threads (ours): the trainer's threads (update, advantages, critics)
   int max_episode_steps = 0;   // 0 = the task's own
+  // env.plant / env.timing / env.collision_check (ours; Avoid only, models/env.h EnvOptions):
+  // D3IL's tracking plant and step timing by default, the session-1 Avoid with
+  // stiff / post / substep.
+  std::string plant = "tracking", timing = "d3il", collision_check = "step";
   bool reset_at_iteration = true;
   std::optional<double> best_reward_threshold_for_success;  // default: the task's
 
