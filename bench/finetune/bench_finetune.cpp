@@ -193,6 +193,7 @@ int main(int argc, char** argv) {
       return 2;
     }
   }
+  std::setvbuf(stdout, nullptr, _IOLBF, 0);  // each line as it is measured (Lift takes minutes)
   const std::string src = DIA_SOURCE_DIR;
   std::printf("dia_bench_finetune: load %.2f at start, train.n_threads %d\n", load1(), threads);
   const int cols = 1563;  // the Avoid update's chunk width: 625 decisions x K_ft 10 / 4 chunks
