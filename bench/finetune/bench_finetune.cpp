@@ -4,10 +4,11 @@
 //
 // Bounds (2 cores): the FLOPs a stage must do, counted from the config and the network
 // shapes (every Linear: 2 in out per column forward, 4 in out backward; the time MLPs
-// included, elementwise work not), divided by the 2-thread SGEMM rate measured here on the
-// update's chunk shape; the rollout adds its env steps divided by twice the one-thread
-// MuJoCo step rate measured here. The base policy is a random actor of the paper's shape
-// (runtime/checkpoint/random_model.h presets), which costs what a trained one costs.
+// included, elementwise work not), divided by the 2-thread SGEMM rate measured just before that run
+// (the load of the shared machine moves) on the update's chunk shape; the rollout adds its env
+// steps divided by twice the one-thread MuJoCo step rate measured here. The base policy is a random
+// actor of the paper's shape (runtime/checkpoint/random_model.h presets), which costs what a
+// trained one costs.
 //
 // Usage: dia_bench_finetune [--lift] [--threads N]
 #include <stdlib.h>
@@ -101,8 +102,13 @@ struct Run {
   double bound[4] = {0, 0, 0, 0};  // rollout, advantages, update, critics (s)
 };
 
+constexpr int kCols = 1563;  // the Avoid update's chunk width: 625 decisions x K_ft 10 / 4 chunks
+
 Run run_one(const std::string& task, const std::string& config,
-            const std::vector<std::string>& extra, int itrs, double rate2, double env1) {
+            const std::vector<std::string>& extra, int itrs, double env1) {
+  // The SGEMM rate right before this run: the machine is shared and its load moves.
+  const double rate2 = sgemm_rate(2, kCols);
+  std::printf("SGEMM 512x512x%d before this run: %.1f GFLOP/s on 2 threads\n", kCols, rate2 / 1e9);
   const std::string dir =
       (std::filesystem::temp_directory_path() / ("dia_bench_ft_" + task)).string();
   std::filesystem::remove_all(dir);
@@ -196,9 +202,8 @@ int main(int argc, char** argv) {
   std::setvbuf(stdout, nullptr, _IOLBF, 0);  // each line as it is measured (Lift takes minutes)
   const std::string src = DIA_SOURCE_DIR;
   std::printf("dia_bench_finetune: load %.2f at start, train.n_threads %d\n", load1(), threads);
-  const int cols = 1563;  // the Avoid update's chunk width: 625 decisions x K_ft 10 / 4 chunks
-  const double r1 = sgemm_rate(1, cols), r2 = sgemm_rate(2, cols);
-  std::printf("SGEMM 512x512x%d: %.1f GFLOP/s on 1 thread, %.1f GFLOP/s on 2 (x%.2f)\n", cols,
+  const double r1 = sgemm_rate(1, kCols), r2 = sgemm_rate(2, kCols);
+  std::printf("SGEMM 512x512x%d: %.1f GFLOP/s on 1 thread, %.1f GFLOP/s on 2 (x%.2f)\n", kCols,
               r1 / 1e9, r2 / 1e9, r2 / r1);
   const std::vector<std::string> tasks =
       lift ? std::vector<std::string>{"avoid", "lift"} : std::vector<std::string>{"avoid"};
@@ -214,9 +219,9 @@ int main(int argc, char** argv) {
     std::vector<std::string> ex = thr;
     const int itrs = task == "avoid" ? 2 : 1;
     if (task == "lift") ex.push_back("train.n_critic_warmup_itr=0");
-    const Run dppo = run_one(task, dir + "/ft_dppo.yaml", ex, itrs, r2, e1);
+    const Run dppo = run_one(task, dir + "/ft_dppo.yaml", ex, itrs, e1);
     print((task + " DPPO").c_str(), dppo);
-    const Run dia = run_one(task, dir + "/ft_dia.yaml", ex, itrs, r2, e1);
+    const Run dia = run_one(task, dir + "/ft_dia.yaml", ex, itrs, e1);
     print((task + " DIA").c_str(), dia);
     std::printf("%s DIA / DPPO iteration time: %.2f (t_total %.3f / %.3f s)\n\n", task.c_str(),
                 dia.m.t_total / dppo.m.t_total, dia.m.t_total, dppo.m.t_total);
