@@ -1,8 +1,9 @@
 """dia: run diffusion policies from Python, a thin ctypes layer over libdia (include/dia.h).
 
 No compiled extension: only the standard library and numpy. The shared library is found
-through the environment variable DIA_LIBRARY (a path to libdia.so), else in the build
-trees next to this source tree (build*/lib/libdia.so), else by the system loader.
+through the environment variable DIA_LIBRARY (a path to libdia.so; nothing else is tried),
+else in the prefix this package is installed in (PREFIX/lib.../libdia.so.0), else in the
+build trees next to this source tree (build*/lib/libdia.so), else by the system loader.
 
     import numpy as np, dia
     policy = dia.Policy.load("avoid.dia")
