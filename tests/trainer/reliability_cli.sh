@@ -33,7 +33,8 @@ expect_error() {
 full_disk_case() {  # $1 = output path on a "full" filesystem, rest = wrapper
   local out=$1; shift
   local rc=0
-  "$@" "$dia" demos --task avoid --variant m1 --out "$out" > out.txt 2> err.txt || rc=$?
+  # 100 demonstrations (~300 KB): more than the 64 KB either "disk" holds (the default set of 8 fits).
+  "$@" "$dia" demos --task avoid --variant m1 --episodes 100 --out "$out" > out.txt 2> err.txt || rc=$?
   [ "$rc" -eq 1 ] || { cat err.txt; fail "demos on a full disk: rc $rc (139 = the old segfault)"; }
   grep -q "writing demonstrations failed" err.txt || { cat err.txt; fail "unclear full-disk error"; }
   grep -qE "No space left on device|File too large" err.txt || { cat err.txt; fail "error lacks the cause"; }
