@@ -223,7 +223,7 @@ std::string run_finetune_demo(const FinetuneDemoOptions& opt) {
   std::printf("\nDIA fine-tuning demo on Avoid M1 (deterministic evaluation, 50 episodes):\n");
   std::printf("  behaviour cloning : return %7.2f, success %.2f\n", bc_return, bc_success);
   std::printf("  after DIA         : return %7.2f, success %.2f\n", ft_return, ft_success);
-  std::printf("  run directory     : %s (metrics.csv, metrics.jsonl, learning_curve.png)\n", run_dir.c_str());
+  std::printf("  run directory     : %s (metrics.csv, metrics.jsonl, learning_curve.png, critics.png)\n", run_dir.c_str());
   std::printf("  fine-tuned policy : %s\n", checkpoint_path.c_str());
   std::printf("  paths plot        : dia eval --checkpoint %s --task avoid --deterministic --paths-png paths.png\n\n",
               checkpoint_path.c_str());
