@@ -12,7 +12,7 @@
 #include "trainer/finetune/finetune.h"
 #include "trainer/nn/networks.h"
 // Last: the replacement malloc family must follow the system headers' declarations.
-#include "alloc_hooks.h"
+#include "tests/common/alloc_hooks.h"
 
 using namespace dia;
 using namespace dia::finetune;

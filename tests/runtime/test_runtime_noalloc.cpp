@@ -6,10 +6,6 @@
 // allocation the runtime could make goes through these hooks. Under AddressSanitizer the
 // malloc family belongs to ASan's interceptors, so only the operator new count is kept
 // there (the runtime allocates only through operator new).
-// The replacement operators below pair operator new with malloc/free by design; GCC's
-// -Wmismatched-new-delete cannot see that once it inlines them.
-#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
-
 #include <gtest/gtest.h>
 
 #include <atomic>
@@ -22,104 +18,10 @@
 #include "runtime/checkpoint/checkpoint.h"
 #include "runtime/checkpoint/random_model.h"
 
-#if defined(__SANITIZE_ADDRESS__)
-#define DIA_TEST_ASAN 1
-#elif defined(__has_feature)
-#if __has_feature(address_sanitizer)
-#define DIA_TEST_ASAN 1
-#endif
-#endif
+#include "tests/common/alloc_hooks.h"  // the counting hooks, shared with the trainer's test
 
-namespace {
-std::atomic<bool> g_counting{false};
-std::atomic<long> g_allocs{0};
-inline void count() {
-  if (g_counting.load(std::memory_order_relaxed)) g_allocs.fetch_add(1, std::memory_order_relaxed);
-}
-}  // namespace
-
-#if !defined(DIA_TEST_ASAN)
-extern "C" {
-void* __libc_malloc(size_t);
-void* __libc_calloc(size_t, size_t);
-void* __libc_realloc(void*, size_t);
-void* __libc_memalign(size_t, size_t);
-void __libc_free(void*);
-
-void* malloc(size_t n) {
-  count();
-  return __libc_malloc(n);
-}
-void* calloc(size_t a, size_t b) {
-  count();
-  return __libc_calloc(a, b);
-}
-void* realloc(void* p, size_t n) {
-  count();
-  return __libc_realloc(p, n);
-}
-void free(void* p) { __libc_free(p); }
-void* aligned_alloc(size_t al, size_t n) {
-  count();
-  return __libc_memalign(al, n);
-}
-void* memalign(size_t al, size_t n) {
-  count();
-  return __libc_memalign(al, n);
-}
-int posix_memalign(void** out, size_t al, size_t n) {
-  count();
-  void* p = __libc_memalign(al, n);
-  if (!p) return ENOMEM;
-  *out = p;
-  return 0;
-}
-}
-#define DIA_RAW_ALLOC(n) __libc_malloc(n)
-#define DIA_RAW_ALIGNED(al, n) __libc_memalign(al, n)
-#define DIA_RAW_FREE(p) __libc_free(p)
-#else
-#define DIA_RAW_ALLOC(n) std::malloc(n)
-#define DIA_RAW_ALIGNED(al, n) std::aligned_alloc(al, ((n) + (al)-1) / (al) * (al))
-#define DIA_RAW_FREE(p) std::free(p)
-#endif
-
-void* operator new(size_t n) {
-  count();
-  if (void* p = DIA_RAW_ALLOC(n ? n : 1)) return p;
-  throw std::bad_alloc();
-}
-void* operator new[](size_t n) {
-  count();
-  if (void* p = DIA_RAW_ALLOC(n ? n : 1)) return p;
-  throw std::bad_alloc();
-}
-void* operator new(size_t n, const std::nothrow_t&) noexcept {
-  count();
-  return DIA_RAW_ALLOC(n ? n : 1);
-}
-void* operator new[](size_t n, const std::nothrow_t&) noexcept {
-  count();
-  return DIA_RAW_ALLOC(n ? n : 1);
-}
-void* operator new(size_t n, std::align_val_t al) {
-  count();
-  if (void* p = DIA_RAW_ALIGNED(size_t(al), n ? n : 1)) return p;
-  throw std::bad_alloc();
-}
-void* operator new[](size_t n, std::align_val_t al) {
-  count();
-  if (void* p = DIA_RAW_ALIGNED(size_t(al), n ? n : 1)) return p;
-  throw std::bad_alloc();
-}
-void operator delete(void* p) noexcept { DIA_RAW_FREE(p); }
-void operator delete[](void* p) noexcept { DIA_RAW_FREE(p); }
-void operator delete(void* p, size_t) noexcept { DIA_RAW_FREE(p); }
-void operator delete[](void* p, size_t) noexcept { DIA_RAW_FREE(p); }
-void operator delete(void* p, std::align_val_t) noexcept { DIA_RAW_FREE(p); }
-void operator delete[](void* p, std::align_val_t) noexcept { DIA_RAW_FREE(p); }
-void operator delete(void* p, size_t, std::align_val_t) noexcept { DIA_RAW_FREE(p); }
-void operator delete[](void* p, size_t, std::align_val_t) noexcept { DIA_RAW_FREE(p); }
+using alloc_hooks::g_allocs;
+using alloc_hooks::g_counting;
 
 namespace {
 

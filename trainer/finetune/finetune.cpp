@@ -1088,16 +1088,11 @@ void Finetuner::run(const FinetuneOptions& opt) {
   }
 }
 
-bool plot_learning_curve(const std::string& metrics_csv, const std::string& png,
-                         const std::string& title, std::string* error) {
+namespace {
+// Writes a gnuplot script beside the PNG (png + ".gp", kept for re-plotting) and runs it.
+bool run_gnuplot(const std::string& png, const std::string& script, std::string* error) {
   const std::string gp = png + ".gp";
-  std::ofstream g(gp);
-  g << "set terminal pngcairo size 900,500\nset output '" << png << "'\n"
-    << "set datafile separator ','\nset datafile missing 'NaN'\nset key autotitle columnhead bottom right\n"
-    << "set title '" << title << "' noenhanced\nset xlabel 'iteration'\nset ylabel 'episode return'\n"
-    << "set grid\nplot '" << metrics_csv << "' using 1:3 with linespoints title 'train (exploring)', "
-    << "'' using 1:7 with points pt 7 title 'eval (deterministic)'\n";
-  g.close();
+  std::ofstream(gp) << script;
   const std::string cmd = "gnuplot '" + gp + "' 2>/dev/null";
   if (std::system(cmd.c_str()) != 0) {
     if (error) *error = "gnuplot failed on " + gp;
@@ -1105,12 +1100,23 @@ bool plot_learning_curve(const std::string& metrics_csv, const std::string& png,
   }
   return true;
 }
+}  // namespace
+
+bool plot_learning_curve(const std::string& metrics_csv, const std::string& png,
+                         const std::string& title, std::string* error) {
+  std::ostringstream g;
+  g << "set terminal pngcairo size 900,500\nset output '" << png << "'\n"
+    << "set datafile separator ','\nset datafile missing 'NaN'\nset key autotitle columnhead bottom right\n"
+    << "set title '" << title << "' noenhanced\nset xlabel 'iteration'\nset ylabel 'episode return'\n"
+    << "set grid\nplot '" << metrics_csv << "' using 1:3 with linespoints title 'train (exploring)', "
+    << "'' using 1:7 with points pt 7 title 'eval (deterministic)'\n";
+  return run_gnuplot(png, g.str(), error);
+}
 
 bool plot_critic_health(const std::string& metrics_csv, const std::string& png, const std::string& title,
                         std::string* error) {
   // Columns by name (gnuplot 5 reads the CSV header), so a new metric column moves nothing.
-  const std::string gp = png + ".gp";
-  std::ofstream g(gp);
+  std::ostringstream g;
   g << "set terminal pngcairo size 900,700\nset output '" << png << "'\n"
     << "set datafile separator ','\nset datafile missing 'NaN'\nset key noenhanced bottom right\n"
     << "set multiplot layout 2,1 title '" << title << ": critic health (SPEC 6.1)' noenhanced\n"
@@ -1121,13 +1127,7 @@ bool plot_critic_health(const std::string& metrics_csv, const std::string& png, 
     << "set yrange [*:*]\nset xlabel 'iteration'\nset ylabel 'c_B'\n"
     << "plot '" << metrics_csv << "' using 1:'c_b' with linespoints title 'c_B = sd(A_out)/sd(A_in)'\n"
     << "unset multiplot\n";
-  g.close();
-  const std::string cmd = "gnuplot '" + gp + "' 2>/dev/null";
-  if (std::system(cmd.c_str()) != 0) {
-    if (error) *error = "gnuplot failed on " + gp;
-    return false;
-  }
-  return true;
+  return run_gnuplot(png, g.str(), error);
 }
 
 }  // namespace dia::finetune

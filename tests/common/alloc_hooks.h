@@ -1,6 +1,7 @@
-// Heap-allocation counting for the fine-tuning allocation test: operator new/delete (every
-// form) and the malloc family replaced in the including binary, forwarding to glibc's
-// __libc_* entry points, as tests/runtime/test_runtime_noalloc.cpp does for the act path.
+// Heap-allocation counting for the allocation tests (the runtime's act path,
+// tests/runtime/test_runtime_noalloc.cpp, and the trainer's stages,
+// tests/finetune/test_finetune_alloc.cpp): operator new/delete (every form) and the malloc
+// family replaced in the including binary, forwarding to glibc's __libc_* entry points.
 // Counts on every thread (the trainer's pool workers included) while g_counting is set.
 // Include from exactly one translation unit. Under AddressSanitizer only operator new is
 // counted (ASan owns malloc), so DIA_TEST_ASAN callers should skip exact assertions.
