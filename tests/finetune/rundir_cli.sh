@@ -7,19 +7,12 @@
 # non-run directory are refused; progress output has no '\r' when stderr is not a TTY.
 # Usage: rundir_cli.sh DIA_BINARY SOURCE_DIR
 set -euo pipefail
+# shellcheck source=../common/cli_checks.sh
+source "$(dirname "${BASH_SOURCE[0]}")/../common/cli_checks.sh"  # fail, expect_fail
 dia=$1; src=$2
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 cd "$work"
-fail() { echo "FAIL: $*"; exit 1; }
-# expect_fail NEEDLE CMD...: CMD must exit 1 (not crash) and say NEEDLE on stderr.
-expect_fail() {
-  local needle=$1; shift
-  local rc=0
-  "$@" > out.txt 2> err.txt || rc=$?
-  [ "$rc" -eq 1 ] || { cat err.txt; fail "rc $rc (want 1) for: $*"; }
-  grep -qF -- "$needle" err.txt || { cat err.txt; fail "no '$needle' in the error of: $*"; }
-}
 
 # One bootstrap run gives a base policy; the other runs fine-tune it (fast).
 "$dia" finetune --config "$src/configs/demo/ft_dia.yaml" --no-plot \

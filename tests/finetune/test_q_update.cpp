@@ -21,40 +21,47 @@ namespace {
 constexpr int kT = 10, kN = 16, kO = 4, kDa = 2, kTa = 2;
 constexpr double kGamma = 0.8;
 
-struct Chain {
-  std::vector<float> obs, actions, rewards, last_values;
+// A chain MDP whose Q is known: every decision earns 1, nothing ends, V(s_T) = 0, so
+// Q(s_t, .) = (1 - gamma^(T-t)) / (1 - gamma). The time t is observed (column 0, as
+// time_scale * t / T + time_offset); the other columns and the actions are noise.
+struct ChainMdp {
+  int T, N, O, Da, Ta;
+  double gamma;
+  std::vector<float> obs, actions, rewards, last_values, returns;  // returns = the true Q
   std::vector<uint8_t> dones;
+  ChainMdp(int T_, int N_, int Ta_, double gamma_, uint64_t seed, float time_scale, float time_offset)
+      : T(T_), N(N_), O(4), Da(2), Ta(Ta_), gamma(gamma_) {
+    PhiloxStream rng(seed, 0);
+    const int B = T * N;
+    obs.resize(static_cast<size_t>(B) * O);
+    actions.resize(static_cast<size_t>(B) * Ta * Da);
+    for (int b = 0; b < B; ++b) {
+      obs[static_cast<size_t>(b) * O] = time_scale * static_cast<float>(b / N) / T + time_offset;
+      for (int i = 1; i < O; ++i) obs[static_cast<size_t>(b) * O + i] = 0.3f * rng.normal();
+    }
+    for (auto& a : actions) a = 0.5f * rng.normal();  // Q does not depend on the action
+    rewards.assign(B, 1.f);
+    dones.assign(B, 0);
+    last_values.assign(N, 0.f);
+    for (int b = 0; b < B; ++b) returns.push_back(static_cast<float>(true_q(b)));
+  }
+  double true_q(int b) const { return (1 - std::pow(gamma, T - b / N)) / (1 - gamma); }
   TdData td() const {
     TdData d;
-    d.n_steps = kT;
-    d.n_envs = kN;
+    d.n_steps = T;
+    d.n_envs = N;
     d.obs = obs.data();
     d.actions = actions.data();
     d.rewards = rewards.data();
     d.dones = dones.data();
     d.last_values = last_values.data();
-    d.gamma = kGamma;
+    d.returns = returns.data();
+    d.gamma = gamma;
     return d;
   }
-  double true_q(int b) const { return (1 - std::pow(kGamma, kT - b / kN)) / (1 - kGamma); }
 };
 
-Chain make_chain() {
-  Chain c;
-  PhiloxStream rng(3, 0);
-  const int B = kT * kN;
-  c.obs.resize(static_cast<size_t>(B) * kO);
-  c.actions.resize(static_cast<size_t>(B) * kTa * kDa);
-  for (int b = 0; b < B; ++b) {
-    c.obs[static_cast<size_t>(b) * kO] = static_cast<float>(b / kN) / kT;  // time is observed
-    for (int i = 1; i < kO; ++i) c.obs[static_cast<size_t>(b) * kO + i] = 0.3f * rng.normal();
-  }
-  for (auto& a : c.actions) a = 0.5f * rng.normal();  // Q does not depend on the action
-  c.rewards.assign(B, 1.f);
-  c.dones.assign(B, 0);
-  c.last_values.assign(kN, 0.f);
-  return c;
-}
+ChainMdp make_chain() { return ChainMdp(kT, kN, kTa, kGamma, 3, 1.f, 0.f); }
 
 std::unique_ptr<Critics> make_critics() {
   FinetuneConfig cfg;
@@ -73,7 +80,7 @@ std::unique_ptr<Critics> make_critics() {
   return Critics::create(cfg, d, 11, nullptr);
 }
 
-double rms_error(Critics& cr, const Chain& c, const std::vector<float>& want) {
+double rms_error(Critics& cr, const ChainMdp& c, const std::vector<float>& want) {
   const int B = kT * kN;
   const auto q = cr.q_of(c.obs.data(), c.actions.data(), B, false);
   double s = 0;
@@ -81,7 +88,7 @@ double rms_error(Critics& cr, const Chain& c, const std::vector<float>& want) {
   return std::sqrt(s / B);
 }
 
-double update(Critics& cr, const Chain& c, QTargetUpdate mode, int epochs) {
+double update(Critics& cr, const ChainMdp& c, QTargetUpdate mode, int epochs) {
   QUpdateOptions o;
   o.epochs = epochs;
   o.minibatch = 40;
@@ -94,7 +101,7 @@ double update(Critics& cr, const Chain& c, QTargetUpdate mode, int epochs) {
 }  // namespace
 
 TEST(QUpdate, IterationScheduleFitsOneBackupAndCopiesTheTarget) {
-  const Chain c = make_chain();
+  const ChainMdp c = make_chain();
   auto cr = make_critics();
   const int B = kT * kN;
   // The one backup it should fit: y = 1 + gamma Qbar_target_init(next), 0 after the last step.
@@ -117,7 +124,7 @@ TEST(QUpdate, IterationScheduleFitsOneBackupAndCopiesTheTarget) {
 }
 
 TEST(QUpdate, StepScheduleBacksUpEveryGradientStep) {
-  const Chain c = make_chain();
+  const ChainMdp c = make_chain();
   std::vector<float> truth(kT * kN);
   for (int b = 0; b < kT * kN; ++b) truth[b] = static_cast<float>(c.true_q(b));
   auto it = make_critics();
@@ -130,52 +137,19 @@ TEST(QUpdate, StepScheduleBacksUpEveryGradientStep) {
   EXPECT_LT(e_st, 0.5);  // the truth spans 1 .. 4.46
 }
 
-// An Avoid-sized iteration (25 decisions x 50 envs, gamma 0.99, one reward per decision,
-// nothing ends, V(s_T) = 0): Q(s_t, .) = (1 - gamma^(T-t)) / (1 - gamma), 1 .. 22.2.
-struct AvoidSizedChain {
-  static constexpr int T = 25, N = 50, O = 4, Da = 2, Ta = 4;
-  static constexpr double gamma = 0.99;
-  std::vector<float> obs, actions, rewards, last_values, returns;
-  std::vector<uint8_t> dones;
-  AvoidSizedChain() {
-    PhiloxStream rng(5, 0);
-    const int B = T * N;
-    obs.resize(static_cast<size_t>(B) * O);
-    actions.resize(static_cast<size_t>(B) * Ta * Da);
-    for (int b = 0; b < B; ++b) {
-      obs[static_cast<size_t>(b) * O] = 2.f * static_cast<float>(b / N) / T - 1.f;  // time, scaled to [-1, 1)
-      for (int i = 1; i < O; ++i) obs[static_cast<size_t>(b) * O + i] = 0.3f * rng.normal();
-    }
-    for (auto& a : actions) a = 0.5f * rng.normal();
-    rewards.assign(B, 1.f);
-    dones.assign(B, 0);
-    last_values.assign(N, 0.f);
-    for (int b = 0; b < B; ++b) returns.push_back(static_cast<float>(true_q(b)));
-  }
-  double true_q(int b) const { return (1 - std::pow(gamma, T - b / N)) / (1 - gamma); }
-  TdData td() const {
-    TdData d;
-    d.n_steps = T;
-    d.n_envs = N;
-    d.obs = obs.data();
-    d.actions = actions.data();
-    d.rewards = rewards.data();
-    d.dones = dones.data();
-    d.last_values = last_values.data();
-    d.returns = returns.data();
-    d.gamma = gamma;
-    return d;
-  }
-};
+// An Avoid-sized iteration (25 decisions x 50 envs, Ta 4, gamma 0.99, time scaled to
+// [-1, 1)): the true Q spans 1 .. 22.2.
+ChainMdp avoid_sized_chain() { return ChainMdp(25, 50, 4, 0.99, 5, 2.f, -1.f); }
 
 // The critics and Q options exactly as a DIA config without dia.q_* keys builds them.
 std::unique_ptr<Critics> default_critics(FinetuneConfig& cfg) {
   cfg.method = Method::kDia;
   Dimensions d;
-  d.obs_dim = AvoidSizedChain::O;
-  d.action_dim = AvoidSizedChain::Da;
-  d.horizon_steps = AvoidSizedChain::Ta;
-  d.act_steps = AvoidSizedChain::Ta;
+  const ChainMdp shape = avoid_sized_chain();
+  d.obs_dim = shape.O;
+  d.action_dim = shape.Da;
+  d.horizon_steps = shape.Ta;
+  d.act_steps = shape.Ta;
   return Critics::create(cfg, d, 11, nullptr);
 }
 QUpdateOptions default_q_options(const FinetuneConfig& cfg) {
@@ -188,7 +162,7 @@ QUpdateOptions default_q_options(const FinetuneConfig& cfg) {
   return o;
 }
 
-double rms_to_truth(Critics& cr, const AvoidSizedChain& c, double* sd_truth) {
+double rms_to_truth(Critics& cr, const ChainMdp& c, double* sd_truth) {
   const int B = c.T * c.N;
   const auto q = cr.q_of(c.obs.data(), c.actions.data(), B, false);
   double s = 0, m = 0, v = 0;
@@ -205,7 +179,7 @@ TEST(QUpdate, DefaultsTrackTheTrueQWithinOneIteration) {
   // SPEC 6.1 (revised): one iteration's Q updates with the default schedule bring Qhat
   // within 10% of sd(Q) of the true Q. The first schedule (targets copied once per
   // iteration, the PPO minibatch reused) fitted one Bellman backup and fails this.
-  const AvoidSizedChain c;
+  const ChainMdp c = avoid_sized_chain();
   FinetuneConfig cfg;
   auto cr = default_critics(cfg);
   PhiloxStream rng(4, 0);
@@ -243,11 +217,11 @@ TEST(QUpdate, GaeReturnRegressesTheGivenReturnsAndReplayAddsBlocks) {
   // gae_return: targets are the block's R_t, whatever the target heads say. Two blocks (a
   // replayed iteration and this one) are both fitted: the second block's returns are the
   // first's plus 5, told apart by an observation column.
-  AvoidSizedChain a, b;
+  ChainMdp a = avoid_sized_chain(), b = avoid_sized_chain();
   for (size_t i = 0; i < b.returns.size(); ++i) b.returns[i] += 5.f;
-  for (size_t r = 0; r < b.obs.size() / AvoidSizedChain::O; ++r) {
-    a.obs[r * AvoidSizedChain::O + 1] = -1.f;
-    b.obs[r * AvoidSizedChain::O + 1] = 1.f;
+  for (size_t r = 0; r < b.obs.size() / b.O; ++r) {
+    a.obs[r * a.O + 1] = -1.f;
+    b.obs[r * b.O + 1] = 1.f;
   }
   FinetuneConfig cfg;
   cfg.q_target = QTarget::kGaeReturn;
@@ -283,7 +257,7 @@ TEST(QUpdate, HealthFigures) {
 }
 
 TEST(QUpdate, NonFiniteRewardThrows) {
-  Chain c = make_chain();
+  ChainMdp c = make_chain();
   c.rewards[7] = std::nanf("");
   auto cr = make_critics();
   EXPECT_THROW(update(*cr, c, QTargetUpdate::kStep, 1), NonFiniteError);

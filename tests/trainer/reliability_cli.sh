@@ -10,6 +10,8 @@
 #  - a FIFO as --checkpoint does not hang.
 # Usage: reliability_cli.sh DIA_BINARY
 set -euo pipefail
+# shellcheck source=../common/cli_checks.sh
+source "$(dirname "${BASH_SOURCE[0]}")/../common/cli_checks.sh"  # fail, expect_error
 dia=$1
 work=$(mktemp -d)
 mnt=""
@@ -19,15 +21,6 @@ cleanup() {
 }
 trap cleanup EXIT
 cd "$work"
-fail() { echo "FAIL: $*"; exit 1; }
-# expect_error NEEDLE CMD...: exit status 1..125 (an error, not a signal) and NEEDLE on stderr.
-expect_error() {
-  local needle=$1; shift
-  local rc=0
-  "$@" > out.txt 2> err.txt || rc=$?
-  { [ "$rc" -ge 1 ] && [ "$rc" -le 125 ]; } || { cat err.txt; fail "rc $rc for: $*"; }
-  grep -qF -- "$needle" err.txt || { cat out.txt err.txt; fail "no '$needle' in the error of: $*"; }
-}
 
 # ---- dia demos on a full disk ----------------------------------------------------------
 full_disk_case() {  # $1 = output path on a "full" filesystem, rest = wrapper

@@ -14,6 +14,7 @@
 #include "trainer/config/config.h"
 #include "trainer/dataset/robomimic_hdf5.h"
 #include "trainer/dataset/sequence.h"
+#include "bc_test_util.h"
 
 #ifndef DIA_SOURCE_DIR
 #define DIA_SOURCE_DIR "."
@@ -52,26 +53,6 @@ bc::BcConfig small_config() {
   return c;
 }
 
-// Deterministic task: action step a = sin(3 obs0 + a) * 0.5 + 0.3 obs1.
-data::DemoSet deterministic_set(int episodes, int len, uint64_t seed) {
-  PhiloxStream rng(seed, 9);
-  data::DemoSet set;
-  set.env_name = "synthetic";
-  set.action_dim = 1;
-  for (int e = 0; e < episodes; ++e) {
-    data::DemoEpisode ep;
-    ep.num_samples = len;
-    ep.obs_width["state"] = 2;
-    for (int s = 0; s < len; ++s) {
-      const float o0 = static_cast<float>(2 * rng.uniform() - 1), o1 = static_cast<float>(2 * rng.uniform() - 1);
-      ep.obs["state"].push_back(o0);
-      ep.obs["state"].push_back(o1);
-      ep.actions.push_back(0.5f * std::sin(3.0f * o0) + 0.3f * o1);
-    }
-    set.episodes.push_back(ep);
-  }
-  return set;
-}
 
 TEST(Bc, LossFallsClearly) {
   const bc::BcConfig cfg = small_config();

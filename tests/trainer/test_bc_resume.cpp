@@ -14,6 +14,7 @@
 #include "trainer/bc/bc_state.h"
 #include "trainer/config/config.h"
 #include "trainer/dataset/robomimic_hdf5.h"
+#include "bc_test_util.h"
 
 namespace dia::test {
 namespace {
@@ -26,24 +27,8 @@ fs::path tmp_dir() {
   return d;
 }
 
-data::DemoSet small_set() {
-  PhiloxStream rng(4, 9);
-  data::DemoSet set;
-  set.env_name = "synthetic";
-  set.action_dim = 1;
-  for (int e = 0; e < 3; ++e) {
-    data::DemoEpisode ep;
-    ep.num_samples = 30;
-    ep.obs_width["state"] = 2;
-    for (int s = 0; s < ep.num_samples; ++s) {
-      const float o0 = static_cast<float>(2 * rng.uniform() - 1), o1 = static_cast<float>(2 * rng.uniform() - 1);
-      ep.obs["state"].insert(ep.obs["state"].end(), {o0, o1});
-      ep.actions.push_back(0.5f * std::sin(3.0f * o0) + 0.3f * o1);
-    }
-    set.episodes.push_back(ep);
-  }
-  return set;
-}
+// 3 episodes of 30 steps: 87 chunks, 6 minibatches of 16 per epoch.
+data::DemoSet small_set() { return deterministic_set(3, 30, 4); }
 
 // 6 epochs of 6 minibatches, the EMA averaging every 4th step from epoch 3, a state every
 // 2 epochs: the resume must restore the step count, both streams, AdamW and the EMA.

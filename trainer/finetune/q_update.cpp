@@ -7,6 +7,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "trainer/finetune/advantages.h"
 #include "trainer/finetune/finetune.h"
 #include "trainer/finetune/ppo_math.h"
 
@@ -138,25 +139,11 @@ double update_q_ensemble(Critics& critics, const std::vector<TdData>& blocks, co
 }
 
 QHealth q_health(const std::vector<float>& qhat, const std::vector<float>& returns) {
-  const size_t n = std::min(qhat.size(), returns.size());
-  double mq = 0, mr = 0;
-  for (size_t i = 0; i < n; ++i) {
-    mq += qhat[i];
-    mr += returns[i];
-  }
-  mq /= static_cast<double>(n);
-  mr /= static_cast<double>(n);
-  double sqq = 0, srr = 0, sqr = 0;
-  for (size_t i = 0; i < n; ++i) {
-    const double a = qhat[i] - mq, b = returns[i] - mr;
-    sqq += a * a;
-    srr += b * b;
-    sqr += a * b;
-  }
-  const double nan = std::numeric_limits<double>::quiet_NaN();
   QHealth h;
-  h.return_corr = (sqq > 0 && srr > 0) ? sqr / std::sqrt(sqq * srr) : nan;
-  h.sd_ratio = srr > 0 ? std::sqrt(sqq / srr) : nan;
+  // With one inner value per decision, inner_outer_correlation is the Pearson correlation.
+  h.return_corr = inner_outer_correlation(returns, qhat);
+  const double sd_r = sample_sd(returns);
+  h.sd_ratio = sd_r > 0 ? sample_sd(qhat) / sd_r : std::numeric_limits<double>::quiet_NaN();
   return h;
 }
 

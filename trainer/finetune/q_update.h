@@ -68,8 +68,9 @@ struct QUpdateWorkspace {
 double update_q_ensemble(Critics& critics, const std::vector<TdData>& blocks, const QUpdateOptions& options,
                          PhiloxStream& rng, int64_t itr, QUpdateWorkspace* ws = nullptr);
 
-// SPEC 6.1's health figures over one batch: corr(Qhat, R) (Pearson) and sd(Qhat) / sd(R).
-// NaN where a standard deviation is zero.
+// SPEC 6.1's health figures over one batch (advantages.h's estimators): corr(Qhat, R)
+// (Pearson) and sd(Qhat) / sd(R). NaN where a standard deviation is zero; qhat and returns
+// have one entry per decision, at least two.
 struct QHealth {
   double return_corr = 0, sd_ratio = 0;
 };
