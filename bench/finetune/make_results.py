@@ -1,192 +1,315 @@
 #!/usr/bin/env python3
-"""Writes docs/RESULTS.md (stdout) from a bench/finetune/run_results.sh output directory.
+"""Writes docs/RESULTS.md (stdout) and docs/results/*.png from the final Avoid study's run
+directory (bench/finetune/run_results.sh).
 
-Usage: make_results.py OUT ITERS LABEL SEED [SEED ...]
-Environment: VARIANTS="name=KEY=VALUE[,KEY=VALUE];..." as run_results.sh takes it: extra DIA
-runs OUT/<name>_s<seed> shown next to DPPO and DIA.
-Every figure printed here is read from the run files; nothing is typed in by hand.
+Usage: make_results.py OUT "m1 m2 m3" SEED [SEED ...]
+Every figure printed here is read from the run files; nothing is typed in by hand except the
+paper's numbers (its Avoid table), which are labelled as the paper's.
 """
-import csv, json, math, os, shutil, subprocess, sys
+import csv
+import json
+import math
+import os
+import shutil
+import statistics
+import subprocess
+import sys
 
-out, iters, label, seeds = sys.argv[1], int(sys.argv[2]), sys.argv[3], sys.argv[4:]
-methods = ["dppo", "dia"]
-label_of = {"dppo": "DPPO", "dia": "DIA"}
-for v in filter(None, os.environ.get("VARIANTS", "").split(";")):
-    name, overrides = v.split("=", 1)
-    methods.append(name)
-    label_of[name] = f"DIA, {overrides.replace(',', ' ')}"
-core = ["dppo", "dia"]  # the timing pass and the wall-time comparison are about these two
-
-
-def mean_sd(xs):
-    xs = [x for x in xs if x is not None and not math.isnan(x)]
-    if not xs:
-        return float("nan"), float("nan")
-    m = sum(xs) / len(xs)
-    sd = math.sqrt(sum((x - m) ** 2 for x in xs) / (len(xs) - 1)) if len(xs) > 1 else 0.0
-    return m, sd
+out, variants, seeds = sys.argv[1], sys.argv[2].split(), sys.argv[3:]
+PAPER = {"m1": (94.5, 99.4), "m2": (93.6, 98.9), "m3": (94.6, 96.9)}  # DPPO, DIA (paper's table)
+LABEL = {"bc": "BC", "dppo": "DPPO", "dia": "DIA", "gauss": "DIA, Gaussian deltas (control)"}
+LAST = 5  # train-mode return: mean over the last LAST iterations of each run
+# Student's t quantile (0.975) for n - 1 degrees of freedom, n = 2..10.
+T975 = {1: 12.706, 2: 4.303, 3: 3.182, 4: 2.776, 5: 2.571, 6: 2.447, 7: 2.365, 8: 2.306, 9: 2.262}
+DOCS = os.path.join("docs", "results")
+os.makedirs(DOCS, exist_ok=True)
 
 
-def rows(method, seed):
-    with open(os.path.join(out, f"{method}_s{seed}", "metrics.csv")) as f:
-        return list(csv.DictReader(f))
+def methods_of(v):
+    return ["dppo", "dia"] + (["gauss"] if v == "m1" else [])
 
 
-def fnum(r, k):
-    v = r[k]
-    return float("nan") if v in ("NaN", "") else float(v)
+def run_dir(v, m, s):
+    return os.path.join(out, f"avoid_{v}", f"{m}_s{s}")
 
 
-bc = json.load(open(os.path.join(out, "bc_eval.json")))
-final = {m: [json.load(open(os.path.join(out, f"{m}_s{s}", "eval.json"))) for s in seeds] for m in methods}
+def load_json(path):
+    try:
+        with open(path) as f:
+            return json.load(f)
+    except OSError:
+        return None
 
-# Learning curves: mean over seeds of the train return per iteration.
-curve = os.path.join(out, "curve.dat")
-with open(curve, "w") as f:
-    per = {m: [rows(m, s) for s in seeds] for m in methods}
-    for i in range(iters):
-        vals = []
-        for m in methods:
-            vals.append(mean_sd([fnum(r[i], "train_return") for r in per[m]])[0])
-        f.write(f"{i} " + " ".join(str(v) for v in vals) + "\n")
-png = os.path.join(out, "learning_curves.png")
-more_curves = "".join(f"'' using 1:{j + 2} with lines lw 2 title '{label_of[m]}', " for j, m in enumerate(methods) if j > 0)
-gp = f"""set terminal pngcairo size 900,500 noenhanced
-set output '{png}'
-set title 'Avoid M1: train return (exploring sampler), mean over {len(seeds)} seed(s)'
-set xlabel 'iteration'; set ylabel 'episode return'; set grid; set key bottom right
-plot '{curve}' using 1:2 with lines lw 2 title 'DPPO', {more_curves}{bc['mean_return']} with lines dt 2 title 'BC (deterministic eval)'
-"""
-subprocess.run(["gnuplot"], input=gp.encode(), check=False)
 
-# Wall time per iteration (excluding the evaluation), same invocation, same machine.
-wall = {}
-for m in methods:
-    ts = []
-    for s in seeds:
-        for r in rows(m, s):
-            ts.append(fnum(r, "t_total") - fnum(r, "t_eval"))
-    wall[m] = mean_sd(ts)
-split = {}
-for m in methods:
-    split[m] = {k: mean_sd([fnum(r, k) for s in seeds for r in rows(m, s)])[0]
-                for k in ("t_rollout", "t_advantage", "t_update", "t_critics")}
+def metrics(v, m, s):
+    try:
+        with open(os.path.join(run_dir(v, m, s), "metrics.csv")) as f:
+            return list(csv.DictReader(f))
+    except OSError:
+        return None
 
-# The figures go to docs/results/ so that RESULTS.md's images are part of the repository.
-os.makedirs(os.path.join("docs", "results"), exist_ok=True)
+
+def num(r, k):
+    x = r.get(k, "NaN")
+    return float("nan") if x in ("NaN", "", None) else float(x)
+
+
+def finite(xs):
+    return [x for x in xs if x is not None and not math.isnan(x)]
+
+
+def stats(xs):
+    """mean, sd, half-width of the 95% t interval, n."""
+    xs = finite(xs)
+    n = len(xs)
+    if n == 0:
+        return float("nan"), float("nan"), float("nan"), 0
+    m = statistics.mean(xs)
+    sd = statistics.stdev(xs) if n > 1 else float("nan")
+    hw = T975.get(n - 1, 1.96) * sd / math.sqrt(n) if n > 1 else float("nan")
+    return m, sd, hw, n
+
+
+def fmt(st, digits=1):
+    m, sd, hw, n = st
+    if n == 0:
+        return "–"
+    if n == 1:
+        return f"{m:.{digits}f}"
+    return f"{m:.{digits}f} ± {sd:.{digits}f} [{m - hw:.{digits}f}, {m + hw:.{digits}f}]"
 
 
 def publish(src, name):
-    dst = os.path.join("docs", "results", name)
     if os.path.exists(src):
-        shutil.copyfile(src, dst)
-    return os.path.join("results", name)
+        shutil.copyfile(src, os.path.join(DOCS, name))
+        return f"results/{name}"
+    return None
 
 
-print("# Results: Avoid M1, BC vs DPPO vs DIA\n")
-if label:
-    print(f"**{label}** — not the paper's full protocol; see the parameters below.\n")
-print("Generated by `bench/finetune/run_results.sh` (which calls `bench/finetune/make_results.py`);")
-print("every number below is read from the run directory `" + out + "`.\n")
-print(f"- Task: Avoid M1 (dia's MuJoCo re-implementation, docs TASKS.md), BC policy trained on 100")
-print(f"  scripted M1 demonstrations (`configs/avoid_m1/pretrain.yaml`, shortened: see the script).")
-print(f"- Fine-tuning: `configs/avoid_m1/ft_dppo.yaml` and `ft_dia.yaml` (paper's Avoid column:")
-print(f"  50 envs, 25 decisions/env/iteration, K 20, K_ft 10, actor [512]^3), {iters} iterations,")
-print(f"  seeds {', '.join(seeds)}.")
-print(f"- Final figures: deterministic evaluation of the last checkpoint, 50 episodes each.")
-prov = os.path.join(out, "provenance.txt")
-if os.path.exists(prov):
-    print("- Code that made the runs (`" + out + "/provenance.txt`: run, commit, UTC time):")
-    for line in open(prov):
-        if line.strip():
-            print(f"  - `{line.strip()}`")
-print()
-print("| method | final return (mean ± sd over seeds) | success rate (mean ± sd) | per-seed returns |")
-print("|---|---|---|---|")
-print(f"| BC | {bc['mean_return']:.2f} (± {bc['sd_return']:.2f} over episodes) | {bc['success_rate']:.2f} | – |")
-for m in methods:
-    r = mean_sd([e["mean_return"] for e in final[m]])
-    s = mean_sd([e["success_rate"] for e in final[m]])
-    per_seed = ", ".join(f"{e['mean_return']:.2f}" for e in final[m])
-    print(f"| {label_of[m]} | {r[0]:.2f} ± {r[1]:.2f} | {s[0]:.2f} ± {s[1]:.2f} | {per_seed} |")
-print()
-d, p = wall["dia"], wall["dppo"]
-print("## Wall time per iteration (evaluation excluded)\n")
-print("| method | s/iteration (mean ± sd) | rollout | advantages | actor+V update | Q + V_k |")
-print("|---|---|---|---|---|---|")
-for m in methods:
-    w = wall[m]
-    sp = split[m]
-    print(f"| {label_of[m]} | {w[0]:.2f} ± {w[1]:.2f} | {sp['t_rollout']:.2f} | {sp['t_advantage']:.2f} | "
-          f"{sp['t_update']:.2f} | {sp['t_critics']:.2f} |")
-print(f"\nDIA / DPPO over the training runs above: {d[0] / p[0]:.3f}. The paper reports 1.02-1.05 on a GPU.")
-print("The study runs one after another on a shared 2-core machine; other jobs ran during some of")
-print("them, so these per-iteration times include load. The timing pass below tries to control for that.\n")
-# Timing pass (ABAB, 4 iterations each, iterations 1-3 used).
-def timing_rows(method):
-    """The timing runs' iterations after the critic warm-up (the first row is skipped)."""
-    out_rows = []
+def gnuplot(script):
+    subprocess.run(["gnuplot"], input=script.encode(), check=False)
+
+
+# ---- collect ---------------------------------------------------------------------------
+runs = {}  # (v, m) -> list of dicts per finished seed
+missing = []
+for v in variants:
+    for m in methods_of(v):
+        lst = []
+        for s in seeds:
+            rows, ev = metrics(v, m, s), load_json(os.path.join(run_dir(v, m, s), "eval.json"))
+            if not rows or ev is None or len(rows) < 51:
+                missing.append(f"{v}/{m}_s{s}")
+                continue
+            lst.append({"seed": s, "rows": rows, "eval": ev,
+                        "train_last": statistics.mean(finite([num(r, "train_return") for r in rows[-LAST:]])),
+                        "train_last_success": statistics.mean(finite([num(r, "train_success") for r in rows[-LAST:]]))})
+        runs[(v, m)] = lst
+bc = {v: load_json(os.path.join(out, f"avoid_{v}", "bc", "eval.json")) for v in variants}
+prov = {}
+if os.path.exists(os.path.join(out, "provenance.txt")):
+    for line in open(os.path.join(out, "provenance.txt")):
+        parts = line.split()
+        if len(parts) >= 3:
+            prov[parts[0]] = (parts[1], parts[2])
+commits = sorted({c for c, _ in prov.values()})
+loads = []
+if os.path.exists(os.path.join(out, "study.log")):
+    for line in open(os.path.join(out, "study.log")):
+        if " load " in line:
+            loads.append(float(line.split(" load ")[1].split()[0]))
+
+# ---- header ----------------------------------------------------------------------------
+P = print
+P("# Results: Avoid M1, M2 and M3 — BC, DPPO and DIA (the paper's Avoid table)\n")
+P("Generated by `bench/finetune/run_results.sh` (which calls `bench/finetune/make_results.py`)")
+P(f"from the run directory `{out}`; every number except the paper's is read from its files.\n")
+if missing:
+    P(f"**Incomplete: {len(missing)} run(s) not finished and left out:** {', '.join(missing)}.\n")
+P("- **Task:** dia's MuJoCo Avoid (models/avoid, D3IL's tracking plant and timing, docs/TASKS.md).")
+P("- **BC:** one policy per variant, DPPO's Avoid recipe (`configs/avoid_m*/pretrain.yaml`: 5000")
+P("  epochs, batch 16, lr 1e-4 cosine, EMA 0.995 every 10th step from epoch 20, actor [512]^3, K 20)")
+P("  on the default 8 scripted demonstrations per variant (`dia demos --task avoid --variant m*`).")
+P("- **Fine-tuning:** `configs/avoid_m*/ft_{dppo,dia}.yaml` as shipped, the paper's protocol: 51")
+P("  iterations, 50 envs, 25 decisions per env, K 20, K_ft 10, DIA's Q defaults as frozen by the")
+P("  tuning sweep (docs/FINETUNE.md). On M1 also the control `dia.inner_deltas=gaussian`.")
+P(f"- **Seeds:** {', '.join(seeds)} (the final seeds; the sweep used 0-2).")
+P(f"- **Train return:** the exploring sampler's mean episode return over the last {LAST} iterations,")
+P("  the quantity the paper's DPPO Avoid configs report (they never evaluate: `val_freq` 100 > 51).")
+P("- **Eval:** the final checkpoint (`policy_51.dia`), deterministic sampling, 50 episodes, seed 0")
+P("  for every policy (`dia eval --deterministic --episodes 50 --seed 0`).")
+P("- Cells read mean ± sd over seeds [95% t interval].")
+if commits:
+    P(f"- **Code:** commit(s) {', '.join(commits)} (`{out}/provenance.txt` lists each run's).")
+if loads:
+    P(f"- **Load average** at the end of each run: {min(loads):.1f}-{max(loads):.1f} (`{out}/study.log`).")
+P()
+
+# ---- the table -------------------------------------------------------------------------
+P("## The Avoid table\n")
+P("| variant | method | train return, last 5 itr | train success | eval return | eval success | per-seed eval returns | paper |")
+P("|---|---|---|---|---|---|---|---|")
+for v in variants:
+    b = bc[v]
+    if b:
+        P(f"| {v.upper()} | BC | – | – | {b['mean_return']:.1f} (sd {b['sd_return']:.1f} over episodes) | "
+          f"{b['success_rate']:.2f} | – | – |")
+    for m in methods_of(v):
+        lst = runs[(v, m)]
+        paper = {"dppo": PAPER[v][0], "dia": PAPER[v][1]}.get(m)
+        P(f"| {v.upper()} | {LABEL[m]} | {fmt(stats([r['train_last'] for r in lst]))} | "
+          f"{fmt(stats([r['train_last_success'] for r in lst]), 2)} | "
+          f"{fmt(stats([r['eval']['mean_return'] for r in lst]))} | "
+          f"{fmt(stats([r['eval']['success_rate'] for r in lst]), 2)} | "
+          f"{', '.join(format(r['eval']['mean_return'], '.1f') for r in lst)} | {paper if paper else '–'} |")
+P()
+
+# ---- reading: DIA - DPPO per variant, paired by seed -------------------------------------
+P("## DIA against DPPO, paired by seed\n")
+P("Per seed, DIA's figure minus DPPO's (same BC policy, seed, config and code path; alpha = 0")
+P("reproduces DPPO bit for bit, `FinetuneLoop.AlphaZeroIsDppo`).\n")
+P("| variant | train return: DIA - DPPO | eval return: DIA - DPPO | seeds DIA > DPPO (train / eval) |")
+P("|---|---|---|---|")
+diffs = {}
+for v in variants:
+    a = {r["seed"]: r for r in runs[(v, "dia")]}
+    b = {r["seed"]: r for r in runs[(v, "dppo")]}
+    common = [s for s in seeds if s in a and s in b]
+    dt = [a[s]["train_last"] - b[s]["train_last"] for s in common]
+    de = [a[s]["eval"]["mean_return"] - b[s]["eval"]["mean_return"] for s in common]
+    diffs[v] = (stats(dt), stats(de))
+    P(f"| {v.upper()} | {fmt(stats(dt))} | {fmt(stats(de))} | {sum(x > 0 for x in dt)}/{len(dt)} / "
+      f"{sum(x > 0 for x in de)}/{len(de)} |")
+P()
+for v in variants:
+    (mt, _, ht, nt), (me, _, he, ne) = diffs[v]
+    if nt < 2:
+        continue
+    def verdict(m, h):
+        if m - h > 0:
+            return "DIA above DPPO (the 95% interval of the paired difference excludes 0)"
+        if m + h < 0:
+            return "DIA below DPPO (the 95% interval of the paired difference excludes 0)"
+        return "no difference shown (the 95% interval of the paired difference contains 0)"
+    P(f"- {v.upper()}: train return {verdict(mt, ht)}; eval return {verdict(me, he)}.")
+P()
+
+# ---- critic health ---------------------------------------------------------------------
+P("## DIA's critics (SPEC 6.1 health), medians over iterations, then mean over seeds\n")
+P("| variant | method | q_return_corr | q_sd_ratio | c_B | adv_in_out_corr |")
+P("|---|---|---|---|---|---|")
+for v in variants:
+    for m in methods_of(v):
+        if m == "dppo":
+            continue
+        cells = []
+        for k in ("q_return_corr", "q_sd_ratio", "c_b", "adv_in_out_corr"):
+            per = [statistics.median(finite([num(r, k) for r in x["rows"]]) or [float("nan")]) for x in runs[(v, m)]]
+            cells.append(fmt(stats(per), 2).split(" [")[0])
+        P(f"| {v.upper()} | {LABEL[m]} | " + " | ".join(cells) + " |")
+P()
+
+# ---- BC --------------------------------------------------------------------------------
+P("## The BC policies (deterministic eval, 50 episodes)\n")
+P("| variant | return (mean ± sd over episodes) | success | episodes per latched mode (row 1 / row 2 / row 3) |")
+P("|---|---|---|---|")
+for v in variants:
+    b = bc[v]
+    if not b:
+        continue
+    modes = " / ".join(", ".join(f"mode {k}: {n}" for k, n in sorted(b.get("modes", {}).get(row, {}).items()))
+                       for row in ("row1", "row2", "row3"))
+    P(f"| {v.upper()} | {b['mean_return']:.2f} ± {b['sd_return']:.2f} | {b['success_rate']:.2f} | {modes} |")
+P()
+
+# ---- learning curves -------------------------------------------------------------------
+P("## Learning curves\n")
+P("Train return (exploring sampler) per iteration: mean over seeds, band = min..max over seeds;")
+P("the dashed line is the BC policy's deterministic eval.\n")
+png = os.path.join(DOCS, "avoid_learning_curves.png")
+cols = {"dppo": "#1f77b4", "dia": "#d62728", "gauss": "#2ca02c"}
+gp = [f"set terminal pngcairo size {420 * len(variants)},420 noenhanced", f"set output '{png}'",
+      f"set multiplot layout 1,{len(variants)}", "set grid", "set key bottom right", "set xlabel 'iteration'",
+      "set ylabel 'train return'", "set style fill transparent solid 0.2 noborder"]
+for v in variants:
+    plots = []
+    for m in methods_of(v):
+        lst = runs[(v, m)]
+        if not lst:
+            continue
+        dat = os.path.join(out, f"avoid_{v}", f"curve_{m}.dat")
+        n = min(len(x["rows"]) for x in lst)
+        with open(dat, "w") as f:
+            for i in range(n):
+                ys = finite([num(x["rows"][i], "train_return") for x in lst])
+                f.write(f"{i} {statistics.mean(ys)} {min(ys)} {max(ys)}\n")
+        plots.append(f"'{dat}' using 1:3:4 with filledcurves lc rgb '{cols[m]}' notitle")
+        plots.append(f"'{dat}' using 1:2 with lines lw 2 lc rgb '{cols[m]}' title '{LABEL[m]}'")
+    if bc[v]:
+        plots.append(f"{bc[v]['mean_return']} with lines dt 2 lc rgb 'black' title 'BC'")
+    if plots:
+        gp += [f"set title 'Avoid {v.upper()}, {len(seeds)} seeds'", "plot " + ", ".join(plots)]
+gp.append("unset multiplot")
+gnuplot("\n".join(gp) + "\n")
+if os.path.exists(png):
+    P("![learning curves](results/avoid_learning_curves.png)\n")
+
+# ---- path plots ------------------------------------------------------------------------
+first = seeds[0]
+P(f"## End-effector paths (deterministic, 50 episodes; fine-tuned policies: seed {first})\n")
+P("One row per method, one column per variant, as the paper's figure; colour runs along the episode.\n")
+P("| method | " + " | ".join(v.upper() for v in variants) + " |")
+P("|---|" + "---|" * len(variants))
+for m in ["bc", "dppo", "dia", "gauss"]:
+    cells = []
+    for v in variants:
+        src = (os.path.join(out, f"avoid_{v}", "bc", "paths.png") if m == "bc"
+               else os.path.join(run_dir(v, m, first), "paths.png"))
+        img = publish(src, f"paths_{v}_{m}.png") if (m != "gauss" or v == "m1") else None
+        cells.append(f"![{m} {v}]({img})" if img else "–")
+    if any(c != "–" for c in cells):
+        P(f"| {LABEL[m]} | " + " | ".join(cells) + " |")
+P()
+
+# ---- probe -----------------------------------------------------------------------------
+probe = os.path.join(out, "probe.txt")
+if os.path.exists(probe):
+    P(f"## The inner-value probe (paper appendix C), M1 DIA seed {first}, final checkpoint\n")
+    P(f"`dia probe --checkpoint {run_dir('m1', 'dia', first)}/checkpoint/policy_51.dia --task avoid "
+      "--states 0,5,10,15,20 --chains 16 --seed 0`, then `--shared-latent 5 --seed 0`:\n")
+    P("```")
+    P(open(probe).read().rstrip())
+    P("```\n")
+
+# ---- wall time -------------------------------------------------------------------------
+def timing_rows(m):
+    rows = []
     for rnd in (1, 2):
-        path = os.path.join(out, f"timing_{method}_r{rnd}", "metrics.csv")
-        if os.path.exists(path):
-            with open(path) as f:
-                out_rows += list(csv.DictReader(f))[1:]
-    return out_rows
+        p = os.path.join(out, "timing", f"{m}_r{rnd}", "metrics.csv")
+        if os.path.exists(p):
+            with open(p) as f:
+                rows += list(csv.DictReader(f))[1:]  # after the critic warm-up iteration
+    return rows
 
 
-timing = {m: timing_rows(m) for m in core}
-tp = {m: mean_sd([fnum(r, "t_total") for r in timing[m]]) + (len(timing[m]),) for m in core}
-if tp["dppo"][2] and tp["dia"][2]:
-    print("Timing pass: DPPO and DIA alternating (DPPO, DIA, DPPO, DIA), 4 iterations each from the")
-    print("same BC policy and seed; the iterations after the critic warm-up:\n")
-    print("| method | s/iteration (mean ± sd) | iterations |")
-    print("|---|---|---|")
-    for m in core:
-        print(f"| {label_of[m]} | {tp[m][0]:.2f} ± {tp[m][1]:.2f} | {tp[m][2]} |")
-    upd = {m: mean_sd([fnum(r, "t_update") for r in timing[m]])[0] for m in core}
-    extra = [fnum(r, "t_critics") / (fnum(r, "t_total") - fnum(r, "t_critics")) for r in timing["dia"]]
-    # The actor+V update is identical work in both methods: if its time differs by more than
-    # 15% between them, the load changed and the ratio says nothing about DIA's cost.
-    load_changed = abs(upd["dia"] / upd["dppo"] - 1) > 0.15
-    print(f"\nDIA / DPPO (timing pass): {tp['dia'][0] / tp['dppo'][0]:.3f}. The actor+V update, the same work in")
-    print(f"both methods, took {upd['dppo']:.2f} s per iteration in the DPPO runs and {upd['dia']:.2f} s in the DIA runs", end="")
-    if load_changed:
-        print(":\n**the machine's load changed between runs, so this ratio is not a measure of DIA's cost.**")
-    else:
-        print(" (within 15%),\nso the load was comparable and the ratio does measure DIA's cost on this machine.")
-    em = mean_sd(extra)
-    print(f"Measured inside the DIA iterations themselves, the Q-ensemble and V_k updates add")
-    print(f"**{100 * em[0]:.0f}% ± {100 * em[1]:.0f}%** to the rest of the iteration (t_critics / (t_total - t_critics)).")
-    print("That is DIA's overhead on this CPU, where the actor update dominates and no GPU hides the critic passes.")
-    print("The paper reports 2-5% on a GPU.\n")
-print("## Learning curves\n")
-print(f"![learning curves]({publish(png, 'learning_curves.png')})\n")
-print("## End-effector paths (deterministic, 50 episodes)\n")
-print(f"BC: ![BC paths]({publish(os.path.join(out, 'paths_bc.png'), 'paths_bc.png')})\n")
-for m in methods:
-    img = publish(os.path.join(out, f"{m}_s{seeds[0]}", "paths.png"), f"paths_{m}_s{seeds[0]}.png")
-    print(f"{label_of[m]} seed {seeds[0]}: ![{m} paths]({img})\n")
-print("## Reading\n")
-dm = mean_sd([e["mean_return"] for e in final["dia"]])[0]
-pm = mean_sd([e["mean_return"] for e in final["dppo"]])[0]
-verdict = "above" if dm > pm else "not above"
-print(f"DIA's mean final return is {verdict} DPPO's here ({dm:.2f} vs {pm:.2f}; BC {bc['mean_return']:.2f}).")
-for m in methods:
-    peak = []
-    for sd in seeds:
-        tr = [fnum(r, "train_return") for r in rows(m, sd)]
-        peak.append((max(tr), tr.index(max(tr)), tr[-1]))
-    desc = "; ".join(f"seed {sd}: peak {p[0]:.1f} at iteration {p[1]}, last {p[2]:.1f}" for sd, p in zip(seeds, peak))
-    print(f"\n{label_of[m]} train return (exploring sampler): {desc}.")
-print("\nThis is dia's own MuJoCo Avoid with a BC policy pre-trained for far fewer epochs than DPPO's,")
-print("so the absolute numbers are not the paper's (paper, Avoid after 51 iterations: DPPO 94.5, DIA 99.4).")
-print("The comparison between the two methods is like for like: the same BC policy, seeds, configuration")
-print("and code path (`FinetuneLoop.AlphaZeroIsDppo`).")
-if dm <= pm:
-    print("DIA does not reproduce the paper's gain here. docs/FINETUNE.md (\"Open question\") shows the")
-    print("same on the small demo setup over 5 seeds. With Gaussian deltas at the same scale (the paper's")
-    print("control) DIA matches DPPO; with the V_k-derived deltas it does not. Per-step Q targets")
-    print("(`dia.q_target_update: step`) narrow the gap without closing it.")
-if len(seeds) < 3:
-    print("With fewer than 3 seeds this is no evidence either way; the spread between seeds on this")
-    print("task is of the same order as the gap.")
+tr = {m: timing_rows(m) for m in ("dppo", "dia")}
+if tr["dppo"] and tr["dia"]:
+    P("## Wall time per iteration, DIA against DPPO\n")
+    P("Timing pass (`run_results.sh` step 4): M1, shipped thread counts (2), DPPO and DIA alternating")
+    P("DPPO, DIA, DPPO, DIA, 4 iterations each from the same BC and seed, nothing else of the study")
+    P("running; iterations 1-3 of each.\n")
+    P("| method | s/iteration | rollout | advantages | actor+V update | Q + V_k | n |")
+    P("|---|---|---|---|---|---|---|")
+    mean = {}
+    for m in ("dppo", "dia"):
+        t = [num(r, "t_total") - num(r, "t_eval") for r in tr[m]]
+        mean[m] = statistics.mean(t)
+        parts = [statistics.mean([num(r, k) for r in tr[m]]) for k in ("t_rollout", "t_advantage", "t_update", "t_critics")]
+        P(f"| {LABEL[m]} | {fmt(stats(t), 2).split(' [')[0]} | " + " | ".join(f"{x:.2f}" for x in parts) + f" | {len(t)} |")
+    P(f"\nDIA / DPPO: **{mean['dia'] / mean['dppo']:.2f}** (the paper: 1.02-1.05 on a GPU).\n")
+    ftimes = {m: [num(r, "t_total") - num(r, "t_eval") for v in variants for x in runs[(v, m)] for r in x["rows"]]
+              for m in ("dppo", "dia")}
+    if ftimes["dppo"] and ftimes["dia"]:
+        P(f"In the study's own runs (one thread each, two runs side by side): DPPO "
+          f"{statistics.mean(ftimes['dppo']):.2f} s, DIA {statistics.mean(ftimes['dia']):.2f} s per iteration, "
+          f"ratio {statistics.mean(ftimes['dia']) / statistics.mean(ftimes['dppo']):.2f}.\n")

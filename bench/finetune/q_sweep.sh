@@ -12,6 +12,8 @@
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 DIA="$(cd "${1:-build}" && pwd)/bin/dia"
+# The build's own libdia, also when the binary was copied out of its tree (a frozen study build).
+export LD_LIBRARY_PATH="$(dirname "$(dirname "$DIA")")/lib${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"
 CONFIG=${CONFIG:-configs/demo/ft_dia.yaml}
 SEEDS=${SEEDS:-"0 1 2"}
 OUT=${OUT:-runs/q_sweep}

@@ -1,107 +1,134 @@
 #!/usr/bin/env bash
-# Generates docs/RESULTS.md: Avoid M1, BC vs DPPO vs DIA with the paper's fine-tuning
-# configuration (configs/avoid_m1/ft_{dppo,dia}.yaml: 50 envs, 51 iterations, K 20, K_ft 10),
-# SEEDS seeds each. Final return and success (deterministic eval, 50 episodes), learning curves,
-# end-effector path plots, and DIA's per-iteration wall time against DPPO's, measured in
-# the same invocation on the same machine.
+# The final Avoid study of issue 9 (docs/RESULTS.md): M1, M2 and M3 x {BC, DPPO, DIA} x the
+# FINAL seeds 42-46, plus on M1 the Gaussian-delta control (dia.inner_deltas=gaussian). The
+# paper's protocol: configs/avoid_m{1,2,3}/ft_{dppo,dia}.yaml as shipped (51 iterations, 50
+# envs, 25 decisions, K 20, K_ft 10) with the Q defaults frozen by the tuning sweep
+# (docs/FINETUNE.md, "Choosing the Q defaults"). One BC policy per variant, trained with the
+# DPPO recipe (configs/avoid_m*/pretrain.yaml) on the default 8 demonstrations, shared by
+# every method and seed, as in the paper.
+#
+# Resumable: finished steps are kept (BC: checkpoint/final.dia, fine-tuning: final_eval.json,
+# evaluations: eval.json); an unfinished BC or fine-tuning run continues with --resume.
+# Every run's commit and start time go to OUT/provenance.txt, the load average at its end to
+# OUT/study.log. docs/RESULTS.md and docs/results/ are then written by make_results.py.
 #
 # Usage: bench/finetune/run_results.sh [BUILD_DIR]
-# Environment (defaults = the paper's configuration):
-#   SEEDS="42 43 44"  ITERS=51  BC_EPOCHS=100  OUT=runs/results  LABEL=""  EXTRA=""  VARIANTS=""
-# VARIANTS adds DIA runs with config overrides next to DPPO and DIA, as "name=KEY=VALUE[,KEY=VALUE];...",
-# e.g. VARIANTS="dia_qstep=dia.q_target_update=step". Runs already in OUT are kept, so a
-# variant can be added to a finished study.
-# A reduced run (fewer iterations/seeds, or EXTRA overrides) must set LABEL, which is
-# printed at the top of RESULTS.md, e.g. LABEL="REDUCED: 1 seed, 12 iterations".
+# Environment: OUT=runs/study  SEEDS="42 43 44 45 46"  VARIANTS="m1 m2 m3"  JOBS=2
+#   METHODS="dppo dia gauss" (gauss runs on M1 only)
+#   STAGE=all|report (report = only regenerate RESULTS.md from finished runs)
+# DPPO's runs do not depend on DIA's Q defaults, so METHODS=dppo may run beside the tuning sweep.
+# Each run uses one trainer and one env thread, and JOBS runs go side by side: results do not
+# depend on the thread counts (FinetuneLoop.ThreadCountDoesNotChangeResults), and two
+# single-threaded runs keep 2 cores busier than one two-threaded run. Wall time per iteration
+# is measured apart, in a timing pass with nothing else of ours running (step 4).
 set -euo pipefail
 cd "$(dirname "$0")/../.."
-BUILD=${1:-build}
-DIA="$BUILD/bin/dia"
-SEEDS=${SEEDS:-"42 43 44"}
-ITERS=${ITERS:-51}
-BC_EPOCHS=${BC_EPOCHS:-100}
-OUT=${OUT:-runs/results}
-LABEL=${LABEL:-}
-EXTRA=${EXTRA:-}
-VARIANTS=${VARIANTS:-}
-export VARIANTS  # make_results.py reads it too
+DIA="$(cd "${1:-build}" && pwd)/bin/dia"
+# The build's own libdia, also when the binary was copied out of its tree (a frozen study build).
+export LD_LIBRARY_PATH="$(dirname "$(dirname "$DIA")")/lib${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"
+OUT=${OUT:-runs/study}
+SEEDS=${SEEDS:-"42 43 44 45 46"}
+VARIANTS=${VARIANTS:-"m1 m2 m3"}
+JOBS=${JOBS:-2}
+METHODS=${METHODS:-"dppo dia gauss"}
+STAGE=${STAGE:-all}
 mkdir -p "$OUT"
-# Which code made each run: RL amplifies last-bit differences between builds, so a run is
-# reproducible with its own commit (docs/FINETUNE.md, "Open question").
-rev=$(git rev-parse --short HEAD 2>/dev/null || echo unknown)
-git diff --quiet HEAD 2>/dev/null || rev="$rev+uncommitted"
-provenance() { echo "$1 $rev $(date -u +%Y-%m-%dT%H:%MZ)" >> "$OUT/provenance.txt"; }
+rev=$(git rev-parse --short HEAD)
+git diff --quiet HEAD -- trainer runtime models configs || rev="$rev+uncommitted"
+log() { echo "$* $(date -u +%FT%TZ) load $(cut -d' ' -f1-3 /proc/loadavg)" >> "$OUT/study.log"; }
+provenance() { echo "$1 $rev $(date -u +%FT%TZ)" >> "$OUT/provenance.txt"; }
+one_thread="train.n_threads=1 env.n_threads=1"
 
-# 1. Demonstrations and the BC policy (one, shared by every method and seed, as in the paper).
-if [ ! -f "$OUT/bc/checkpoint/final.dia" ]; then
-  "$DIA" demos --task avoid --variant m1 --out "$OUT/avoid_m1.hdf5" --episodes 100 --seed 0
-  # DPPO pre-trains 15000 epochs at batch 16; on a CPU we train BC_EPOCHS at batch 128.
-  "$DIA" pretrain --config configs/avoid_m1/pretrain.yaml -q train_dataset_path="$OUT/avoid_m1.hdf5" \
-    logdir="$OUT/bc" train.n_epochs="$BC_EPOCHS" train.batch_size=128 train.learning_rate=1e-3 \
-    train.lr_scheduler.first_cycle_steps="$BC_EPOCHS" train.lr_scheduler.warmup_steps=5 \
-    train.lr_scheduler.min_lr=1e-4 train.epoch_start_ema=10 train.update_ema_freq=1 ema.decay=0.9 \
-    train.save_model_freq=0
+bc_one() {  # variant: demonstrations, BC (DPPO recipe), deterministic eval + paths
+  local v=$1 d="$OUT/avoid_$1"
+  mkdir -p "$d"
+  [ -f "$d/demos.hdf5" ] || "$DIA" demos --task avoid --variant "$v" --out "$d/demos.hdf5" --seed 0 > /dev/null
+  if [ ! -f "$d/bc/checkpoint/final.dia" ]; then
+    if [ -f "$d/bc/checkpoint/latest" ]; then
+      "$DIA" pretrain --resume "$d/bc" -q > "$d/bc.log" 2>&1
+    else
+      rm -rf "$d/bc"; provenance "$d/bc"
+      "$DIA" pretrain --config "configs/avoid_$v/pretrain.yaml" -q train_dataset_path="$d/demos.hdf5" \
+        logdir="$d/bc" > "$d/bc.log" 2>&1
+    fi
+    log "$d/bc done"
+  fi
+  evaluate "$d/bc/checkpoint/final.dia" "$d/bc"
+}
+
+evaluate() {  # checkpoint dir: deterministic, 50 episodes, seed 0 for every policy
+  [ -f "$2/eval.json" ] && return 0
+  "$DIA" eval --checkpoint "$1" --task avoid --episodes 50 --deterministic --seed 0 --threads 1 \
+    --json "$2/eval.json.tmp" --paths-png "$2/paths.png" > /dev/null
+  mv "$2/eval.json.tmp" "$2/eval.json"
+}
+
+ft_one() {  # variant method seed [overrides...]
+  local v=$1 m=$2 s=$3; shift 3
+  local d="$OUT/avoid_$v" cfg=dia
+  local run="$d/${m}_s$s"
+  [ "$m" = dppo ] && cfg=dppo
+  if [ ! -f "$run/final_eval.json" ]; then
+    if [ -f "$run/checkpoint/latest" ]; then
+      "$DIA" finetune --resume "$run" -q > "$run.log" 2>&1
+    else
+      rm -rf "$run"; provenance "$run"
+      # shellcheck disable=SC2068
+      "$DIA" finetune --config "configs/avoid_$v/ft_$cfg.yaml" -q logdir="$run" seed="$s" \
+        base_policy_path="$d/bc/checkpoint/final.dia" $one_thread $@ > "$run.log" 2>&1
+    fi
+    log "$run done"
+  fi
+  evaluate "$run/checkpoint/policy_51.dia" "$run"
+}
+
+pool() {  # waits for a free job slot
+  while [ "$(jobs -rp | wc -l)" -ge "$JOBS" ]; do sleep 2; done
+}
+
+if [ "$STAGE" != report ]; then
+  log "start commit $rev"
+  # 1. BC per variant (the fine-tuning runs of a variant need its BC).
+  for v in $VARIANTS; do pool; bc_one "$v" & done
+  wait
+  # 2. Fine-tuning: per seed, DPPO and DIA of every variant, so that methods share the load.
+  for s in $SEEDS; do
+    for v in $VARIANTS; do
+      for m in $METHODS; do
+        case $m in
+          gauss) [ "$v" = m1 ] || continue; pool; ft_one m1 gauss "$s" dia.inner_deltas=gaussian & ;;
+          *) pool; ft_one "$v" "$m" "$s" & ;;
+        esac
+      done
+    done
+  done
+  wait
+  [ "$METHODS" = "dppo dia gauss" ] || { echo "METHODS=$METHODS: runs done, no probe/timing/report"; exit 0; }
+  # 3. The inner-value probe (paper appendix C) on the first M1 DIA seed's final checkpoint.
+  first=${SEEDS%% *}
+  if [ ! -f "$OUT/probe.txt" ]; then
+    "$DIA" probe --checkpoint "$OUT/avoid_m1/dia_s$first/checkpoint/policy_51.dia" --task avoid \
+      --states 0,5,10,15,20 --chains 16 --seed 0 > "$OUT/probe.txt.tmp"
+    "$DIA" probe --checkpoint "$OUT/avoid_m1/dia_s$first/checkpoint/policy_51.dia" --task avoid \
+      --shared-latent 5 --seed 0 >> "$OUT/probe.txt.tmp"
+    mv "$OUT/probe.txt.tmp" "$OUT/probe.txt"
+  fi
+  # 4. Timing pass: DPPO and DIA alternate (ABAB) on M1 with the shipped thread counts,
+  # 4 iterations each, one at a time; iterations 1-3 (after the critic warm-up) are compared.
+  for round in 1 2; do
+    for m in dppo dia; do
+      run="$OUT/timing/${m}_r$round"
+      if [ ! -f "$run/metrics.csv" ] || [ "$(wc -l < "$run/metrics.csv")" -lt 5 ]; then
+        rm -rf "$run"; mkdir -p "$OUT/timing"
+        "$DIA" finetune --config "configs/avoid_m1/ft_$m.yaml" -q --no-plot logdir="$run" seed=42 \
+          base_policy_path="$OUT/avoid_m1/bc/checkpoint/final.dia" train.n_train_itr=4 train.val_freq=0 \
+          train.save_model_freq=100 > /dev/null
+        log "$run done"
+      fi
+    done
+  done
 fi
-BC="$OUT/bc/checkpoint/final.dia"
-
-# 2. Fine-tuning runs, DPPO and DIA alternating per seed so both see the same machine load.
-for seed in $SEEDS; do
-  for method in dppo dia; do
-    run="$OUT/${method}_s$seed"
-    if [ ! -f "$run/final_eval.json" ]; then
-      rm -rf "$run"
-      provenance "$run"
-      # shellcheck disable=SC2086
-      "$DIA" finetune --config "configs/avoid_m1/ft_$method.yaml" -q base_policy_path="$BC" logdir="$run" \
-        seed="$seed" train.n_train_itr="$ITERS" train.val_freq="$ITERS" train.save_model_freq="$ITERS" $EXTRA
-    fi
-  done
-done
-
-# 2b. The DIA variants, same seeds, BC policy and evaluation.
-variant_names=()
-IFS=';' read -ra variant_list <<< "$VARIANTS"
-for v in "${variant_list[@]}"; do
-  [ -n "$v" ] || continue
-  name=${v%%=*}; overrides=${v#*=}
-  variant_names+=("$name")
-  for seed in $SEEDS; do
-    run="$OUT/${name}_s$seed"
-    if [ ! -f "$run/final_eval.json" ]; then
-      rm -rf "$run"
-      provenance "$run"
-      # shellcheck disable=SC2086
-      "$DIA" finetune --config configs/avoid_m1/ft_dia.yaml -q base_policy_path="$BC" logdir="$run" \
-        seed="$seed" train.n_train_itr="$ITERS" train.val_freq="$ITERS" train.save_model_freq="$ITERS" \
-        ${overrides//,/ } $EXTRA
-    fi
-  done
-done
-
-# 3. A timing pass: DPPO and DIA alternate (ABAB), 4 iterations each, nothing else of
-# ours running; iterations 1-3 (after the critic warm-up iteration) are compared.
-for round in 1 2; do
-  for method in dppo dia; do
-    run="$OUT/timing_${method}_r$round"
-    if [ ! -f "$run/metrics.csv" ] || [ "$(wc -l < "$run/metrics.csv")" -lt 5 ]; then
-      rm -rf "$run"
-      "$DIA" finetune --config "configs/avoid_m1/ft_$method.yaml" -q --no-plot base_policy_path="$BC" \
-        logdir="$run" seed=42 train.n_train_itr=4 train.val_freq=0 train.save_model_freq=100
-    fi
-  done
-done
-
-# 4. Evaluations and path plots (deterministic, 50 episodes, seed 0 for every policy).
-"$DIA" eval --checkpoint "$BC" --task avoid --episodes 50 --deterministic --json "$OUT/bc_eval.json" \
-  --paths-png "$OUT/paths_bc.png" > /dev/null
-for seed in $SEEDS; do
-  for method in dppo dia "${variant_names[@]}"; do
-    run="$OUT/${method}_s$seed"
-    "$DIA" eval --checkpoint "$run/checkpoint/policy_$ITERS.dia" --task avoid --episodes 50 --deterministic \
-      --json "$run/eval.json" --paths-png "$run/paths.png" > /dev/null
-  done
-done
-
-# 5. RESULTS.md
-python3 bench/finetune/make_results.py "$OUT" "$ITERS" "$LABEL" $SEEDS > docs/RESULTS.md
+# 5. docs/RESULTS.md and its figures (docs/results/).
+python3 bench/finetune/make_results.py "$OUT" "$VARIANTS" $SEEDS > docs/RESULTS.md.tmp
+mv docs/RESULTS.md.tmp docs/RESULTS.md
 echo "wrote docs/RESULTS.md"
