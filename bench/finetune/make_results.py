@@ -110,7 +110,7 @@ prov = {}
 if os.path.exists(os.path.join(out, "provenance.txt")):
     for line in open(os.path.join(out, "provenance.txt")):
         parts = line.split()
-        if len(parts) >= 3:
+        if len(parts) >= 3 and not line.startswith("#"):
             prov[parts[0]] = (parts[1], parts[2])
 commits = sorted({c for c, _ in prov.values()})
 loads = []
