@@ -257,14 +257,18 @@ if os.path.exists(png):
 # ---- path plots ------------------------------------------------------------------------
 first = seeds[0]
 P(f"## End-effector paths (deterministic, 50 episodes; fine-tuned policies: seed {first})\n")
-P("One row per method, one column per variant, as the paper's figure; colour runs along the episode.\n")
+P("One row per method, one column per variant, as the paper's figure; colour runs along the episode")
+P("(`bench/finetune/path_grid.sh`; a plot coloured by row-3 mode where that has not been drawn yet).\n")
 P("| method | " + " | ".join(v.upper() for v in variants) + " |")
 P("|---|" + "---|" * len(variants))
 for m in ["bc", "dppo", "dia", "gauss"]:
     cells = []
     for v in variants:
-        src = (os.path.join(out, f"avoid_{v}", "bc", "paths.png") if m == "bc"
-               else os.path.join(run_dir(v, m, first), "paths.png"))
+        d = os.path.join(out, f"avoid_{v}", "bc") if m == "bc" else run_dir(v, m, first)
+        # Coloured along the episode (bench/finetune/path_grid.sh) where drawn, else by mode.
+        src = os.path.join(d, "paths_time.png")
+        if not os.path.exists(src):
+            src = os.path.join(d, "paths.png")
         img = publish(src, f"paths_{v}_{m}.png") if (m != "gauss" or v == "m1") else None
         cells.append(f"![{m} {v}]({img})" if img else "–")
     if any(c != "–" for c in cells):
@@ -280,6 +284,9 @@ if os.path.exists(probe):
     P("```")
     P(open(probe).read().rstrip())
     P("```\n")
+else:
+    P("## The inner-value probe\n")
+    P("Not run yet: `run_results.sh` runs it (step 3) after every fine-tuning run has finished.\n")
 
 # ---- wall time -------------------------------------------------------------------------
 def timing_rows(m):
@@ -293,7 +300,10 @@ def timing_rows(m):
 
 
 tr = {m: timing_rows(m) for m in ("dppo", "dia")}
-if tr["dppo"] and tr["dia"]:
+if not (tr["dppo"] and tr["dia"]):
+    P("## Wall time per iteration, DIA against DPPO\n")
+    P("The timing pass (`run_results.sh` step 4) runs after the study, with nothing else of it running: not run yet.\n")
+else:
     P("## Wall time per iteration, DIA against DPPO\n")
     P("Timing pass (`run_results.sh` step 4): M1, shipped thread counts (2), DPPO and DIA alternating")
     P("DPPO, DIA, DPPO, DIA, 4 iterations each from the same BC and seed, nothing else of the study")

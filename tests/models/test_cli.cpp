@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
+#include <iterator>
 #include <string>
 
 #include "models/avoid/avoid_demos.h"
@@ -34,6 +35,11 @@ bool is_png(const std::string& path) {
   f.read(magic, 8);
   f.seekg(0, std::ios::end);
   return f.good() && std::string(magic + 1, 3) == "PNG" && f.tellg() > 5000;
+}
+
+std::string slurp(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  return std::string(std::istreambuf_iterator<char>(f), std::istreambuf_iterator<char>());
 }
 
 void expect_same(const std::vector<models::Demo>& demos, const data::DemoSet& set) {
@@ -103,6 +109,14 @@ TEST(Cli, PlotPathsFromCheckpointRollouts) {
   ASSERT_EQ(run("plot-paths --checkpoint " + ckpt + " --episodes 8 --seed 3 --out " + png), 0);
   EXPECT_TRUE(is_png(png));
   EXPECT_NE(run("plot-paths --out " + png + " 2>/dev/null"), 0);  // no source given
+  // Coloured along the episode (the paper's path figure): a PNG, and a different one.
+  const std::string by_time = tmp_path("rollouts_time.png");
+  ASSERT_EQ(run("plot-paths --checkpoint " + ckpt + " --episodes 8 --seed 3 --color-by time --out " + by_time), 0);
+  EXPECT_TRUE(is_png(by_time));
+  EXPECT_NE(slurp(by_time), slurp(png));
+  std::remove(by_time.c_str());
+  EXPECT_NE(run("plot-paths --checkpoint " + ckpt + " --color-by route --out " + by_time + " 2>/dev/null"), 0);
+  EXPECT_NE(access(by_time.c_str(), F_OK), 0);  // a bad --color-by writes nothing
   std::remove(ckpt.c_str());
   std::remove(png.c_str());
 }

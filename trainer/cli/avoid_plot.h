@@ -14,10 +14,17 @@ struct EefPath {
   bool collided = false;
 };
 
-// Paths are coloured by the mode they latch in row 3 (or red when they collided); prints a
-// summary line. Throws std::runtime_error when gnuplot fails. max_paths > 0 draws at most
-// that many.
+// How paths are coloured: by the mode they latch in row 3 (red when they collided), or by
+// the time along the episode (a palette from the first to the last step, as the paper's
+// path figure; collisions are then only counted in the title).
+enum class PathColour { kMode, kTime };
+
+// Draws the paths and prints a summary line. Throws std::runtime_error when gnuplot fails.
+// max_paths > 0 draws at most that many.
 void plot_avoid_paths(const std::vector<EefPath>& paths, const std::string& png, const std::string& title,
-                      int max_paths = 0);
+                      int max_paths = 0, PathColour colour = PathColour::kMode);
+
+// "mode" or "time" (the CLI's --color-by); throws std::invalid_argument otherwise.
+PathColour parse_path_colour(const std::string& name);
 
 }  // namespace dia::cli

@@ -18,6 +18,7 @@ namespace dia::cli {
 void add_eval_command(CLI::App& app) {
   struct Args {
     std::string checkpoint, task = "avoid", paths_png, json;
+    std::string color_by = "mode";
     std::string plant = "tracking", timing = "d3il", collision_check = "step";
     int episodes = 50, threads = 2;
     unsigned long long seed = 0;
@@ -32,6 +33,8 @@ void add_eval_command(CLI::App& app) {
   cmd->add_option("--threads", a->threads, "env threads (default 2)")->check(CLI::PositiveNumber);
   cmd->add_flag("--deterministic", a->deterministic, "deterministic sampling (SPEC 3), else exploring");
   cmd->add_option("--paths-png", a->paths_png, "Avoid: draw the end-effector paths to this PNG");
+  cmd->add_option("--color-by", a->color_by, "--paths-png colouring: mode (row-3 mode, default) or time")
+      ->check(CLI::IsMember({"mode", "time"}));
   cmd->add_option("--json", a->json, "also write the summary as JSON to this file");
   cmd->add_option("--plant", a->plant, "Avoid: tracking (D3IL's lag, default) or stiff")
       ->check(CLI::IsMember({"tracking", "stiff"}));
@@ -96,7 +99,8 @@ void add_eval_command(CLI::App& app) {
         paths[e].collided = r.collided[e] != 0;
       }
       plot_avoid_paths(paths, a->paths_png,
-                       a->checkpoint + (a->deterministic ? " (deterministic)" : " (exploring)"));
+                       a->checkpoint + (a->deterministic ? " (deterministic)" : " (exploring)"), 0,
+                       parse_path_colour(a->color_by));
     }
   });
 }

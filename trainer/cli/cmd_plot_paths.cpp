@@ -2,7 +2,7 @@
 // gnuplot (pngcairo) from a data file, either from a dataset's demonstrations or from
 // rollouts of a checkpoint in the Avoid env (the evaluation loop of `dia eval`).
 // Paths are coloured by the mode they latched in row 3 (5..8), the route that matters for
-// the fine-tuning reward.
+// the fine-tuning reward, or (--color-by time) along the episode, as the paper's figure.
 #include <unistd.h>
 
 #include <array>
@@ -35,6 +35,7 @@ struct PlotArgs {
   unsigned long long seed = 0;
   bool deterministic = false;
   int threads = 2;
+  std::string color_by = "mode";
 };
 
 // Row 3's mode as the env latches it: x at the first point within +-0.03 of y = 0.26.
@@ -92,8 +93,14 @@ std::vector<EefPath> paths_from_checkpoint(const PlotArgs& a) {
 
 }  // namespace
 
+PathColour parse_path_colour(const std::string& name) {
+  if (name == "mode") return PathColour::kMode;
+  if (name == "time") return PathColour::kTime;
+  throw std::invalid_argument("--color-by must be mode or time, not '" + name + "'");
+}
+
 void plot_avoid_paths(const std::vector<EefPath>& all, const std::string& out, const std::string& title_in,
-                      int max_paths) {
+                      int max_paths, PathColour colour) {
   if (out.find('\'') != std::string::npos) throw std::invalid_argument("--out must not contain a quote");
   {
     // issue 12: a missing output directory used to surface as "gnuplot failed".
@@ -133,7 +140,10 @@ void plot_avoid_paths(const std::vector<EefPath>& all, const std::string& out, c
     // set by one blank line (separate line segments).
     for (auto& [g, ps] : groups) {
       for (const EefPath* p : ps) {
-        for (const auto& q : p->xy) f << q[0] << ' ' << q[1] << '\n';
+        // Third column: the step's position along the episode in [0, 1] (--color-by time).
+        const double last = p->xy.size() > 1 ? static_cast<double>(p->xy.size() - 1) : 1.0;
+        for (std::size_t i = 0; i < p->xy.size(); ++i)
+          f << p->xy[i][0] << ' ' << p->xy[i][1] << ' ' << static_cast<double>(i) / last << '\n';
         f << '\n';
       }
       f << "\n";
@@ -163,9 +173,18 @@ void plot_avoid_paths(const std::vector<EefPath>& all, const std::string& out, c
         << " fc rgb '#555555' fs solid 0.9 border lc rgb '#222222' front\n";
     }
     f << "set label 2 'start' at 0.535,-0.285 front\n";
-    f << "plot ";
     int idx = 0;
+    if (colour == PathColour::kTime) {
+      // One palette for every group: dark at the start of the episode, yellow at its end.
+      f << "set palette defined (0 '#440154', 0.33 '#31688e', 0.66 '#35b779', 1 '#fde725')\n"
+        << "set cbrange [0:1]\nset cblabel 'fraction of the episode'\n"
+        << "plot '" << dat << "' using 1:2:3 with lines lw 1.0 lc palette notitle";
+      idx = 1;
+    } else {
+      f << "plot ";
+    }
     for (auto& [g, ps] : groups) {
+      if (colour == PathColour::kTime) break;
       const auto& st = style.at(g);
       f << (idx ? ", " : "") << "'" << dat << "' index " << idx << " with lines lw 1.2 lc rgb '"
         << st.first << "' title '" << st.second << " (" << ps.size() << ")'";
@@ -193,11 +212,13 @@ void run_plot(const PlotArgs& a) {
     throw std::invalid_argument("give exactly one of --dataset FILE or --checkpoint FILE");
   }
   if (!a.dataset.empty()) {
-    plot_avoid_paths(paths_from_dataset(a), a.out, a.title.empty() ? a.dataset : a.title, a.max_paths);
+    plot_avoid_paths(paths_from_dataset(a), a.out, a.title.empty() ? a.dataset : a.title, a.max_paths,
+                     parse_path_colour(a.color_by));
   } else {
     if (a.episodes < 1) throw std::invalid_argument("--episodes must be >= 1");
     const std::string source = a.checkpoint + (a.deterministic ? " (deterministic)" : " (exploring)");
-    plot_avoid_paths(paths_from_checkpoint(a), a.out, a.title.empty() ? source : a.title, a.max_paths);
+    plot_avoid_paths(paths_from_checkpoint(a), a.out, a.title.empty() ? source : a.title, a.max_paths,
+                     parse_path_colour(a.color_by));
   }
 }
 
@@ -216,6 +237,8 @@ void add_plot_paths_command(CLI::App& app) {
   cmd->add_option("--threads", args->threads, "threads stepping the envs (default 2)")->check(CLI::PositiveNumber);
   cmd->add_option("--max-paths", args->max_paths, "draw at most this many paths (0 = all)");
   cmd->add_option("--title", args->title, "plot title (default: the source file)");
+  cmd->add_option("--color-by", args->color_by, "mode (row-3 mode, default) or time (along the episode)")
+      ->check(CLI::IsMember({"mode", "time"}));
   cmd->callback([args] { run_plot(*args); });
 }
 
