@@ -79,6 +79,7 @@ if(DIA_BUILD_TRAINER)
   find_package(Threads REQUIRED)
   add_subdirectory(models)
   add_subdirectory(trainer)
+  add_subdirectory(bindings/train)  # libdia_train.so (include/dia_train.h) over the trainer
 endif()
 if(DIA_BUILD_TESTS)
   add_subdirectory(tests)

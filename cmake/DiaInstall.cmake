@@ -18,6 +18,15 @@ install(TARGETS dia_shared EXPORT diaTargets
 install(FILES ${PROJECT_SOURCE_DIR}/include/dia.h DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}
   COMPONENT Development)
 
+# The training C ABI (issue 16), with the trainer: include/dia_train.h and libdia_train.so
+# (RUNPATH $ORIGIN finds the prefix's libdia.so). Not part of the dia::dia package yet.
+if(TARGET dia_train_shared)
+  install(TARGETS dia_train_shared LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR} NAMELINK_COMPONENT Development
+          COMPONENT Runtime)
+  install(FILES ${PROJECT_SOURCE_DIR}/include/dia_train.h DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}
+          COMPONENT Development)
+endif()
+
 set(_dia_cmake_dir ${CMAKE_INSTALL_LIBDIR}/cmake/dia)
 install(EXPORT diaTargets NAMESPACE dia:: DESTINATION ${_dia_cmake_dir} COMPONENT Development)
 configure_package_config_file(${CMAKE_CURRENT_LIST_DIR}/diaConfig.cmake.in

@@ -73,7 +73,9 @@ typedef enum dia_status {
   DIA_ERR_BAD_CHECKPOINT = 5, /* verification or semantic checks of a checkpoint failed */
   DIA_ERR_UNSUPPORTED = 6,    /* a valid checkpoint uses a feature this library lacks */
   DIA_ERR_OUT_OF_MEMORY = 7,  /* allocation failed (load or session creation only) */
-  DIA_ERR_INVALID_ARGUMENT = 8 /* an argument outside its documented range */
+  DIA_ERR_INVALID_ARGUMENT = 8, /* an argument outside its documented range */
+  DIA_ERR_CALL_ORDER = 9,       /* training ABI (dia_train.h): a call out of its documented order */
+  DIA_ERR_TRAINER_FAILED = 10   /* training ABI: the trainer failed earlier and refuses further calls */
   /* Values are never renumbered; new codes are only appended. */
 } dia_status;
 
@@ -98,6 +100,13 @@ DIA_API dia_status dia_policy_load_file(const char* path, dia_policy** out_polic
 DIA_API dia_status dia_policy_load_buffer(const void* data, size_t size, dia_policy** out_policy);
 /* Frees a policy (NULL is a no-op). */
 DIA_API void dia_policy_free(dia_policy* policy);
+
+/* The policy's checkpoint bytes (a .dia file's content, what dia_policy_load_buffer takes)
+ * into buffer[capacity]; *out_size gets their size. Pass buffer NULL and capacity 0 to ask
+ * for the size (DIA_ERR_SIZE_MISMATCH with *out_size set whenever capacity is too small).
+ * Lets another library (libdia_train.so) or a program copy or store a loaded policy. */
+DIA_API dia_status dia_policy_serialize(const dia_policy* policy, void* buffer, size_t capacity,
+                                        size_t* out_size);
 
 typedef struct dia_policy_info {
   size_t struct_size;          /* set to sizeof(dia_policy_info) before the call */

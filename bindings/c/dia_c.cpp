@@ -138,6 +138,8 @@ const char* dia_status_string(dia_status status) {
     case DIA_ERR_UNSUPPORTED: return "DIA_ERR_UNSUPPORTED";
     case DIA_ERR_OUT_OF_MEMORY: return "DIA_ERR_OUT_OF_MEMORY";
     case DIA_ERR_INVALID_ARGUMENT: return "DIA_ERR_INVALID_ARGUMENT";
+    case DIA_ERR_CALL_ORDER: return "DIA_ERR_CALL_ORDER";
+    case DIA_ERR_TRAINER_FAILED: return "DIA_ERR_TRAINER_FAILED";
   }
   return "DIA_ERR_UNKNOWN_STATUS";
 }
@@ -195,6 +197,24 @@ dia_status dia_policy_load_buffer(const void* data, size_t size, dia_policy** ou
 }
 
 void dia_policy_free(dia_policy* policy) { delete policy; }
+
+dia_status dia_policy_serialize(const dia_policy* policy, void* buffer, size_t capacity, size_t* out_size) {
+  if (!policy || !out_size) return set_error(DIA_ERR_NULL_ARGUMENT, "policy or out_size is NULL");
+  if (!buffer && capacity > 0) return set_error(DIA_ERR_NULL_ARGUMENT, "buffer is NULL with capacity %zu", capacity);
+  try {
+    const std::vector<uint8_t> bytes = dia::checkpoint::serialize(policy->policy->model());
+    *out_size = bytes.size();
+    if (capacity < bytes.size())
+      return set_error(DIA_ERR_SIZE_MISMATCH, "capacity is %zu, the checkpoint needs %zu bytes", capacity,
+                       bytes.size());
+    std::memcpy(buffer, bytes.data(), bytes.size());
+    return DIA_OK;
+  } catch (const std::bad_alloc&) {
+    return set_error(DIA_ERR_OUT_OF_MEMORY, "out of memory serialising a policy");
+  } catch (const std::exception& e) {
+    return set_error(DIA_ERR_BAD_CHECKPOINT, "serialising a policy: %s", e.what());
+  }
+}
 
 dia_status dia_policy_get_info(const dia_policy* policy, dia_policy_info* info) {
   if (!policy || !info) return set_error(DIA_ERR_NULL_ARGUMENT, "policy or info is NULL");

@@ -210,8 +210,39 @@ struct Finetuner::Impl {
     std::vector<std::vector<float>> replay_last, replay_returns;
   } cur;
 
+  EnvSource env_source = EnvSource::kBuiltin;
+  using Phase = Finetuner::Phase;
+  Phase phase = Phase::kAct;
+  bool failed = false;          // a call failed half-way: the state is not consistent
+  std::string failed_message;
+  bool iter_open = false;       // begin_iteration() ran for iteration itr
+  IterationMetrics pending;     // the current iteration's row, filled stage by stage
+  Clock::time_point t_iter;
+  // The rollout in progress (act_decision / observe_decision).
+  struct Rollout {
+    std::unique_ptr<Policy> policy;  // the actor as it entered the iteration
+    std::unique_ptr<Session> sess;   // exploring sampler, max_batch n_envs
+    int t = 0;                       // decisions observed
+    std::vector<uint8_t> first_now, ep_started;
+    std::vector<double> ep_ret, ep_best;
+    std::vector<int> ep_first_success;
+    double sum_ret = 0, sum_succ = 0, sum_tfs = 0, threshold = 0;
+    int n_ep = 0, n_tfs = 0;
+    Clock::time_point t0;
+  } ro;
+
   void init(FinetuneConfig c, PolicyModel base, std::string text, const CriticWeights* saved);
   IterationMetrics iterate();
+  void begin_iteration();
+  void begin_rollout();
+  void act_decision(const float* obs_raw, float* actions_raw);
+  void observe_decision(const ChunkOutcome& o);
+  void rollout_builtin();
+  IterationMetrics update_iteration();
+  void commit_iteration(const IterationMetrics& m);
+  void write_outputs();
+  void require(Phase want, const char* call) const;  // CallOrderError / TrainerFailedError
+  void fail(const char* call, const std::exception* e);
   struct StageScope;
   // The stages of iterate(), in order.
   void evaluate_entering(IterationMetrics& m);
@@ -225,7 +256,6 @@ struct Finetuner::Impl {
     std::copy_n(buf.obs.data() + static_cast<size_t>(b) * O, O, dst);
   }
   TdData replay_block(const QReplayItem& it, std::vector<float>& last_values, std::vector<float>& returns);
-  RolloutBuffer rollout(IterationMetrics& m);
   void old_logprobs(const RolloutBuffer& buf, std::vector<float>& out);
   void build_step_batch(const RolloutBuffer& buf, const int* idx, int M, MatF& X, MatF& XN,
                         MatF& OBS, std::vector<int>& t) const;
@@ -299,6 +329,8 @@ void Finetuner::Impl::init(FinetuneConfig c, PolicyModel base, std::string text,
   gauss_rng = PhiloxStream(cfg.seed, kGaussDeltas);
   denoise_discount = denoising_discount(K, cfg.gamma_denoising);
   clip_coef = clip_coefficients(K, cfg.clip_ploss_coef_base, cfg.clip_ploss_coef, cfg.clip_ploss_coef_rate);
+  phase = itr >= cfg.n_train_itr ? Phase::kDone : Phase::kAct;
+  if (env_source == EnvSource::kExternal) return;  // the caller's environments (dia_train.h)
   models::EnvOptions eo;
   eo.max_episode_steps = cfg.max_episode_steps;
   eo.plant = cfg.plant;
@@ -334,15 +366,33 @@ PolicyModel Finetuner::Impl::snapshot() const {
   return m;
 }
 
-// 1. Rollout (SPEC 5 "Rollout"): the runtime's exploring sampler, chains recorded.
-RolloutBuffer Finetuner::Impl::rollout(IterationMetrics& m) {
-  RolloutBuffer buf;
+// 1. Rollout (SPEC 5 "Rollout"): the runtime's exploring sampler, chains recorded. One
+// decision is act_decision() then observe_decision(); `dia finetune` (rollout_builtin)
+// and the training C ABI (include/dia_train.h) both go through them.
+
+// What every iteration starts with: its metrics row (eval columns NaN until evaluated).
+void Finetuner::Impl::begin_iteration() {
+  t_iter = Clock::now();
+  pending = IterationMetrics{};
+  IterationMetrics& m = pending;
+  m.itr = itr;
+  m.eval_return = m.eval_success = kNaN;
+  m.adv_in_std = m.c_b = m.adv_in_out_corr = m.q_loss = m.vk_loss = kNaN;
+  m.q_return_corr = m.q_sd_ratio = kNaN;
+  iter_open = true;
+}
+
+// The rollout's policy and session (from the actor as it is now), buffers and episode
+// bookkeeping. Only episodes that start and end inside this iteration count (DPPO's
+// firsts_trajs logic).
+void Finetuner::Impl::begin_rollout() {
+  const int N = cfg.n_envs, B = cfg.n_steps * N;
+  RolloutBuffer& buf = cur.buf;
   buf.n_steps = cfg.n_steps;
-  buf.n_envs = cfg.n_envs;
+  buf.n_envs = N;
   buf.K = K;
   buf.A = A;
   buf.O = O;
-  const int N = cfg.n_envs, B = buf.B();
   buf.obs.resize(static_cast<size_t>(B) * O);
   buf.chains.resize(static_cast<size_t>(B) * (K + 1) * A);
   buf.rewards.resize(B);
@@ -351,98 +401,140 @@ RolloutBuffer Finetuner::Impl::rollout(IterationMetrics& m) {
   buf.dones.resize(B);
   buf.firsts.assign(B, 0);
   buf.final_obs.resize(static_cast<size_t>(B) * O);
+  buf.last_obs.resize(static_cast<size_t>(N) * O);
 
   std::string err;
-  auto policy = Policy::create(snapshot(), &err);
-  if (!policy) throw std::runtime_error("cannot build the rollout policy: " + err);
+  ro.policy = Policy::create(snapshot(), &err);
+  if (!ro.policy) throw std::runtime_error("cannot build the rollout policy: " + err);
   SessionOptions so;
   so.seed = session_seed(cfg.seed);
   so.deterministic = false;  // exploring sampling (SPEC 3)
   so.max_batch = N;
-  Session sess(*policy, so);
-  sess.set_counter(session_counter);
+  ro.sess = std::make_unique<Session>(*ro.policy, so);
+  ro.sess->set_counter(session_counter);
 
-  std::vector<float> obs_raw;
-  std::vector<uint8_t> first_now(N, 0);
+  ro.first_now.assign(N, 0);
   if (cfg.reset_at_iteration || !envs_started) {
-    obs_raw = venv->reset_all(env_seed(cfg.seed, itr));
-    std::fill(first_now.begin(), first_now.end(), 1);
+    std::fill(ro.first_now.begin(), ro.first_now.end(), 1);  // every env starts an episode
     envs_started = true;
   } else {
-    obs_raw = carry_obs_raw;
-    first_now = carry_done;
+    ro.first_now = carry_done;
   }
-  // Episode bookkeeping: only episodes that start and end inside this iteration count
-  // (DPPO's firsts_trajs logic).
-  std::vector<double> ep_ret(N, 0.0), ep_best(N, -std::numeric_limits<double>::infinity());
-  std::vector<int> ep_first_success(N, -1);
-  std::vector<uint8_t> ep_started(N, 0);
-  for (int e = 0; e < N; ++e) ep_started[e] = first_now[e];
-  double sum_ret = 0, sum_succ = 0, sum_tfs = 0;
-  int n_ep = 0, n_tfs = 0;
-  const double threshold = cfg.best_reward_threshold_for_success.value_or(
-      venv->best_reward_threshold_for_success());
+  ro.ep_ret.assign(N, 0.0);
+  ro.ep_best.assign(N, -std::numeric_limits<double>::infinity());
+  ro.ep_first_success.assign(N, -1);
+  ro.ep_started = ro.first_now;
+  ro.sum_ret = ro.sum_succ = ro.sum_tfs = 0;
+  ro.n_ep = ro.n_tfs = 0;
+  ro.threshold = cfg.best_reward_threshold_for_success.value_or(
+      venv ? venv->best_reward_threshold_for_success() : kNaN);
+  ro.t = 0;
+  ro.t0 = Clock::now();
+}
 
-  std::vector<float> actions(static_cast<size_t>(N) * A), exec(static_cast<size_t>(N) * act_steps * Da),
-      chain(static_cast<size_t>(N) * (K + 1) * A);
+void Finetuner::Impl::act_decision(const float* obs_raw, float* actions_raw) {
+  if (!iter_open) begin_iteration();
+  if (!ro.sess) begin_rollout();  // the iteration's first decision
+  const int N = cfg.n_envs;
+  RolloutBuffer& buf = cur.buf;
+  const size_t b0 = static_cast<size_t>(ro.t) * N;
+  const char* msg = nullptr;
+  if (ro.sess->act_batch(N, obs_raw, actions_raw, buf.chains.data() + b0 * (K + 1) * A, &msg) != Status::kOk)
+    throw std::runtime_error(std::string("rollout act_batch failed: ") + (msg ? msg : "?"));
+  ro.policy->normalize_obs(N, obs_raw, buf.obs.data() + b0 * O);
+  for (int e = 0; e < N; ++e) buf.firsts[b0 + e] = ro.first_now[e];
+  phase = Phase::kObserve;
+}
+
+void Finetuner::Impl::observe_decision(const ChunkOutcome& o) {
+  const int N = cfg.n_envs;
+  RolloutBuffer& buf = cur.buf;
+  const size_t b0 = static_cast<size_t>(ro.t) * N;
+  ro.policy->normalize_obs(N, o.final_obs ? o.final_obs : o.next_obs, buf.final_obs.data() + b0 * O);
+  for (int e = 0; e < N; ++e) {
+    const size_t b = b0 + e;
+    const bool term = o.terminated[e] != 0, trunc = o.truncated[e] != 0, done = term || trunc;
+    buf.rewards[b] = static_cast<float>(o.reward[e]);
+    buf.terminated[b] = term;
+    buf.truncated[b] = trunc;
+    buf.dones[b] = done;
+    env_steps += o.steps_executed ? o.steps_executed[e] : act_steps;
+    ro.ep_ret[e] += o.reward[e];
+    ro.ep_best[e] = std::max(ro.ep_best[e], o.reward[e] / act_steps);
+    if (o.success_step && o.success_step[e] >= 0 && ro.ep_first_success[e] < 0)
+      ro.ep_first_success[e] = o.success_step[e];
+    ro.first_now[e] = done;
+    if (done) {
+      if (ro.ep_started[e]) {
+        ro.sum_ret += ro.ep_ret[e];
+        const bool ok = ro.ep_best[e] >= ro.threshold;
+        ro.sum_succ += ok;
+        if (ok && ro.ep_first_success[e] >= 0) {
+          ro.sum_tfs += ro.ep_first_success[e];
+          ++ro.n_tfs;
+        }
+        ++ro.n_ep;
+      }
+      ro.ep_ret[e] = 0;
+      ro.ep_best[e] = -std::numeric_limits<double>::infinity();
+      ro.ep_first_success[e] = -1;
+      ro.ep_started[e] = 1;
+    }
+  }
+  phase = Phase::kAct;
+  if (++ro.t < cfg.n_steps) return;
+  // The rollout is complete: what the next iteration and the advantages need.
+  session_counter = ro.sess->counter();
+  carry_obs_raw.assign(o.next_obs, o.next_obs + static_cast<size_t>(N) * O);
+  carry_done = ro.first_now;
+  ro.policy->normalize_obs(N, o.next_obs, buf.last_obs.data());
+  ro.sess.reset();
+  ro.policy.reset();
+  IterationMetrics& m = pending;
+  m.env_steps = env_steps;
+  m.train_episodes = ro.n_ep;
+  m.train_return = ro.n_ep ? ro.sum_ret / ro.n_ep : kNaN;
+  m.train_success = ro.n_ep && !std::isnan(ro.threshold) ? ro.sum_succ / ro.n_ep : kNaN;
+  m.train_time_to_success = ro.n_tfs ? ro.sum_tfs / ro.n_tfs : kNaN;
+  m.t_rollout = seconds_since(ro.t0);
+  phase = Phase::kUpdate;
+}
+
+// `dia finetune`'s rollout: the built-in VecEnv stepped between act_decision and
+// observe_decision.
+void Finetuner::Impl::rollout_builtin() {
+  const int N = cfg.n_envs;
+  const bool fresh = cfg.reset_at_iteration || !envs_started;
+  std::vector<float> obs_raw = fresh ? venv->reset_all(env_seed(cfg.seed, itr)) : carry_obs_raw;
+  std::vector<float> actions(static_cast<size_t>(N) * A), exec(static_cast<size_t>(N) * act_steps * Da);
+  std::vector<int> success_step(N);
   models::ChunkResults cr;
   for (int t = 0; t < cfg.n_steps; ++t) {
-    const char* msg = nullptr;
-    if (sess.act_batch(N, obs_raw.data(), actions.data(), chain.data(), &msg) != Status::kOk)
-      throw std::runtime_error(std::string("rollout act_batch failed: ") + (msg ? msg : "?"));
-    const size_t b0 = static_cast<size_t>(t) * N;
-    policy->normalize_obs(N, obs_raw.data(), buf.obs.data() + b0 * O);
-    std::copy(chain.begin(), chain.end(), buf.chains.begin() + b0 * (K + 1) * A);
-    for (int e = 0; e < N; ++e) {
-      buf.firsts[b0 + e] = first_now[e];
+    act_decision(obs_raw.data(), actions.data());
+    for (int e = 0; e < N; ++e)
       std::copy(actions.begin() + static_cast<size_t>(e) * A,
                 actions.begin() + static_cast<size_t>(e) * A + act_steps * Da,
                 exec.begin() + static_cast<size_t>(e) * act_steps * Da);
-    }
     venv->step_chunks(exec.data(), exec.size(), act_steps, cr);
-    policy->normalize_obs(N, cr.final_obs.data(), buf.final_obs.data() + b0 * O);
     for (int e = 0; e < N; ++e) {
-      const size_t b = b0 + e;
-      buf.rewards[b] = static_cast<float>(cr.reward[e]);
-      buf.terminated[b] = cr.terminated[e];
-      buf.truncated[b] = cr.truncated[e];
-      buf.dones[b] = cr.done[e];
-      env_steps += cr.steps_executed[e];
-      ep_ret[e] += cr.reward[e];
-      ep_best[e] = std::max(ep_best[e], cr.reward[e] / act_steps);
+      success_step[e] = -1;
       for (const auto& info : cr.infos[e])
-        if (info.success && ep_first_success[e] < 0) ep_first_success[e] = info.elapsed_steps;
-      first_now[e] = cr.done[e];
-      if (cr.done[e]) {
-        if (ep_started[e]) {
-          sum_ret += ep_ret[e];
-          const bool ok = ep_best[e] >= threshold;
-          sum_succ += ok;
-          if (ok && ep_first_success[e] >= 0) {
-            sum_tfs += ep_first_success[e];
-            ++n_tfs;
-          }
-          ++n_ep;
+        if (info.success) {
+          success_step[e] = info.elapsed_steps;
+          break;
         }
-        ep_ret[e] = 0;
-        ep_best[e] = -std::numeric_limits<double>::infinity();
-        ep_first_success[e] = -1;
-        ep_started[e] = 1;
-      }
     }
-    obs_raw = cr.obs;
+    ChunkOutcome o;
+    o.reward = cr.reward.data();
+    o.terminated = cr.terminated.data();
+    o.truncated = cr.truncated.data();
+    o.next_obs = cr.obs.data();
+    o.final_obs = cr.final_obs.data();
+    o.steps_executed = cr.steps_executed.data();
+    o.success_step = success_step.data();
+    observe_decision(o);
+    obs_raw.swap(cr.obs);
   }
-  session_counter = sess.counter();
-  carry_obs_raw = obs_raw;
-  carry_done = first_now;
-  buf.last_obs.resize(static_cast<size_t>(N) * O);
-  policy->normalize_obs(N, obs_raw.data(), buf.last_obs.data());
-  m.env_steps = env_steps;
-  m.train_episodes = n_ep;
-  m.train_return = n_ep ? sum_ret / n_ep : kNaN;
-  m.train_success = n_ep ? sum_succ / n_ep : kNaN;
-  m.train_time_to_success = n_tfs ? sum_tfs / n_tfs : kNaN;
-  return buf;
 }
 
 // Columns (decision idx[i], fine-tuned step k) for i < M, k < K, in (i, k) order: the input
@@ -546,22 +638,23 @@ struct Finetuner::Impl::StageScope {
   Clock::time_point t0_ = Clock::now();
 };
 
-// One iteration of SPEC 5/6, as the paper's algorithm reads.
+// One iteration of SPEC 5/6, as the paper's algorithm reads (`dia finetune`).
 IterationMetrics Finetuner::Impl::iterate() {
-  const auto t_start = Clock::now();
-  IterationMetrics m;
-  m.itr = itr;
-  m.eval_return = m.eval_success = kNaN;
-  m.adv_in_std = m.c_b = m.adv_in_out_corr = m.q_loss = m.vk_loss = kNaN;
-  m.q_return_corr = m.q_sd_ratio = kNaN;
+  begin_iteration();
   {
-    StageScope s(*this, Stage::kEval, m.t_eval);
-    evaluate_entering(m);  // 0. the policy as it enters this iteration (every val_freq)
+    StageScope s(*this, Stage::kEval, pending.t_eval);
+    evaluate_entering(pending);  // 0. the policy as it enters this iteration (every val_freq)
   }
   {
-    StageScope s(*this, Stage::kRollout, m.t_rollout);
-    cur.buf = rollout(m);  // 1. n_envs x n_steps decisions, chains recorded
+    StageScope s(*this, Stage::kRollout, pending.t_rollout);
+    rollout_builtin();  // 1. n_envs x n_steps decisions, chains recorded
   }
+  return update_iteration();
+}
+
+// Stages 2-4 and the schedules, once an iteration's decisions are in.
+IterationMetrics Finetuner::Impl::update_iteration() {
+  IterationMetrics& m = pending;
   {
     StageScope s(*this, Stage::kAdvantages, m.t_advantage);
     compute_advantages(m);  // 2. with every critic as it was before this iteration's updates
@@ -580,12 +673,28 @@ IterationMetrics Finetuner::Impl::iterate() {
   // Learning-rate schedules step once per iteration (DPPO: the actor's only after warm-up).
   if (itr >= cfg.n_critic_warmup_itr) actor_sched.step();
   critic_sched.step();
-  m.t_total = seconds_since(t_start);
+  m.t_total = seconds_since(t_iter);
   return m;
 }
 
+// The iteration is in: its row, the counter, the next phase. Nothing here can fail.
+void Finetuner::Impl::commit_iteration(const IterationMetrics& m) {
+  rows.push_back(m);
+  ++itr;
+  iter_open = false;
+  ro.t = 0;
+  phase = itr >= cfg.n_train_itr ? Phase::kDone : Phase::kAct;
+}
+
+// metrics.csv / metrics.jsonl and, when due, the checkpoint; nothing without a run directory.
+void Finetuner::Impl::write_outputs() {
+  if (cfg.logdir.empty()) return;
+  write_metrics();
+  if (itr % cfg.save_model_freq == 0 || itr == cfg.n_train_itr) save_checkpoint();
+}
+
 void Finetuner::Impl::evaluate_entering(IterationMetrics& m) {
-  if (cfg.val_freq > 0 && itr % cfg.val_freq == 0) {
+  if (venv && cfg.val_freq > 0 && itr % cfg.val_freq == 0) {
     const auto r = evaluate_now();
     m.eval_return = r.mean_return;
     m.eval_success = r.success_rate;
@@ -866,7 +975,8 @@ std::vector<uint8_t> Finetuner::Impl::state_bytes() const {
   }
   // The environments (every env's simulation and task state, the VecEnv's seed and episode
   // indices): without reset_at_iteration the next iteration continues these episodes.
-  const std::vector<uint8_t> env_state = venv->save_state();
+  // None for a trainer on the caller's environments (EnvSource::kExternal).
+  const std::vector<uint8_t> env_state = venv ? venv->save_state() : std::vector<uint8_t>{};
   w.str(std::string(env_state.begin(), env_state.end()));
   return w.bytes();
 }
@@ -894,8 +1004,9 @@ void Finetuner::Impl::write_metrics() const {
 
 // ---------------------------------------------------------------- Finetuner
 
-Finetuner::Finetuner(FinetuneConfig cfg, PolicyModel base, std::string config_text)
+Finetuner::Finetuner(FinetuneConfig cfg, PolicyModel base, std::string config_text, EnvSource env)
     : impl_(std::make_unique<Impl>()) {
+  impl_->env_source = env;
   impl_->init(std::move(cfg), std::move(base), std::move(config_text), nullptr);
 }
 Finetuner::Finetuner(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
@@ -908,7 +1019,113 @@ PolicyModel Finetuner::current_model() const { return impl_->snapshot(); }
 std::string Finetuner::last_checkpoint() const { return impl_->last_ckpt; }
 std::optional<EvalResult> Finetuner::final_eval() const { return impl_->final_eval; }
 
-std::unique_ptr<Finetuner> Finetuner::resume(const std::string& run_dir) {
+bool Finetuner::failed() const { return impl_->failed; }
+const Dimensions& Finetuner::dims() const { return impl_->model.dims; }
+uint64_t Finetuner::env_reset_seed() const { return env_seed(impl_->cfg.seed, impl_->itr); }
+Finetuner::Phase Finetuner::phase() const { return impl_->phase; }
+int Finetuner::decision() const { return impl_->phase == Phase::kUpdate ? impl_->cfg.n_steps : impl_->ro.t; }
+
+namespace {
+const char* phase_call(Finetuner::Phase p) {
+  switch (p) {
+    case Finetuner::Phase::kAct: return "act";
+    case Finetuner::Phase::kObserve: return "observe";
+    case Finetuner::Phase::kUpdate: return "update";
+    case Finetuner::Phase::kDone: return "nothing (the run is complete: train.n_train_itr iterations)";
+  }
+  return "?";
+}
+// The first non-finite value of a[n] as "row r, value j", or "" if all are finite.
+std::string first_non_finite(const float* a, size_t n, int row) {
+  for (size_t i = 0; i < n; ++i)
+    if (!std::isfinite(a[i])) return "env " + std::to_string(i / row) + ", value " + std::to_string(i % row) + " is " + fmt(a[i]);
+  return "";
+}
+}  // namespace
+
+void Finetuner::Impl::require(Phase want, const char* call) const {
+  if (failed) throw TrainerFailedError(std::string(call) + ": the trainer failed earlier (" + failed_message + ")");
+  if (phase != want)
+    throw CallOrderError(std::string(call) + " was called, but the trainer expects " + phase_call(phase) +
+                         " (iteration " + std::to_string(itr) + ", decision " + std::to_string(ro.t) + " of " +
+                         std::to_string(cfg.n_steps) + ")");
+}
+
+void Finetuner::Impl::fail(const char* call, const std::exception* e) {
+  failed = true;
+  failed_message = std::string(call) + " failed half-way" + (e ? std::string(": ") + e->what() : std::string());
+}
+
+void Finetuner::act(const float* obs_raw, float* actions_raw) {
+  Impl& s = *impl_;
+  s.require(Phase::kAct, "act");
+  const std::string bad = first_non_finite(obs_raw, static_cast<size_t>(s.cfg.n_envs) * s.O, s.O);
+  if (!bad.empty()) throw std::invalid_argument("act: observation of " + bad);
+  try {
+    s.act_decision(obs_raw, actions_raw);
+  } catch (const std::exception& e) {
+    s.fail("act", &e);
+    throw;
+  }
+}
+
+void Finetuner::observe(const ChunkOutcome& o) {
+  Impl& s = *impl_;
+  s.require(Phase::kObserve, "observe");
+  const int N = s.cfg.n_envs;
+  if (!o.reward || !o.terminated || !o.truncated || !o.next_obs)
+    throw std::invalid_argument("observe: rewards, terminated, truncated and next_obs are required");
+  for (int e = 0; e < N; ++e) {
+    if (!std::isfinite(o.reward[e]))
+      throw std::invalid_argument("observe: the reward of env " + std::to_string(e) + " is " + fmt(o.reward[e]));
+    if (o.steps_executed && (o.steps_executed[e] < 1 || o.steps_executed[e] > s.act_steps))
+      throw std::invalid_argument("observe: steps_executed of env " + std::to_string(e) + " is " +
+                                  std::to_string(o.steps_executed[e]) + ", must be in [1, act_steps = " +
+                                  std::to_string(s.act_steps) + "]");
+    if (o.success_step && o.success_step[e] < -1)
+      throw std::invalid_argument("observe: success_step of env " + std::to_string(e) + " is " +
+                                  std::to_string(o.success_step[e]) + " (-1 = no success, else >= 0)");
+  }
+  std::string bad = first_non_finite(o.next_obs, static_cast<size_t>(N) * s.O, s.O);
+  if (!bad.empty()) throw std::invalid_argument("observe: next_obs of " + bad);
+  if (o.final_obs) {
+    bad = first_non_finite(o.final_obs, static_cast<size_t>(N) * s.O, s.O);
+    if (!bad.empty()) throw std::invalid_argument("observe: final_obs of " + bad);
+  } else if (s.cfg.bootstrap_truncated) {
+    for (int e = 0; e < N; ++e)
+      if (o.truncated[e])
+        throw std::invalid_argument("observe: env " + std::to_string(e) +
+                                    " was truncated and train.bootstrap_truncated is on: final_obs is required");
+  }
+  try {
+    s.observe_decision(o);
+  } catch (const std::exception& e) {
+    s.fail("observe", &e);
+    throw;
+  }
+}
+
+IterationMetrics Finetuner::update() {
+  Impl& s = *impl_;
+  s.require(Phase::kUpdate, "update");
+  IterationMetrics m;
+  try {
+    m = s.update_iteration();
+  } catch (const std::exception& e) {
+    s.fail("update", &e);
+    throw;
+  }
+  s.commit_iteration(m);
+  s.write_outputs();  // an I/O error leaves the iteration in; the next write catches up
+  return m;
+}
+
+void Finetuner::save_policy(const std::string& path) const {
+  if (impl_->failed) throw TrainerFailedError("save: the trainer failed earlier (" + impl_->failed_message + ")");
+  checkpoint::write_file_atomic(path, impl_->snapshot());
+}
+
+std::unique_ptr<Finetuner> Finetuner::resume(const std::string& run_dir, EnvSource env) {
   const fs::path dir(run_dir);
   std::ifstream lf(dir / "checkpoint" / "latest");
   std::string tag;
@@ -924,9 +1141,11 @@ std::unique_ptr<Finetuner> Finetuner::resume(const std::string& run_dir) {
   if (!checkpoint::read_file(dia, &saved, &err)) throw std::runtime_error(err);
   if (!saved.critics) throw std::runtime_error(dia + ": has no critics, cannot resume");
   auto impl = std::make_unique<Impl>();
+  impl->env_source = env;
   const CriticWeights cw = *saved.critics;
   impl->init(cfg, saved, text, &cw);
   impl->load_state(read_state_file((dir / "checkpoint" / ("state_" + tag + ".bin")).string()));
+  impl->phase = impl->itr >= cfg.n_train_itr ? Phase::kDone : Phase::kAct;
   if (std::to_string(impl->itr) != tag) throw std::runtime_error(run_dir + ": state and checkpoint disagree");
   impl->last_ckpt = dia;
   return std::unique_ptr<Finetuner>(new Finetuner(std::move(impl)));
@@ -968,7 +1187,7 @@ void Finetuner::Impl::load_state(const std::vector<uint8_t>& bytes) {
   const std::vector<float> done_f = r.f32s();
   carry_done.assign(done_f.begin(), done_f.end());
   if (envs_started && (carry_done.size() != static_cast<size_t>(cfg.n_envs) ||
-                       carry_obs_raw.size() != static_cast<size_t>(cfg.n_envs) * venv->obs_dim()))
+                       carry_obs_raw.size() != static_cast<size_t>(cfg.n_envs) * O))
     throw std::runtime_error("trainer state: carried env observations do not match env.n_envs");
   const uint64_t n = r.u64();
   rows.clear();
@@ -1024,7 +1243,11 @@ void Finetuner::Impl::load_state(const std::vector<uint8_t>& bytes) {
   // them anyway; without it, its episodes continue exactly where the saved run was.
   const std::string env_state = r.str();
   if (!r.at_end()) throw std::runtime_error("trainer state: trailing bytes");
-  if (envs_started) {
+  if (envs_started && venv) {
+    if (env_state.empty())
+      throw std::runtime_error("trainer state: the run was trained on the caller's environments through the "
+                               "training C ABI (include/dia_train.h), not on a built-in task; resume it with "
+                               "dia_trainer_resume");
     try {
       venv->restore_state(reinterpret_cast<const uint8_t*>(env_state.data()), env_state.size());
     } catch (const std::invalid_argument& e) {
@@ -1035,6 +1258,10 @@ void Finetuner::Impl::load_state(const std::vector<uint8_t>& bytes) {
 
 void Finetuner::run(const FinetuneOptions& opt) {
   Impl& s = *impl_;
+  if (!s.venv) throw std::logic_error("Finetuner::run needs the built-in environments (EnvSource::kBuiltin)");
+  if (s.failed) throw TrainerFailedError("the trainer failed earlier: " + s.failed_message);
+  if (s.phase != Phase::kAct && s.phase != Phase::kDone)
+    throw CallOrderError("Finetuner::run: an iteration is half-way through act()/observe()");
   fs::create_directories(s.cfg.logdir);
   write_text_atomic((fs::path(s.cfg.logdir) / "config.yaml").string(), s.config_text);
   const bool tty = isatty(fileno(stderr));
@@ -1043,12 +1270,17 @@ void Finetuner::run(const FinetuneOptions& opt) {
   int done_here = 0;
   while (s.itr < s.cfg.n_train_itr) {
     if (opt.stop_after >= 0 && done_here >= opt.stop_after) return;
-    IterationMetrics m = s.iterate();
-    s.rows.push_back(m);
-    ++s.itr;
+    IterationMetrics m;
+    try {
+      m = s.iterate();
+    } catch (...) {
+      s.failed = true;
+      s.failed_message = "an iteration failed half-way";
+      throw;
+    }
+    s.commit_iteration(m);
     ++done_here;
-    s.write_metrics();
-    if (s.itr % s.cfg.save_model_freq == 0 || s.itr == s.cfg.n_train_itr) s.save_checkpoint();
+    s.write_outputs();
     if (opt.on_iteration) opt.on_iteration(m);
     if (opt.progress) {
       const double per = seconds_since(t_run) / done_here;

@@ -68,16 +68,80 @@ struct FinetuneOptions {
   std::function<void(Stage, bool begin)> on_stage;
 };
 
+// Who steps the environments (issue 16). kBuiltin: the trainer owns a models::VecEnv of
+// cfg.env_name and run() drives it (`dia finetune`). kExternal: the caller owns its
+// environments and drives each iteration with act() / observe() / update() (the training
+// C ABI, include/dia_train.h); the trainer builds no env and never evaluates (the eval
+// columns stay NaN), and a run directory is written only when cfg.logdir is non-empty.
+enum class EnvSource { kBuiltin, kExternal };
+
+// One decision's outcome for all N envs, what observe() takes: the results of executing
+// the first act_steps actions of each env's chunk with DPPO's MultiStep semantics (stop
+// at the episode's end; an ended episode is reset at once). Raw units; O = cond_steps *
+// obs_dim.
+struct ChunkOutcome {
+  const double* reward = nullptr;       // [N] sum of the env rewards over the executed steps
+  const uint8_t* terminated = nullptr;  // [N] nonzero: the task ended the episode in this chunk
+  const uint8_t* truncated = nullptr;   // [N] nonzero: the time limit ended it
+  const float* next_obs = nullptr;      // [N x O] the next decision's obs (the reset obs where it ended)
+  const float* final_obs = nullptr;     // [N x O] the ended episode's last obs; nullptr = next_obs
+  const int* steps_executed = nullptr;  // [N] env steps run (1..act_steps); nullptr = act_steps each
+  const int* success_step = nullptr;    // [N] elapsed_steps of the chunk's first success, -1 none; nullptr = none
+};
+
+// A call made when another was due (act before observe, update mid-iteration, ...). Thrown
+// before anything changes: the trainer stays usable.
+struct CallOrderError : std::logic_error {
+  using std::logic_error::logic_error;
+};
+// A call on a trainer that failed earlier (a non-finite loss, an overflowing network): its
+// state is no longer consistent, only destruction remains.
+struct TrainerFailedError : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
 class Finetuner {
  public:
   // A fresh run from a pre-trained model. config_text is the effective YAML (stored in the
   // run directory so --resume can rebuild the configuration).
-  Finetuner(FinetuneConfig cfg, PolicyModel base, std::string config_text);
+  Finetuner(FinetuneConfig cfg, PolicyModel base, std::string config_text,
+            EnvSource env = EnvSource::kBuiltin);
   ~Finetuner();
-  // Continues the run in run_dir from its last saved iteration.
-  static std::unique_ptr<Finetuner> resume(const std::string& run_dir);
+  // Continues the run in run_dir from its last saved iteration. With kExternal the saved
+  // built-in env state (if any) is ignored: the caller's environments take over.
+  static std::unique_ptr<Finetuner> resume(const std::string& run_dir, EnvSource env = EnvSource::kBuiltin);
 
+  // kBuiltin: runs the remaining iterations on the built-in envs, each through act() /
+  // observe() / update() below, then the final evaluation and plots.
   void run(const FinetuneOptions& opt = {});
+
+  // ---- The per-decision interface (both run() and include/dia_train.h use it) ----------
+  // Phase of the current iteration: n_steps x (act, observe), then update; kDone once
+  // train.n_train_itr iterations are in. A call out of its phase throws CallOrderError,
+  // bad input std::invalid_argument, both before any change.
+  enum class Phase { kAct, kObserve, kUpdate, kDone };
+  Phase phase() const;
+  int decision() const;  // decisions of the current iteration already observed (0..n_steps)
+  // obs_raw [N x O] -> actions_raw [N x Ta x Da] with the exploring sampler; the chains,
+  // normalised obs and episode starts are recorded. The first act of an iteration builds
+  // the rollout policy from the current actor.
+  void act(const float* obs_raw, float* actions_raw);
+  // The outcome of executing the chunks act() returned. The n_steps-th observe ends the
+  // rollout (phase kUpdate).
+  void observe(const ChunkOutcome& outcome);
+  // Advantages, PPO epochs, the DIA critics, schedules; appends the metrics row and, with
+  // a run directory, writes metrics.csv/jsonl and the checkpoint when due (as run() does).
+  // Throws NonFiniteError (then the trainer is failed) or the I/O error of a write (the
+  // iteration is in; the files lag until the next write).
+  IterationMetrics update();
+  // The .dia (actor, critics, metadata) as it is now, atomically written.
+  void save_policy(const std::string& path) const;
+  // True once a call failed half-way (TrainerFailedError from then on).
+  bool failed() const;
+  // The checkpoint's shapes, with this run's act_steps.
+  const Dimensions& dims() const;
+  // The seed the built-in envs are reset with at the start of the current iteration.
+  uint64_t env_reset_seed() const;
 
   const FinetuneConfig& config() const;
   const std::vector<IterationMetrics>& metrics() const;  // every iteration of the run so far

@@ -34,7 +34,8 @@ from typing import Optional, Tuple, Union
 
 import numpy as np
 
-__all__ = ["DiaError", "Status", "PolicyInfo", "Policy", "Session", "version", "library_path"]
+__all__ = ["DiaError", "Status", "PolicyInfo", "Policy", "Session", "Trainer", "TrainerInfo", "version",
+           "library_path", "train_library_path"]
 
 
 class Status(enum.IntEnum):
@@ -49,6 +50,8 @@ class Status(enum.IntEnum):
     UNSUPPORTED = 6
     OUT_OF_MEMORY = 7
     INVALID_ARGUMENT = 8
+    CALL_ORDER = 9
+    TRAINER_FAILED = 10
 
 
 class DiaError(RuntimeError):
@@ -161,6 +164,8 @@ def _declare(lib):
         "dia_policy_load_file": (ctypes.c_int, [ctypes.c_char_p, ctypes.POINTER(P)]),
         "dia_policy_load_buffer": (ctypes.c_int, [ctypes.c_void_p, ctypes.c_size_t, ctypes.POINTER(P)]),
         "dia_policy_free": (None, [P]),
+        "dia_policy_serialize": (ctypes.c_int, [P, ctypes.c_void_p, ctypes.c_size_t,
+                                                ctypes.POINTER(ctypes.c_size_t)]),
         "dia_policy_get_info": (ctypes.c_int, [P, ctypes.POINTER(_PolicyInfo)]),
         "dia_session_default_params": (_SessionParams, []),
         "dia_session_create": (ctypes.c_int, [P, ctypes.POINTER(_SessionParams), ctypes.POINTER(P)]),
@@ -439,3 +444,265 @@ class Session(_Owned):
         _check(self._lib.dia_policy_act_batch(self._live(), n, _ptr(o), o.size, _ptr(actions),
                                               actions.size, chain_ptr, chain_len))
         return (actions, chain) if return_chain else actions
+
+
+# ---- Trainer (include/dia_train.h, libdia_train.so) -----------------------------------------
+
+class _TrainerParams(ctypes.Structure):
+    _fields_ = [("struct_size", ctypes.c_size_t), ("run_dir", ctypes.c_char_p)]
+
+
+class _TrainerInfo(ctypes.Structure):
+    _fields_ = [(name, ctypes.c_int32) for name in (
+        "n_envs", "obs_dim", "cond_steps", "action_dim", "horizon_steps", "act_steps", "n_steps",
+        "n_train_itr", "iteration", "decision", "expects", "failed")]
+    _fields_ = [("struct_size", ctypes.c_size_t)] + _fields_
+
+
+class _ObserveExtras(ctypes.Structure):
+    _fields_ = [
+        ("struct_size", ctypes.c_size_t),
+        ("final_obs", _c_float_p),
+        ("final_obs_len", ctypes.c_size_t),
+        ("steps_executed", ctypes.POINTER(ctypes.c_int32)),
+        ("success_step", ctypes.POINTER(ctypes.c_int32)),
+    ]
+
+
+_METRIC_NAMES = (
+    "train_return", "train_success", "train_time_to_success", "eval_return", "eval_success",
+    "approx_kl", "clipfrac", "ratio", "pg_loss", "v_loss", "explained_variance", "adv_out_std",
+    "adv_in_std", "c_b", "adv_in_out_corr", "q_return_corr", "q_sd_ratio", "q_loss", "vk_loss")
+
+
+class _TrainerMetrics(ctypes.Structure):
+    _fields_ = ([("struct_size", ctypes.c_size_t), ("itr", ctypes.c_int32),
+                 ("train_episodes", ctypes.c_int32), ("env_steps", ctypes.c_int64)]
+                + [(n, ctypes.c_double) for n in _METRIC_NAMES]
+                + [("minibatches", ctypes.c_int32), ("reserved0", ctypes.c_int32)]
+                + [(n, ctypes.c_double) for n in ("actor_lr", "critic_lr", "t_rollout", "t_advantage",
+                                                   "t_update", "t_critics", "t_eval", "t_total")])
+
+
+_train_lib = None
+_train_lib_path = None
+
+
+def _train_candidates():
+    """DIA_TRAIN_LIBRARY (explicit: nothing else is tried), else libdia_train next to the
+    loaded libdia.so (the build tree or the prefix), else the system loader."""
+    env = os.environ.get("DIA_TRAIN_LIBRARY")
+    if env:
+        return [env]
+    here = os.path.dirname(os.path.realpath(library_path()))
+    found = [os.path.join(here, n) for n in ("libdia_train.so.0", "libdia_train.so")
+             if os.path.exists(os.path.join(here, n))]
+    found.append("libdia_train.so.0")
+    return found
+
+
+def _load_train_library():
+    global _train_lib, _train_lib_path
+    _load_library()  # libdia first: libdia_train needs it, and its policies are libdia's
+    with _lib_lock:
+        if _train_lib is not None:
+            return _train_lib
+        errors = []
+        for path in _train_candidates():
+            try:
+                lib = ctypes.CDLL(path)
+            except OSError as e:
+                errors.append(f"{path}: {e}")
+                continue
+            P = ctypes.c_void_p
+            fp, u8p, dp = _c_float_p, ctypes.POINTER(ctypes.c_uint8), ctypes.POINTER(ctypes.c_double)
+            sigs = {
+                "dia_trainer_last_error_message": (ctypes.c_char_p, []),
+                "dia_trainer_default_params": (_TrainerParams, []),
+                "dia_trainer_create": (ctypes.c_int, [ctypes.c_char_p, ctypes.c_char_p, P, ctypes.c_int32,
+                                                      ctypes.POINTER(_TrainerParams), ctypes.POINTER(P)]),
+                "dia_trainer_resume": (ctypes.c_int, [ctypes.c_char_p, ctypes.POINTER(P)]),
+                "dia_trainer_free": (None, [P]),
+                "dia_trainer_get_info": (ctypes.c_int, [P, ctypes.POINTER(_TrainerInfo)]),
+                "dia_trainer_act": (ctypes.c_int, [P, fp, ctypes.c_size_t, fp, ctypes.c_size_t]),
+                "dia_trainer_observe": (ctypes.c_int, [P, ctypes.c_size_t, dp, u8p, u8p, fp, ctypes.c_size_t,
+                                                       ctypes.POINTER(_ObserveExtras)]),
+                "dia_trainer_update": (ctypes.c_int, [P, ctypes.POINTER(_TrainerMetrics)]),
+                "dia_trainer_snapshot": (ctypes.c_int, [P, ctypes.POINTER(P)]),
+                "dia_trainer_save": (ctypes.c_int, [P, ctypes.c_char_p]),
+            }
+            for name, (restype, argtypes) in sigs.items():
+                fn = getattr(lib, name)
+                fn.restype = restype
+                fn.argtypes = argtypes
+            _train_lib, _train_lib_path = lib, path
+            return lib
+        raise OSError("dia: cannot load libdia_train.so (set DIA_TRAIN_LIBRARY to its path); tried:\n  "
+                      + "\n  ".join(errors))
+
+
+def train_library_path() -> str:
+    """Path of the loaded libdia_train.so (loads it if needed)."""
+    _load_train_library()
+    return _train_lib_path
+
+
+def _check_train(status: int) -> None:
+    if status != Status.OK:
+        msg = _train_lib.dia_trainer_last_error_message()
+        raise DiaError(status, msg.decode("utf-8", "replace") if msg else "")
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainerInfo:
+    """dia_trainer_info: shapes, the run's length and where the trainer is."""
+
+    n_envs: int
+    obs_dim: int
+    cond_steps: int
+    action_dim: int
+    horizon_steps: int
+    act_steps: int
+    n_steps: int
+    n_train_itr: int
+    iteration: int
+    decision: int
+    expects: str   # "act", "observe", "update" or "done"
+    failed: bool
+
+
+class Trainer(_Owned):
+    """DPPO / DIA fine-tuning on your own environments (include/dia_train.h).
+
+    One iteration is info.n_steps decisions of ``actions = act(obs)`` (obs of shape
+    (n_envs, obs_dim); actions (n_envs, horizon_steps, action_dim): execute the first
+    act_steps rows of each env's chunk, stop at the episode's end) then
+    ``observe(rewards, terminated, truncated, next_obs)`` (rewards summed over the executed
+    steps; next_obs the reset obs of an env whose episode ended), then ``update()``, which
+    returns the iteration's metrics as a dict. The chunk semantics, errors and threading are
+    those of dia_train.h: a refused call (DiaError) changes nothing; one Trainer is used by
+    one thread at a time.
+
+    base_policy: a path to a .dia or an open dia.Policy. run_dir: where to write metrics,
+    checkpoints and config.yaml as `dia finetune` does (None: nothing is written)."""
+
+    def __init__(self, config_yaml: str, base_policy, n_envs: int,
+                 run_dir: Optional[Union[str, os.PathLike]] = None, _handle=None):
+        self._handle = None
+        self._lib = _load_train_library()
+        if _handle is None:
+            n_envs = _int_in("n_envs", n_envs, 1, _INT32_MAX)
+            params = self._lib.dia_trainer_default_params()
+            keep = os.fsencode(run_dir) if run_dir is not None else None
+            params.run_dir = keep
+            path, policy_handle = None, None
+            if isinstance(base_policy, Policy):
+                policy_handle = base_policy._acquire()  # only read during the call
+            else:
+                path = os.fsencode(base_policy)
+            handle = ctypes.c_void_p()
+            try:
+                _check_train(self._lib.dia_trainer_create(config_yaml.encode("utf-8"), path, policy_handle,
+                                                          n_envs, ctypes.byref(params), ctypes.byref(handle)))
+            finally:
+                if policy_handle is not None:
+                    base_policy._release()
+            _handle = handle
+        self._handle = _handle
+        i = self.info
+        self._obs_size = i.cond_steps * i.obs_dim
+        self._action_shape = (i.n_envs, i.horizon_steps, i.action_dim)
+        self._u8 = ctypes.POINTER(ctypes.c_uint8)
+        self._i32 = ctypes.POINTER(ctypes.c_int32)
+        self._dp = ctypes.POINTER(ctypes.c_double)
+
+    @classmethod
+    def resume(cls, run_dir: Union[str, os.PathLike]) -> "Trainer":
+        """Continues the run in run_dir (written by a Trainer with a run_dir) exactly."""
+        lib = _load_train_library()
+        handle = ctypes.c_void_p()
+        _check_train(lib.dia_trainer_resume(os.fsencode(run_dir), ctypes.byref(handle)))
+        return cls(None, None, 1, _handle=handle)
+
+    def close(self) -> None:
+        if getattr(self, "_handle", None):
+            self._lib.dia_trainer_free(self._handle)
+            self._handle = None
+
+    def _live(self):
+        if not self._handle:
+            raise ValueError("dia.Trainer is closed")
+        return self._handle
+
+    @property
+    def info(self) -> TrainerInfo:
+        c = _TrainerInfo()
+        c.struct_size = ctypes.sizeof(_TrainerInfo)
+        _check_train(self._lib.dia_trainer_get_info(self._live(), ctypes.byref(c)))
+        return TrainerInfo(n_envs=c.n_envs, obs_dim=c.obs_dim, cond_steps=c.cond_steps,
+                           action_dim=c.action_dim, horizon_steps=c.horizon_steps,
+                           act_steps=c.act_steps, n_steps=c.n_steps, n_train_itr=c.n_train_itr,
+                           iteration=c.iteration, decision=c.decision,
+                           expects=("act", "observe", "update", "done")[c.expects],
+                           failed=bool(c.failed))
+
+    def act(self, obs) -> np.ndarray:
+        """obs (n_envs, cond_steps*obs_dim), raw units -> actions (n_envs, horizon_steps,
+        action_dim), raw units, from the exploring sampler (chains recorded)."""
+        o = _floats(obs)
+        actions = np.empty(self._action_shape, dtype=np.float32)
+        _check_train(self._lib.dia_trainer_act(self._live(), _ptr(o), o.size, _ptr(actions), actions.size))
+        return actions
+
+    def observe(self, rewards, terminated, truncated, next_obs, final_obs=None,
+                steps_executed=None, success_step=None) -> None:
+        """The outcome of the chunks of the last act(): rewards (n_envs,) summed over the
+        executed steps, terminated / truncated (n_envs,) booleans, next_obs (n_envs,
+        obs_size) (the first obs of the new episode where one ended); optional final_obs
+        (n_envs, obs_size) (the ended episode's last obs; train.bootstrap_truncated needs
+        it), steps_executed (n_envs,) ints in [1, act_steps], success_step (n_envs,) ints
+        (-1 = no success in this chunk)."""
+        n = self._action_shape[0]
+        r = np.ascontiguousarray(rewards, dtype=np.float64).reshape(-1)
+        te = np.ascontiguousarray(np.asarray(terminated).reshape(-1) != 0, dtype=np.uint8)
+        tr = np.ascontiguousarray(np.asarray(truncated).reshape(-1) != 0, dtype=np.uint8)
+        if r.size != n or te.size != n or tr.size != n:
+            raise DiaError(Status.SIZE_MISMATCH, f"observe: rewards, terminated and truncated need {n} "
+                           f"entries each, got {r.size}, {te.size}, {tr.size}")
+        o = _floats(next_obs)
+        keep = []
+        ex = _ObserveExtras()
+        ex.struct_size = ctypes.sizeof(_ObserveExtras)
+        if final_obs is not None:
+            f = _floats(final_obs)
+            keep.append(f)
+            ex.final_obs, ex.final_obs_len = _ptr(f), f.size
+        for name, value in (("steps_executed", steps_executed), ("success_step", success_step)):
+            if value is not None:
+                a = np.ascontiguousarray(value, dtype=np.int32).reshape(-1)
+                if a.size != n:
+                    raise DiaError(Status.SIZE_MISMATCH, f"observe: {name} needs {n} entries, got {a.size}")
+                keep.append(a)
+                setattr(ex, name, a.ctypes.data_as(self._i32))
+        _check_train(self._lib.dia_trainer_observe(
+            self._live(), n, r.ctypes.data_as(self._dp), te.ctypes.data_as(self._u8),
+            tr.ctypes.data_as(self._u8), _ptr(o), o.size, ctypes.byref(ex)))
+
+    def update(self) -> dict:
+        """Advantages, PPO epochs and the DIA critics on this iteration's decisions; returns
+        the iteration's metrics row (metrics.csv's columns) as a dict."""
+        m = _TrainerMetrics()
+        m.struct_size = ctypes.sizeof(_TrainerMetrics)
+        _check_train(self._lib.dia_trainer_update(self._live(), ctypes.byref(m)))
+        return {name: getattr(m, name) for name, _ in _TrainerMetrics._fields_
+                if name not in ("struct_size", "reserved0")}
+
+    def snapshot(self) -> Policy:
+        """The policy as it is now, a dia.Policy independent of this trainer."""
+        handle = ctypes.c_void_p()
+        _check_train(self._lib.dia_trainer_snapshot(self._live(), ctypes.byref(handle)))
+        return Policy(handle)
+
+    def save(self, path: Union[str, os.PathLike]) -> None:
+        """Writes the current .dia (actor and critics) to path atomically."""
+        _check_train(self._lib.dia_trainer_save(self._live(), os.fsencode(path)))

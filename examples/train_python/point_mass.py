@@ -1,0 +1,179 @@
+"""Fine-tune a diffusion policy with DIA on an environment written in Python (numpy only),
+through dia.Trainer (libdia_train.so, include/dia_train.h).
+
+The environment: a point mass in the plane, observation (x, y, vx, vy), action a 2-d
+acceleration in [-1, 1]; two goals at (-0.5, 0.8) and (0.5, 0.8). Reaching either (within
+0.1) ends the episode (terminated) with reward 1; otherwise each step costs the distance to
+the nearer goal / 10. Episodes are truncated after 30 steps.
+
+    python3 examples/train_python/point_mass.py BASE.dia [--iterations N] [--run-dir DIR]
+
+BASE.dia is the pre-trained policy to fine-tune (obs_dim 4, action_dim 2, horizon 4; for a
+quick look, tests/train_abi's make_toy_policy writes a random-weight one). The loop below is
+all a user writes: act, step the envs with DPPO's chunk semantics, observe, update.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+import numpy as np
+
+import dia
+
+GOALS = np.array([[-0.5, 0.8], [0.5, 0.8]], dtype=np.float64)
+
+CONFIG = """
+method: dia
+name: point_mass
+seed: 11
+env_name: point_mass
+denoising_steps: 10
+ft_denoising_steps: 5
+horizon_steps: 4
+act_steps: 4
+env: {reset_at_iteration: true, best_reward_threshold_for_success: 0.2}
+train:
+  n_train_itr: %(iterations)d
+  n_steps: 8
+  n_threads: 1
+  n_critic_warmup_itr: 1
+  actor_lr: 1e-4
+  critic_lr: 1e-3
+  actor_lr_scheduler: {first_cycle_steps: 100, warmup_steps: 1, min_lr: 1e-5}
+  critic_lr_scheduler: {first_cycle_steps: 100, warmup_steps: 1, min_lr: 1e-3}
+  save_model_freq: 1
+  batch_size: 32
+  update_epochs: 2
+model:
+  critic: {mlp_dims: [32, 32, 32]}
+dia:
+  alpha: 0.5
+  q_batch_size: 32
+  q_update_epochs: 2
+  vk_update_epochs: 2
+  q_network: {mlp_dims: [32, 32, 32]}
+  vk_network: {mlp_dims: [32, 32, 32], time_dim: 16}
+"""
+
+
+class PointMass:
+    """n point masses, stepped one action at a time (numpy, no simulator)."""
+
+    def __init__(self, n: int, seed: int, max_steps: int = 30, dt: float = 0.1):
+        self.n, self.max_steps, self.dt = n, max_steps, dt
+        self.rng = np.random.default_rng(seed)
+        self.state = np.zeros((n, 4))
+        self.elapsed = np.zeros(n, dtype=np.int64)
+
+    def obs(self) -> np.ndarray:
+        return self.state.astype(np.float32)
+
+    def reset(self, i=None) -> np.ndarray:
+        idx = np.arange(self.n) if i is None else np.atleast_1d(i)
+        self.state[idx, :2] = self.rng.uniform(-0.1, 0.1, size=(len(idx), 2))
+        self.state[idx, 2:] = 0.0
+        self.elapsed[idx] = 0
+        return self.obs()
+
+    def step_one(self, i: int, action: np.ndarray):
+        a = np.clip(action.astype(np.float64), -1.0, 1.0)
+        s = self.state[i]
+        s[2:] = 0.9 * s[2:] + self.dt * a
+        s[:2] += self.dt * s[2:]
+        self.elapsed[i] += 1
+        d = np.min(np.linalg.norm(GOALS - s[:2], axis=1))
+        if d < 0.1:
+            return 1.0, True, False
+        return -0.1 * d, False, bool(self.elapsed[i] >= self.max_steps)
+
+
+def step_chunks(env: PointMass, actions: np.ndarray, act_steps: int):
+    """DPPO's chunk semantics: the first act_steps actions of each env's chunk in order,
+    stopping at the episode's end; rewards summed; an ended env is reset at once."""
+    n = env.n
+    rewards = np.zeros(n)
+    terminated = np.zeros(n, dtype=bool)
+    truncated = np.zeros(n, dtype=bool)
+    steps = np.zeros(n, dtype=np.int32)
+    success = np.full(n, -1, dtype=np.int32)
+    final_obs = np.empty((n, 4), dtype=np.float32)
+    for i in range(n):
+        for k in range(act_steps):
+            r, te, tr = env.step_one(i, actions[i, k])
+            rewards[i] += r
+            steps[i] += 1
+            if te and success[i] < 0:
+                success[i] = env.elapsed[i]
+            if te or tr:
+                terminated[i], truncated[i] = te, tr
+                break
+        final_obs[i] = env.state[i].astype(np.float32)
+        if terminated[i] or truncated[i]:
+            env.reset(i)
+    return rewards, terminated, truncated, env.obs(), final_obs, steps, success
+
+
+def evaluate(policy: dia.Policy, episodes: int = 8, seed: int = 100) -> float:
+    """Mean return of deterministic rollouts of a snapshot (dia.Session, as deployed)."""
+    env = PointMass(episodes, seed)
+    obs = env.reset()
+    session = dia.Session(policy, seed=0, deterministic=True, max_batch=episodes)
+    total = np.zeros(episodes)
+    alive = np.ones(episodes, dtype=bool)
+    for _ in range(env.max_steps):
+        chunks = session.act_batch(obs)
+        for i in np.flatnonzero(alive):
+            for k in range(policy.info.act_steps):
+                r, te, tr = env.step_one(i, chunks[i, k])
+                total[i] += r
+                if te or tr:
+                    alive[i] = False
+                    break
+        obs = env.obs()
+        if not alive.any():
+            break
+    session.close()
+    return float(total.mean())
+
+
+def train(base: str, iterations: int = 3, n_envs: int = 8, run_dir=None, quiet: bool = False):
+    """Fine-tunes `base` on PointMass; returns (the metrics rows, the final dia.Policy)."""
+    trainer = dia.Trainer(CONFIG % {"iterations": iterations}, base, n_envs, run_dir=run_dir)
+    info = trainer.info
+    env = PointMass(n_envs, seed=0)
+    rows = []
+    for _ in range(info.n_train_itr):
+        obs = env.reset()  # env.reset_at_iteration: true -> every env starts afresh
+        for _ in range(info.n_steps):
+            actions = trainer.act(obs)
+            r, te, tr, obs, final_obs, steps, success = step_chunks(env, actions, info.act_steps)
+            trainer.observe(r, te, tr, obs, final_obs=final_obs, steps_executed=steps,
+                            success_step=success)
+        m = trainer.update()
+        rows.append(m)
+        if not quiet:
+            print(f"itr {m['itr']}: env steps {m['env_steps']}, train return {m['train_return']:.3f}, "
+                  f"success {m['train_success']:.2f}, pg loss {m['pg_loss']:.4f}, q loss {m['q_loss']:.4f}")
+    policy = trainer.snapshot()
+    trainer.close()
+    return rows, policy
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("base", help="pre-trained .dia (obs_dim 4, action_dim 2, horizon 4)")
+    ap.add_argument("--iterations", type=int, default=3)
+    ap.add_argument("--n-envs", type=int, default=8)
+    ap.add_argument("--run-dir", default=None, help="write metrics and checkpoints here")
+    args = ap.parse_args(argv)
+    before = evaluate(dia.Policy.load(args.base))
+    rows, policy = train(args.base, args.iterations, args.n_envs, args.run_dir)
+    after = evaluate(policy)
+    print(f"deterministic eval return: base {before:.3f}, fine-tuned {after:.3f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,46 @@
+#!/usr/bin/env bash
+# The parity test of issue 16: the same config, seed and base policy trained by `dia
+# finetune` and by a C program driving Avoid through include/dia_train.h
+# (parity_avoid.c) give identical metric rows, every column but the wall times.
+#   parity_cli.sh DIA PARITY_AVOID MAKE_TOY_POLICY CONFIG.yaml reset|noreset
+set -euo pipefail
+dia=$1 parity=$2 make_policy=$3 config=$4 variant=$5
+tmp=$(mktemp -d "${TMPDIR:-/tmp}/dia-parity.XXXXXX")
+trap 'rm -rf "$tmp"' EXIT
+fail() { echo "parity_cli: FAIL: $*" >&2; exit 1; }
+
+"$make_policy" "$tmp/base.dia" --seed 4 || fail "make_toy_policy"
+ov=() flag=()
+if [ "$variant" = noreset ]; then
+  # Episodes straddle iterations: the caller continues its envs, the trainer its bookkeeping.
+  ov=(env.reset_at_iteration=false env.max_episode_steps=14)
+  flag=(--no-reset-at-iteration)
+fi
+# The effective config both runs use (overrides folded in), so the C program reads the same.
+"$dia" finetune --config "$config" -q --no-plot base_policy_path="$tmp/base.dia" logdir="$tmp/cli" "${ov[@]}" \
+  >"$tmp/cli.log" 2>&1 || { cat "$tmp/cli.log"; fail "dia finetune"; }
+n_envs=$(sed -n 's/^  n_envs: *//p' "$tmp/cli/config.yaml" | head -1)
+[ -n "$n_envs" ] || fail "no env.n_envs in the CLI's effective config"
+"$parity" "$tmp/cli/config.yaml" "$tmp/base.dia" "$tmp/abi" "$n_envs" "${flag[@]}" >"$tmp/abi.log" 2>&1 ||
+  { cat "$tmp/abi.log"; fail "parity_avoid"; }
+cat "$tmp/abi.log"
+
+# Columns 1-25 of metrics.csv are everything before t_rollout (the wall times).
+header=$(head -1 "$tmp/cli/metrics.csv")
+[ "$(echo "$header" | cut -d, -f26)" = t_rollout ] || fail "metrics.csv layout changed: $header"
+cut -d, -f1-25 "$tmp/cli/metrics.csv" >"$tmp/cli.rows"
+cut -d, -f1-25 "$tmp/abi/metrics.csv" >"$tmp/abi.rows"
+rows=$(($(wc -l <"$tmp/cli.rows") - 1))
+[ "$rows" -ge 2 ] || fail "the CLI wrote $rows rows"
+diff "$tmp/cli.rows" "$tmp/abi.rows" >&2 || fail "metric rows differ between dia finetune and the C ABI loop"
+# Episodes finished inside the iterations, so the train_* columns were exercised.
+awk -F, 'NR > 1 && $6 == 0 { bad = 1 } END { exit bad }' "$tmp/cli.rows" || fail "an iteration finished no episode"
+# The checkpoints hold the same networks: the final policies act identically.
+last=$(cat "$tmp/cli/checkpoint/latest")
+for run in cli abi; do
+  "$dia" eval --checkpoint "$tmp/$run/checkpoint/policy_$last.dia" --task avoid --episodes 2 --seed 1 \
+    --deterministic --threads 1 --json "$tmp/$run.eval.json" >/dev/null 2>&1 || fail "dia eval of the $run checkpoint"
+done
+cmp -s <(grep -v time "$tmp/cli.eval.json") <(grep -v time "$tmp/abi.eval.json") ||
+  fail "the final checkpoints evaluate differently: $(cat "$tmp/cli.eval.json") vs $(cat "$tmp/abi.eval.json")"
+echo "parity_cli: $rows metric rows identical ($variant)"
