@@ -78,10 +78,13 @@
  *
  * Determinism
  *   The same config (seed included), base policy, n_envs and sequence of observations and
- *   outcomes give bit-identical actions, metrics and checkpoints, for any train.n_threads
- *   and from any language. Resuming a run directory continues bit-identically, provided the
- *   caller's environments continue as they were (with env.reset_at_iteration true they
- *   are reset at the next iteration anyway).
+ *   outcomes give bit-identical actions, metrics and checkpoints, whatever train.n_threads
+ *   (the trainer's own guarantee, docs/TRAINER.md), and the same as `dia finetune` for its
+ *   built-in tasks (tests/train_abi/parity_cli.sh). Refused calls change nothing, so they
+ *   do not perturb a run (tests/train_abi/test_train_abi.c). Resuming a run directory
+ *   continues bit-identically, provided the caller's environments continue as they were
+ *   (with env.reset_at_iteration true they are reset at the next iteration anyway). The
+ *   noise streams are Philox (docs/RNG.md), seeded from the config's seed.
  */
 #ifndef DIA_TRAIN_H_
 #define DIA_TRAIN_H_

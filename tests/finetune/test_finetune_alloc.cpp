@@ -144,3 +144,52 @@ TEST(FinetuneAlloc, PaperSizeActorPassAllocatesNothingAfterTheFirst) {
   alloc_hooks::g_counting = false;
   EXPECT_EQ(alloc_hooks::g_allocs.load(), 0);
 }
+
+// Issue 16 (include/dia_train.h, "Allocation"): driven through the per-decision interface
+// (EnvSource::kExternal, what the training C ABI calls), only the first act of an iteration
+// allocates (the rollout policy and session) and, in the first iteration only, the last
+// observe (the carried episode state); every other act and observe allocates nothing.
+TEST(FinetuneAlloc, ExternalActObserveAllocateOnlyAtRolloutStart) {
+#if defined(DIA_TEST_ASAN)
+  GTEST_SKIP() << "ASan owns malloc; the count would be partial";
+#endif
+  auto c = config::Config::from_string(yaml("dia", ""), {});
+  FinetuneConfig cfg = load_finetune_config(c);
+  cfg.logdir.clear();  // no run directory
+  Finetuner ft(cfg, fttest::small_avoid_bc(), "", EnvSource::kExternal);
+  const int N = cfg.n_envs, O = 4, A = 8;
+  std::vector<float> obs(static_cast<size_t>(N) * O), actions(static_cast<size_t>(N) * A);
+  std::vector<double> rewards(N, 0.25);
+  std::vector<uint8_t> none(N, 0);
+  std::vector<int> steps(N, 4), success(N, -1);
+  for (int itr = 0; itr < 2; ++itr) {
+    for (int t = 0; t < cfg.n_steps; ++t) {
+      for (int i = 0; i < N * O; ++i) obs[i] = 0.01f * static_cast<float>((i + t) % 7);
+      alloc_hooks::g_allocs = 0;
+      alloc_hooks::g_counting = true;
+      ft.act(obs.data(), actions.data());
+      alloc_hooks::g_counting = false;
+      if (t > 0) {
+        EXPECT_EQ(alloc_hooks::g_allocs.load(), 0) << "act, iteration " << itr << ", decision " << t;
+      } else {
+        EXPECT_GT(alloc_hooks::g_allocs.load(), 0) << "the hooks saw no rollout policy being built";
+      }
+      ChunkOutcome o;
+      o.reward = rewards.data();
+      o.terminated = none.data();
+      o.truncated = none.data();
+      o.next_obs = obs.data();
+      o.steps_executed = steps.data();
+      o.success_step = success.data();
+      alloc_hooks::g_allocs = 0;
+      alloc_hooks::g_counting = true;
+      ft.observe(o);
+      alloc_hooks::g_counting = false;
+      if (itr > 0 || t + 1 < cfg.n_steps) {
+        EXPECT_EQ(alloc_hooks::g_allocs.load(), 0) << "observe, iteration " << itr << ", decision " << t;
+      }
+    }
+    ft.update();
+  }
+  EXPECT_EQ(ft.metrics().size(), 2u);
+}

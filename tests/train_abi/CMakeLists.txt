@@ -46,3 +46,9 @@ if(DIA_SYSTEM_PYTHON)
   set_tests_properties(train_abi.ExamplePython PROPERTIES TIMEOUT 300 ENVIRONMENT
     "PYTHONPATH=${DIA_PYTHON_DIR};PYTHONDONTWRITEBYTECODE=1;DIA_LIBRARY=$<TARGET_FILE:dia_shared>;DIA_TRAIN_LIBRARY=$<TARGET_FILE:dia_train_shared>")
 endif()
+
+# libdia_train.so exports the training ABI only, and libdia.so stays free of the trainer
+# (no MuJoCo, yaml-cpp or libdia_train among its dependencies).
+add_test(NAME train_abi.ExportsOnlyTrainAbi
+  COMMAND sh -c "syms=$(nm -D --defined-only \"$1\" | awk '$2 != \"A\" { sub(/@.*/, \"\", $3); print $3 }'); echo \"$syms\" | grep -v '^dia_trainer_\\|^dia_task_env_' | grep . && exit 1; echo \"$syms\" | grep -qx dia_trainer_update && ! readelf -d \"$2\" | grep -E 'NEEDED.*(mujoco|yaml|dia_train)'"
+          sh $<TARGET_FILE:dia_train_shared> $<TARGET_FILE:dia_shared>)

@@ -43,4 +43,10 @@ for run in cli abi; do
 done
 cmp -s <(grep -v time "$tmp/cli.eval.json") <(grep -v time "$tmp/abi.eval.json") ||
   fail "the final checkpoints evaluate differently: $(cat "$tmp/cli.eval.json") vs $(cat "$tmp/abi.eval.json")"
+# A run trained through the ABI has no built-in env state: `dia finetune --resume` refuses
+# it, naming the call that resumes it.
+if "$dia" finetune --resume "$tmp/abi" -q --no-plot >"$tmp/resume.log" 2>&1; then
+  fail "dia finetune --resume accepted a run trained through the C ABI"
+fi
+grep -q dia_trainer_resume "$tmp/resume.log" || fail "the refusal does not name dia_trainer_resume: $(cat "$tmp/resume.log")"
 echo "parity_cli: $rows metric rows identical ($variant)"
