@@ -138,20 +138,25 @@ def evaluate(policy: dia.Policy, episodes: int = 8, seed: int = 100) -> float:
     return float(total.mean())
 
 
-def train(base: str, iterations: int = 3, n_envs: int = 8, run_dir=None, quiet: bool = False):
-    """Fine-tunes `base` on PointMass; returns (the metrics rows, the final dia.Policy)."""
-    trainer = dia.Trainer(CONFIG % {"iterations": iterations}, base, n_envs, run_dir=run_dir)
+def iteration(trainer: dia.Trainer, env: PointMass) -> dict:
+    """One fine-tuning iteration: n_steps decisions on env, then the update."""
     info = trainer.info
+    obs = env.reset()  # env.reset_at_iteration: true -> every env starts afresh
+    for _ in range(info.n_steps):
+        actions = trainer.act(obs)
+        r, te, tr, obs, final_obs, steps, success = step_chunks(env, actions, info.act_steps)
+        trainer.observe(r, te, tr, obs, final_obs=final_obs, steps_executed=steps, success_step=success)
+    return trainer.update()
+
+
+def train(base, iterations: int = 3, n_envs: int = 8, run_dir=None, quiet: bool = False):
+    """Fine-tunes `base` (a path or a dia.Policy) on PointMass; returns (the metrics rows,
+    the final dia.Policy)."""
+    trainer = dia.Trainer(CONFIG % {"iterations": iterations}, base, n_envs, run_dir=run_dir)
     env = PointMass(n_envs, seed=0)
     rows = []
-    for _ in range(info.n_train_itr):
-        obs = env.reset()  # env.reset_at_iteration: true -> every env starts afresh
-        for _ in range(info.n_steps):
-            actions = trainer.act(obs)
-            r, te, tr, obs, final_obs, steps, success = step_chunks(env, actions, info.act_steps)
-            trainer.observe(r, te, tr, obs, final_obs=final_obs, steps_executed=steps,
-                            success_step=success)
-        m = trainer.update()
+    for _ in range(trainer.info.n_train_itr):
+        m = iteration(trainer, env)
         rows.append(m)
         if not quiet:
             print(f"itr {m['itr']}: env steps {m['env_steps']}, train return {m['train_return']:.3f}, "

@@ -70,6 +70,25 @@ class TrainerTest(unittest.TestCase):
         p.close()
         self.assertTrue(same(strip_times(self.rows), strip_times(from_policy)))
 
+    def test_run_dir_and_resume(self):
+        run_dir = os.path.join(self.tmp.name, "run")
+        env = point_mass.PointMass(4, seed=0)  # the caller's env outlives the trainer
+        t = dia.Trainer(point_mass.CONFIG % {"iterations": 2}, self.base, 4, run_dir=run_dir)
+        first = point_mass.iteration(t, env)
+        t.close()
+        self.assertTrue(os.path.exists(os.path.join(run_dir, "checkpoint", "policy_1.dia")))
+        t = dia.Trainer.resume(run_dir)
+        self.assertEqual((t.info.iteration, t.info.expects), (1, "act"))
+        second = point_mass.iteration(t, env)
+        self.assertEqual(t.info.expects, "done")
+        t.save(os.path.join(self.tmp.name, "final.dia"))
+        t.close()
+        self.assertTrue(same(strip_times(self.rows), strip_times([first, second])))
+        with open(os.path.join(run_dir, "metrics.csv")) as f:
+            self.assertEqual(len(f.read().splitlines()), 3)
+        with dia.Policy.load(os.path.join(self.tmp.name, "final.dia")) as p:
+            self.assertEqual(p.info.ft_denoising_steps, 5)
+
     def test_snapshot_acts(self):
         self.assertEqual(self.policy.info.act_steps, 4)
         self.assertTrue(math.isfinite(point_mass.evaluate(self.policy, episodes=2)))
