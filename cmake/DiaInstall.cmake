@@ -4,6 +4,7 @@
 #   lib/cmake/dia/diaConfig.cmake, diaConfigVersion.cmake, diaTargets*.cmake  (dia::dia)
 #   lib/pkgconfig/dia.pc
 #   bin/dia  (with DIA_BUILD_TRAINER; finds its libdia.so through RUNPATH $ORIGIN/../lib)
+#   include/dia_train.h, lib/libdia_train.so*  (with DIA_BUILD_TRAINER: the training ABI)
 # libdia.so is self-contained (the runtime is linked in statically, only dia_ symbols are
 # exported), so neither the CMake package nor dia.pc carries dependencies: a consumer
 # needs no Eigen or FlatBuffers. examples/ shows both ways; scripts/test-install.sh

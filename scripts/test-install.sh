@@ -8,6 +8,8 @@
 #     bin/dia when the trainer was built;
 #   - examples/cmake_consumer (find_package, dia::dia) and examples/c_pkgconfig (a plain
 #     Makefile with pkg-config) build against the prefix and act on a checkpoint;
+#   - with the trainer: include/dia_train.h and libdia_train.so are installed, and
+#     examples/train_c (its Makefile, pkg-config) builds against the prefix and fine-tunes;
 #   - `pip install --no-build-isolation --no-index ./bindings/python` into the venv gives a
 #     `dia` module that finds the prefix's libdia by itself and acts;
 #   - C, C++ and Python print bit-identical deterministic and exploring actions;
@@ -90,6 +92,23 @@ cmake --build "$tmp/cmake_consumer" >>"$tmp/cc.log" 2>&1 || { cat "$tmp/cc.log";
 cp -r "$src/examples/c_pkgconfig" "$tmp/c_pkgconfig"
 make -s -C "$tmp/c_pkgconfig" >"$tmp/pc.log" 2>&1 || { cat "$tmp/pc.log"; fail "examples/c_pkgconfig: make"; }
 "$tmp/c_pkgconfig/dia_act_c" "$ckpt" >"$tmp/out_c" || fail "examples/c_pkgconfig: run"
+
+# 4b. The training ABI (include/dia_train.h, libdia_train.so; trainer builds only):
+#     examples/train_c built with its Makefile against the prefix and run at toy size on a
+#     toy-shaped base policy from the build tree's make_toy_policy.
+if [ -x "$prefix/bin/dia" ]; then
+  for f in include/dia_train.h; do [ -f "$prefix/$f" ] || fail "not installed: $f"; done
+  [ -f "$libdir/libdia_train.so.$version" ] || fail "not installed: $libdir/libdia_train.so.$version"
+  if [ -x "$build/bin/make_toy_policy" ]; then
+    cp -r "$src/examples/train_c" "$tmp/train_c"
+    make -s -C "$tmp/train_c" >"$tmp/tc.log" 2>&1 || { cat "$tmp/tc.log"; fail "examples/train_c: make"; }
+    "$build/bin/make_toy_policy" "$tmp/toy.dia" >/dev/null || fail "make_toy_policy"
+    "$tmp/train_c/train_point" "$tmp/train_c/point.yaml" "$tmp/toy.dia" "$tmp/toy_ft.dia" >"$tmp/tc.log" 2>&1 ||
+      { cat "$tmp/tc.log"; fail "examples/train_c: run"; }
+    grep -q "^wrote $tmp/toy_ft.dia" "$tmp/tc.log" || { cat "$tmp/tc.log"; fail "examples/train_c wrote no policy"; }
+    echo "test-install: examples/train_c built against the prefix and fine-tuned a toy policy"
+  fi
+fi
 
 # 5. The Python module, pip-installed offline, finding the prefix's libdia by itself; run
 #    from the temporary directory so the source tree is not on sys.path.
