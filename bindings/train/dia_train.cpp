@@ -223,15 +223,19 @@ dia_status dia_trainer_create(const char* config_yaml, const char* base_policy_p
     }
     auto h = std::make_unique<dia_trainer>();
     if (!run_dir.empty()) {
-      // As `dia finetune`: the path checks and the refusal of a used directory before the
-      // lock, so a refused directory stays untouched.
+      // As `dia finetune`: the path checks and the refusal of a used directory before
+      // anything is written, so a refused directory stays untouched.
       ft::check_run_dir_path(run_dir);
       ft::check_fresh_run_dir(run_dir, ft::ExistingRun::kRefuse);
+    }
+    // Built before the run directory is prepared: a config that does not fit the
+    // checkpoint leaves the directory as it was (no marker), so a corrected retry works.
+    h->trainer =
+        std::make_unique<ft::Finetuner>(cfg, std::move(base), text, ft::EnvSource::kExternal);
+    if (!run_dir.empty()) {
       h->lock = std::make_unique<ft::RunDirLock>(run_dir);
       ft::prepare_fresh_run_dir(run_dir, ft::ExistingRun::kRefuse, *h->lock);
     }
-    h->trainer =
-        std::make_unique<ft::Finetuner>(cfg, std::move(base), text, ft::EnvSource::kExternal);
     if (!run_dir.empty())
       ft::write_text_atomic((std::filesystem::path(run_dir) / "config.yaml").string(), text);
     *out_trainer = h.release();

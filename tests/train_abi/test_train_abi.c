@@ -255,6 +255,15 @@ int main(int argc, char** argv) {
   /* A run directory: written and locked; resumed after 2 iterations it continues exactly. */
   {
     dia_trainer_metrics rows[NITR];
+    /* A config that does not fit the checkpoint leaves the directory usable. */
+    char bad_yaml[4096];
+    dia_trainer* bad = NULL;
+    dia_trainer_params bp = dia_trainer_default_params();
+    bp.run_dir = run_dir;
+    snprintf(bad_yaml, sizeof bad_yaml, "%s", kConfig);
+    strstr(bad_yaml, "horizon_steps: 4")[15] = '8'; /* parses, but the checkpoint's Ta is 4 */
+    EXPECT_STATUS(dia_trainer_create(bad_yaml, g_policy, NULL, N, &bp, &bad),
+                  DIA_ERR_INVALID_ARGUMENT);
     dia_trainer* r = make(kConfig, run_dir);
     if (!r) return 1;
     dia_trainer* other = NULL;
