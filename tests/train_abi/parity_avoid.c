@@ -1,8 +1,11 @@
 /* Drives the built-in Avoid task through the training C ABI (include/dia_train.h) the way
  * `dia finetune` drives it, for the parity test (parity_cli.sh):
  *   parity_avoid CONFIG.yaml BASE.dia RUN_DIR N_ENVS [--no-reset-at-iteration]
+ *   parity_avoid --resume RUN_DIR
  * The config's own env.reset_at_iteration must agree with the flag (the caller decides when
- * its environments reset; the trainer only needs to know). Compiled as C99. */
+ * its environments reset; the trainer only needs to know). --resume continues a run
+ * directory (one `dia finetune` wrote, say) through dia_trainer_resume with fresh envs,
+ * reset at every iteration (env.reset_at_iteration true only). Compiled as C99. */
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -36,22 +39,29 @@ static char* read_text(const char* path) {
   } while (0)
 
 int main(int argc, char** argv) {
-  if (argc < 5) {
+  const int resume = argc == 3 && strcmp(argv[1], "--resume") == 0;
+  if (argc < 5 && !resume) {
     fprintf(stderr,
-            "usage: parity_avoid CONFIG.yaml BASE.dia RUN_DIR N_ENVS [--no-reset-at-iteration]\n");
+            "usage: parity_avoid CONFIG.yaml BASE.dia RUN_DIR N_ENVS [--no-reset-at-iteration]\n"
+            "       parity_avoid --resume RUN_DIR\n");
     return 2;
   }
-  const int reset_each_iteration = !(argc > 5 && strcmp(argv[5], "--no-reset-at-iteration") == 0);
-  char* yaml = read_text(argv[1]);
-  if (!yaml) {
-    fprintf(stderr, "parity_avoid: cannot read %s\n", argv[1]);
-    return 1;
-  }
-  dia_trainer_params params = dia_trainer_default_params();
-  params.run_dir = argv[3];
+  const int reset_each_iteration =
+      resume || !(argc > 5 && strcmp(argv[5], "--no-reset-at-iteration") == 0);
   dia_trainer* tr = NULL;
-  CHECK(dia_trainer_create(yaml, argv[2], NULL, atoi(argv[4]), &params, &tr));
-  free(yaml);
+  if (resume) {
+    CHECK(dia_trainer_resume(argv[2], &tr));
+  } else {
+    char* yaml = read_text(argv[1]);
+    if (!yaml) {
+      fprintf(stderr, "parity_avoid: cannot read %s\n", argv[1]);
+      return 1;
+    }
+    dia_trainer_params params = dia_trainer_default_params();
+    params.run_dir = argv[3];
+    CHECK(dia_trainer_create(yaml, argv[2], NULL, atoi(argv[4]), &params, &tr));
+    free(yaml);
+  }
   dia_trainer_info info;
   info.struct_size = sizeof info;
   CHECK(dia_trainer_get_info(tr, &info));
@@ -76,8 +86,9 @@ int main(int argc, char** argv) {
   ex.steps_executed = steps;
   ex.success_step = success;
 
-  for (int itr = 0; itr < info.n_train_itr; ++itr) {
-    if (itr == 0 || reset_each_iteration) CHECK(dia_task_env_reset(env, tr, obs, N * O));
+  for (int itr = info.iteration; itr < info.n_train_itr; ++itr) {
+    if (itr == info.iteration || reset_each_iteration)
+      CHECK(dia_task_env_reset(env, tr, obs, N * O));
     for (int t = 0; t < info.n_steps; ++t) {
       CHECK(dia_trainer_act(tr, obs, N * O, actions, N * A));
       CHECK(dia_task_env_step(env, tr, actions, N * A, rewards, terminated, truncated, obs,

@@ -43,6 +43,18 @@ for run in cli abi; do
 done
 cmp -s <(grep -v time "$tmp/cli.eval.json") <(grep -v time "$tmp/abi.eval.json") ||
   fail "the final checkpoints evaluate differently: $(cat "$tmp/cli.eval.json") vs $(cat "$tmp/abi.eval.json")"
+# The other way round: a run `dia finetune` started (2 of the 3 iterations, then its
+# config.yaml asks for 3) continues through dia_trainer_resume, its third row the
+# uninterrupted CLI run's (fresh envs: with reset_at_iteration they are reset anyway).
+if [ "$variant" = reset ]; then
+  "$dia" finetune --config "$config" -q --no-plot base_policy_path="$tmp/base.dia" logdir="$tmp/cli2" \
+    train.n_train_itr=2 >"$tmp/cli2.log" 2>&1 || { cat "$tmp/cli2.log"; fail "dia finetune (2 iterations)"; }
+  grep -q '^  n_train_itr: 2$' "$tmp/cli2/config.yaml" || fail "no train.n_train_itr: 2 in the CLI's config.yaml"
+  sed -i 's/^  n_train_itr: 2$/  n_train_itr: 3/' "$tmp/cli2/config.yaml"
+  "$parity" --resume "$tmp/cli2" >"$tmp/resume_abi.log" 2>&1 || { cat "$tmp/resume_abi.log"; fail "parity_avoid --resume"; }
+  cut -d, -f1-25 "$tmp/cli2/metrics.csv" >"$tmp/cli2.rows"
+  diff "$tmp/cli.rows" "$tmp/cli2.rows" >&2 || fail "a CLI run resumed through the C ABI differs from the uninterrupted run"
+fi
 # A run trained through the ABI has no built-in env state: `dia finetune --resume` refuses
 # it, naming the call that resumes it.
 if "$dia" finetune --resume "$tmp/abi" -q --no-plot >"$tmp/resume.log" 2>&1; then
