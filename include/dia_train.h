@@ -55,8 +55,9 @@
  *   n_steps decisions, act after the last iteration) are refused BEFORE anything changes:
  *   the trainer stays usable and the same call can be retried with good input. A failure
  *   inside the computation (a non-finite loss or advantage, an overflowing network, out
- *   of memory) leaves the trainer FAILED: every later call but dia_trainer_free and
- *   dia_trainer_get_info returns DIA_ERR_TRAINER_FAILED, and nothing more is written to
+ *   of memory) leaves the trainer FAILED: every later dia_trainer_* call but
+ *   dia_trainer_free and dia_trainer_get_info returns DIA_ERR_TRAINER_FAILED (the call
+ *   that failed returns the cause, e.g. DIA_ERR_NON_FINITE), and nothing more is written to
  *   its run directory (the last checkpoint there is intact: resume from it). A failed
  *   write of the run directory after an update (DIA_ERR_IO) leaves the iteration
  *   counted and the trainer usable; the next update rewrites the metrics files whole.
@@ -206,8 +207,8 @@ typedef struct dia_trainer_observe_extras {
 /* The outcome of executing the chunks of the last dia_trainer_act (see Chunk semantics):
  * rewards[N] (double: chunk sums), terminated[N], truncated[N] (0 or nonzero),
  * next_obs[N x To x Do] (next_obs_len floats), extras NULL or filled. The n_steps-th call
- * of an iteration ends its rollout. Non-finite rewards or observations:
- * DIA_ERR_NON_FINITE, nothing recorded. */
+ * of an iteration ends its rollout. Non-finite rewards or observations, or a reward beyond
+ * the float32 range (the trainer stores float32): DIA_ERR_NON_FINITE, nothing recorded. */
 DIA_API dia_status dia_trainer_observe(dia_trainer* trainer, size_t n_envs, const double* rewards,
                                        const uint8_t* terminated, const uint8_t* truncated,
                                        const float* next_obs, size_t next_obs_len,
