@@ -4,6 +4,7 @@
 #   lib/cmake/dia/diaConfig.cmake, diaConfigVersion.cmake, diaTargets*.cmake  (dia::dia)
 #   lib/pkgconfig/dia.pc
 #   bin/dia  (with DIA_BUILD_TRAINER; finds its libdia.so through RUNPATH $ORIGIN/../lib)
+#   include/dia_train.h, lib/libdia_train.so*  (with DIA_BUILD_TRAINER: the training ABI)
 # libdia.so is self-contained (the runtime is linked in statically, only dia_ symbols are
 # exported), so neither the CMake package nor dia.pc carries dependencies: a consumer
 # needs no Eigen or FlatBuffers. examples/ shows both ways; scripts/test-install.sh
@@ -17,6 +18,15 @@ install(TARGETS dia_shared EXPORT diaTargets
   COMPONENT Runtime)
 install(FILES ${PROJECT_SOURCE_DIR}/include/dia.h DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}
   COMPONENT Development)
+
+# The training C ABI (issue 16), with the trainer: include/dia_train.h and libdia_train.so
+# (RUNPATH $ORIGIN finds the prefix's libdia.so). Not part of the dia::dia package yet.
+if(TARGET dia_train_shared)
+  install(TARGETS dia_train_shared LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR} NAMELINK_COMPONENT Development
+          COMPONENT Runtime)
+  install(FILES ${PROJECT_SOURCE_DIR}/include/dia_train.h DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}
+          COMPONENT Development)
+endif()
 
 set(_dia_cmake_dir ${CMAKE_INSTALL_LIBDIR}/cmake/dia)
 install(EXPORT diaTargets NAMESPACE dia:: DESTINATION ${_dia_cmake_dir} COMPONENT Development)
