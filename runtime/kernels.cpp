@@ -2,9 +2,10 @@
 
 #include <algorithm>
 #include <array>
-#include <utility>
+#include <cmath>
 #include <cstring>
 #include <new>
+#include <utility>
 
 #if defined(__AVX2__) || defined(__AVX512F__)
 #include <immintrin.h>
@@ -273,19 +274,61 @@ void linear(const PackedLinear& w, size_t n, const float* x, size_t ldx, float* 
   }
 }
 
-void activate(Activation act, float* data, size_t count) {
-  if (act == Activation::kMish) {
-    for (size_t i = 0; i < count; i += kLanes) vstore(data + i, vmish(vload(data + i)));
-  } else {
-    for (size_t i = 0; i < count; i += kLanes) vstore(data + i, vrelu(vload(data + i)));
+namespace {
+
+// torch.nn's definitions, in float as torch computes them on the CPU.
+inline float scalar_act(Activation act, float x) {
+  switch (act) {
+    case Activation::kELU:
+      return x > 0.0f ? x : std::expm1(x);
+    case Activation::kGELU:
+      return 0.5f * x * (1.0f + std::erf(x * 0.70710678118654752f));
+    case Activation::kTanh:
+      return std::tanh(x);
+    case Activation::kSoftplus:
+      return x > 20.0f ? x : std::log1p(std::exp(x));
+    case Activation::kMish:
+    case Activation::kReLU:
+      break;
+  }
+  return x;  // not reached: Mish and ReLU take the SIMD paths
+}
+
+}  // namespace
+
+void activate(Activation act, float* data, size_t count) { activate_copy(act, data, data, count); }
+
+void activate_copy(Activation act, const float* src, float* dst, size_t count) {
+  switch (act) {
+    case Activation::kMish:
+      for (size_t i = 0; i < count; i += kLanes) vstore(dst + i, vmish(vload(src + i)));
+      return;
+    case Activation::kReLU:
+      for (size_t i = 0; i < count; i += kLanes) vstore(dst + i, vrelu(vload(src + i)));
+      return;
+    default:
+      for (size_t i = 0; i < count; ++i) dst[i] = scalar_act(act, src[i]);
+      return;
   }
 }
 
-void activate_copy(Activation act, const float* src, float* dst, size_t count) {
-  if (act == Activation::kMish) {
-    for (size_t i = 0; i < count; i += kLanes) vstore(dst + i, vmish(vload(src + i)));
-  } else {
-    for (size_t i = 0; i < count; i += kLanes) vstore(dst + i, vrelu(vload(src + i)));
+void layer_norm(const float* weight, const float* bias, float eps, int width, size_t n,
+                const float* src, float* dst, size_t ld) {
+  const size_t w = static_cast<size_t>(width);
+  for (size_t j = 0; j < n; ++j) {
+    const float* x = src + j * ld;
+    float* y = dst + j * ld;
+    double sum = 0.0;
+    for (size_t i = 0; i < w; ++i) sum += x[i];
+    const double mean = sum / static_cast<double>(w);
+    double sq = 0.0;
+    for (size_t i = 0; i < w; ++i) {
+      const double d = x[i] - mean;
+      sq += d * d;
+    }
+    const double inv = 1.0 / std::sqrt(sq / static_cast<double>(w) + static_cast<double>(eps));
+    for (size_t i = 0; i < w; ++i)
+      y[i] = static_cast<float>((x[i] - mean) * inv) * weight[i] + bias[i];
   }
 }
 

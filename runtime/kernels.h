@@ -76,9 +76,19 @@ void linear(const PackedLinear& w, size_t n, const float* x, size_t ldx, float* 
 // x tanh(softplus(x)) or ReLU max(x, 0) (SPEC 2). Mish uses tanh(log(1+e)) =
 // e(e+2)/(e(e+2)+2), e = exp(min(x, 20)), with a polynomial exp written for every SIMD
 // width with the same operations, so results are identical across builds and positions.
+// ELU, GELU, Tanh and Softplus (DPPO's other activations, schema version 2) are computed
+// element by element with the C library's expm1/erf/tanh/log1p, as torch.nn defines them;
+// they are rarer and not on the fast path.
 void activate(Activation act, float* data, size_t count);
 // dst = act(src), same rules.
 void activate_copy(Activation act, const float* src, float* dst, size_t count);
+
+// nn.LayerNorm over each of n rows of `width` floats: row j is src + j*ld, written to
+// dst + j*ld (dst may equal src). Mean and biased variance are accumulated in double in
+// index order, so the result does not depend on the batch. Floats past `width` in a row
+// are left untouched.
+void layer_norm(const float* weight, const float* bias, float eps, int width, size_t n,
+                const float* src, float* dst, size_t ld);
 
 // The scalar Mish of the kernels above (same formula and polynomial), for tests.
 float mish_kernel_scalar(float x);

@@ -10,7 +10,27 @@
 
 namespace dia {
 
-enum class Activation : uint8_t { kMish = 0, kReLU = 1 };
+// DPPO's activation_dict (values as dia_checkpoint.fbs; kELU.. are schema version 2).
+enum class Activation : uint8_t {
+  kMish = 0,
+  kReLU = 1,
+  kELU = 2,
+  kGELU = 3,
+  kTanh = 4,
+  kSoftplus = 5
+};
+constexpr Activation kLastActivation = Activation::kSoftplus;
+
+// How raw observations are scaled (dia_checkpoint.fbs ObsScaling; kDppoEpsilon is schema
+// version 2): SPEC 1's clipped min-max map, or DPPO's wrappers' 2((x-min)/(max-min+1e-6)-0.5).
+enum class ObsScaling : uint8_t { kMinMaxClip = 0, kDppoEpsilon = 1 };
+
+// nn.LayerNorm of width weight.size(): (x - mean) / sqrt(biased var + eps) * weight + bias.
+struct LayerNormWeights {
+  std::vector<float> weight;
+  std::vector<float> bias;
+  float eps = 1e-5f;
+};
 
 // y = W x + b with W row-major [out x in] (PyTorch nn.Linear layout).
 struct LinearWeights {
@@ -23,20 +43,26 @@ struct LinearWeights {
 // DPPO's MLP / ResidualMLP (SPEC 2). With residual_style the layers are
 // [Linear(in,h), (L1,L2) x n_blocks, Linear(h,out)]; without it one Linear per hidden
 // width then Linear(h,out). The activation follows every hidden Linear; the output is
-// identity.
+// identity. layer_norms (DPPO's use_layernorm, empty = none): with residual_style two per
+// block (norm1 before the first activation, norm2 after L1, before the second); without it
+// one per hidden Linear, after the Linear and before its activation.
 struct MlpWeights {
   Activation activation = Activation::kMish;
   bool residual_style = true;
   std::vector<LinearWeights> layers;
+  std::vector<LayerNormWeights> layer_norms;
 };
 
 // DPPO's DiffusionMLP actor: time embedding (sinusoid of width time_dim, then
-// Linear(d,2d)-Mish-Linear(2d,d)), then the MLP on concat(x, temb, obs) -> eps.
+// Linear(d,2d)-Mish-Linear(2d,d)), then the MLP on concat(x, temb, obs) -> eps. With
+// cond_mlp (DPPO's cond_mlp_dims; actors only) the observation is first encoded by that
+// non-residual MLP, and its output (width c) takes the obs slot: concat(x, temb, enc(obs)).
 struct DiffusionMlpWeights {
   int32_t time_dim = 0;
   LinearWeights time_fc1;  // time_dim -> 2 time_dim
   LinearWeights time_fc2;  // 2 time_dim -> time_dim
-  MlpWeights mlp;          // Ta*Da + time_dim + To*Do -> Ta*Da
+  MlpWeights mlp;          // Ta*Da + time_dim + (To*Do or c) -> Ta*Da
+  std::optional<MlpWeights> cond_mlp;  // To*Do -> c, residual_style false
 };
 
 // Critics kept so the trainer can resume from the same file (SPEC 2, 6).
@@ -77,6 +103,7 @@ struct Dimensions {
 struct Normalization {
   std::vector<float> obs_min, obs_max;        // Do each
   std::vector<float> action_min, action_max;  // Da each
+  ObsScaling obs_scaling = ObsScaling::kMinMaxClip;
 };
 
 struct Metadata {

@@ -39,6 +39,9 @@ namespace detail {
 // One actor, prepacked. The first layer's weight W = [Wx | Wt | Wo] (input order of SPEC 2)
 // is split: Wx is applied every step, Wo once per chain (obs contribution), and
 // b + Wt temb(t) is precomputed for every t (tb).
+// With DPPO's cond_mlp the encoder runs once per chain, like Wo: Wo then reads its output.
+// norms (DPPO's use_layernorm) point into PolicyImpl::model; NULL when the MLP has none,
+// which keeps the original path (and its speed) for every checkpoint without them.
 struct ActorPacked {
   Activation activation = Activation::kMish;
   bool residual = true;
@@ -47,6 +50,10 @@ struct ActorPacked {
   std::vector<PackedLinear> rest;  // layers 1 .. L-1
   AlignedFloats tb;                // K x h1_pad
   int h1_pad = 0;
+  const std::vector<LayerNormWeights>* norms = nullptr;
+  std::vector<PackedLinear> cond;  // cond_mlp layers, empty = none
+  const std::vector<LayerNormWeights>* cond_norms = nullptr;
+  Activation cond_activation = Activation::kMish;
 };
 
 struct PolicyImpl {
@@ -94,9 +101,20 @@ void pack_actor(const DiffusionMlpWeights& a, int A, int O, int K, ActorPacked& 
   out.activation = a.mlp.activation;
   out.residual = a.mlp.residual_style;
   out.num_layers = static_cast<int>(L.size());
+  out.norms = a.mlp.layer_norms.empty() ? nullptr : &a.mlp.layer_norms;
+  out.cond.clear();
+  out.cond_norms = nullptr;
+  int cond_width = O;
+  if (a.cond_mlp) {
+    for (const LinearWeights& l : a.cond_mlp->layers)
+      out.cond.push_back(kernels::pack_linear(l, 0, l.in, true));
+    if (!a.cond_mlp->layer_norms.empty()) out.cond_norms = &a.cond_mlp->layer_norms;
+    out.cond_activation = a.cond_mlp->activation;
+    cond_width = a.cond_mlp->layers.back().out;
+  }
   const int d = a.time_dim;
   out.first_x = kernels::pack_linear(L[0], 0, A, /*with_bias=*/false);
-  out.first_obs = kernels::pack_linear(L[0], A + d, O, /*with_bias=*/false);
+  out.first_obs = kernels::pack_linear(L[0], A + d, cond_width, /*with_bias=*/false);
   out.rest.clear();
   for (size_t i = 1; i < L.size(); ++i) out.rest.push_back(kernels::pack_linear(L[i], 0, L[i].in, true));
   out.h1_pad = out.first_x.out_pad;
@@ -138,6 +156,10 @@ struct SessionImpl {
     }
     const size_t nb = n * H;
     const size_t L = ac.rest.size();  // rest[L-1] is the output layer
+    if (ac.norms) {
+      forward_with_norms(ac, n);
+      return;
+    }
     if (ac.residual) {
       // SPEC 2 / DPPO ResidualMLP: no activation after the first Linear; each block is
       // y = x + L2(act(L1(act(x)))); the output Linear reads the last block's sum.
@@ -162,9 +184,73 @@ struct SessionImpl {
     }
   }
 
+  // forward() past the first Linear (in h) for an MLP with layer_norms (model.h): the same
+  // structure with each norm where DPPO applies it.
+  void forward_with_norms(const ActorPacked& ac, size_t n) {
+    const size_t H = static_cast<size_t>(P->H), Ap = static_cast<size_t>(P->A_pad);
+    const size_t nb = n * H;
+    const size_t L = ac.rest.size();
+    const std::vector<LayerNormWeights>& N = *ac.norms;
+    auto norm = [&](const LayerNormWeights& ln, int width, const float* src, float* dst) {
+      kernels::layer_norm(ln.weight.data(), ln.bias.data(), ln.eps, width, n, src, dst, H);
+    };
+    if (ac.residual) {
+      // Block b: y = x + L2(act(norm2(L1(act(norm1(x)))))), norms 2b and 2b+1.
+      for (size_t b = 0; b + 1 < L; b += 2) {
+        norm(N[b], ac.rest[b].in, h.data(), u.data());
+        kernels::activate(ac.activation, u.data(), nb);
+        kernels::linear(ac.rest[b], n, u.data(), H, v.data(), H, ac.rest[b].bias.data(), nullptr,
+                        0);
+        norm(N[b + 1], ac.rest[b].out, v.data(), v.data());
+        kernels::activate(ac.activation, v.data(), nb);
+        kernels::linear(ac.rest[b + 1], n, v.data(), H, h.data(), H, ac.rest[b + 1].bias.data(),
+                        h.data(), H);
+      }
+      kernels::linear(ac.rest[L - 1], n, h.data(), H, eps.data(), Ap, ac.rest[L - 1].bias.data(),
+                      nullptr, 0);
+    } else {
+      // Hidden layer i: Linear, norm i, act.
+      float* cur = h.data();
+      float* nxt = u.data();
+      norm(N[0], ac.first_x.out, cur, cur);
+      kernels::activate(ac.activation, cur, nb);
+      for (size_t i = 0; i + 1 < L; ++i) {
+        kernels::linear(ac.rest[i], n, cur, H, nxt, H, ac.rest[i].bias.data(), nullptr, 0);
+        norm(N[i + 1], ac.rest[i].out, nxt, nxt);
+        kernels::activate(ac.activation, nxt, nb);
+        std::swap(cur, nxt);
+      }
+      kernels::linear(ac.rest[L - 1], n, cur, H, eps.data(), Ap, ac.rest[L - 1].bias.data(),
+                      nullptr, 0);
+    }
+  }
+
+  // obsc[a] = Wo obs, or Wo cond_mlp(obs) with DPPO's observation encoder (once per chain;
+  // the encoder's hidden values use u and v, which forward() overwrites anyway).
   void obs_contribution(int a, size_t n) {
-    kernels::linear(P->actor[a].first_obs, n, obs_n.data(), static_cast<size_t>(P->O_pad),
-                    obsc[a].data(), static_cast<size_t>(P->H), nullptr, nullptr, 0);
+    const ActorPacked& ac = P->actor[a];
+    const size_t H = static_cast<size_t>(P->H);
+    const float* in = obs_n.data();
+    size_t ld = static_cast<size_t>(P->O_pad);
+    if (!ac.cond.empty()) {
+      const size_t nc = ac.cond.size();
+      float* bufs[2] = {u.data(), v.data()};
+      for (size_t i = 0; i < nc; ++i) {
+        float* outp = bufs[i % 2];
+        kernels::linear(ac.cond[i], n, in, ld, outp, H, ac.cond[i].bias.data(), nullptr, 0);
+        if (i + 1 < nc) {  // DPPO's MLP: norm and activation on every layer but the last
+          if (ac.cond_norms) {
+            const LayerNormWeights& ln = (*ac.cond_norms)[i];
+            kernels::layer_norm(ln.weight.data(), ln.bias.data(), ln.eps, ac.cond[i].out, n, outp,
+                                outp, H);
+          }
+          kernels::activate(ac.cond_activation, outp, n * H);
+        }
+        in = outp;
+        ld = H;
+      }
+    }
+    kernels::linear(ac.first_obs, n, in, ld, obsc[a].data(), H, nullptr, nullptr, 0);
   }
 
   // SPEC 3 step on x[j] with eps[j], noise z already clipped, scale s.
@@ -274,6 +360,7 @@ std::unique_ptr<Policy> Policy::create(PolicyModel model, std::string* error, St
     for (const auto& ac : I.actor) {
       H = std::max(H, ac.h1_pad);
       for (const auto& l : ac.rest) H = std::max(H, l.out_pad);
+      for (const auto& l : ac.cond) H = std::max(H, l.out_pad);
     }
     I.H = H;
     I.std_explore.resize(static_cast<size_t>(K));
@@ -311,6 +398,12 @@ void Policy::normalize_obs(size_t n, const float* raw, float* out) const {
   const Normalization& nm = impl_->model.normalization;
   const size_t Do = static_cast<size_t>(obs_dim());
   const size_t rows = n * static_cast<size_t>(cond_steps());
+  if (nm.obs_scaling == ObsScaling::kDppoEpsilon) {
+    for (size_t r = 0; r < rows; ++r)
+      for (size_t d = 0; d < Do; ++d)
+        out[r * Do + d] = normalize_value_dppo(raw[r * Do + d], nm.obs_min[d], nm.obs_max[d]);
+    return;
+  }
   for (size_t r = 0; r < rows; ++r)
     for (size_t d = 0; d < Do; ++d) {
       const float v = normalize_value(raw[r * Do + d], nm.obs_min[d], nm.obs_max[d]);

@@ -77,7 +77,9 @@ class Policy {
   ActorId actor_for_t(int t) const { return t < ft_denoising_steps() ? ActorId::kFinetuned : ActorId::kPretrained; }
 
   // Normalisation (SPEC 1), n samples of contiguous rows each. x_n = 2(x-min)/(max-min)-1
-  // per dimension, 0 where max == min; observations are then clipped to [-10, 10].
+  // per dimension, 0 where max == min; observations are then clipped to [-10, 10]. A
+  // model with normalization.obs_scaling = kDppoEpsilon (an imported DPPO checkpoint) maps
+  // observations as DPPO's wrappers do instead: 2((x-min)/(max-min+1e-6)-0.5), no clip.
   // unnormalize_action is the exact inverse map x = (x_n+1)/2 (max-min) + min (no clip).
   // Allocation-free; the pointers must not be NULL.
   void normalize_obs(size_t n, const float* obs_raw, float* obs_normalized) const;

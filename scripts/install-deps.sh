@@ -21,6 +21,11 @@ pkgs=(
   # A minbase Debian 12 has none of these (scripts/check-fresh.sh finds such gaps):
   python3-venv python3-pip python3-setuptools python3-wheel  # pip-installing bindings/python into a venv (ctest install.examples)
   git ca-certificates                                        # cloning over https; bench scripts stamp results with the commit
+  # `dia import-dppo` reads DPPO's torch.save checkpoints and Hydra YAML, and its ctest
+  # (tests/dppo) builds and samples DPPO-layout networks in torch. Only the import tool and
+  # that test use them (it reports itself skipped without torch); never the runtime, so
+  # --runtime leaves them out.
+  python3-torch python3-yaml
 )
 case "${1:-}" in
   "") ;;

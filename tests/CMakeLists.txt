@@ -4,6 +4,7 @@ if(DIA_BUILD_TRAINER)
   add_subdirectory(trainer)
   add_subdirectory(models)
   add_subdirectory(finetune)
+  add_subdirectory(dppo)  # dia import-dppo (issue 11 item 4)
 endif()
 
 # The README's first command runs `dia demo`; run it here too (in a scratch directory, so

@@ -111,8 +111,19 @@ bool check_linear(const LinearWeights& l, int32_t in, int32_t out, const std::st
 
 bool check_activation(Activation a, const std::string& field, Err e) {
   const auto v = static_cast<unsigned>(a);
-  if (v > static_cast<unsigned>(Activation::kReLU))
+  if (v > static_cast<unsigned>(kLastActivation))
     return fail(e, field, "unknown activation " + std::to_string(v));
+  return true;
+}
+
+// DPPO's use_layernorm (model.h): one LayerNorm of width `width` per slot.
+bool check_layer_norm(const LayerNormWeights& ln, int32_t width, const std::string& p,
+                      Budget& budget, Err e) {
+  if (!check_floats(ln.weight, static_cast<uint64_t>(width), p + ".weight", budget, e) ||
+      !check_floats(ln.bias, static_cast<uint64_t>(width), p + ".bias", budget, e))
+    return false;
+  if (!std::isfinite(ln.eps) || !(ln.eps > 0.0f) || !(ln.eps <= 1.0f))
+    return fail(e, p + ".eps", "must be in (0, 1], got " + fmt(ln.eps));
   return true;
 }
 
@@ -159,20 +170,51 @@ bool check_mlp(const MlpWeights& m, int32_t in, int32_t out, const std::string& 
     }
     if (!check_linear_data(l, lp, budget, e)) return false;
   }
+  // layer_norms: empty, or 2 per residual block / 1 per hidden layer (model.h).
+  const size_t nn = m.layer_norms.size();
+  if (nn != 0) {
+    const size_t want = m.residual_style ? n - 2 : n - 1;
+    if (nn != want)
+      return fail(e, p + ".layer_norms",
+                  std::string("expected 0 or ") + std::to_string(want) +
+                      (m.residual_style ? " (2 per residual block)" : " (1 per hidden layer)") +
+                      ", got " + std::to_string(nn));
+    for (size_t i = 0; i < nn; ++i) {
+      // Residual: every norm is of the hidden width; MLP: of hidden layer i's output.
+      const int32_t width = m.residual_style ? m.layers[0].out : m.layers[i].out;
+      if (!check_layer_norm(m.layer_norms[i], width, at(p + ".layer_norms", i), budget, e))
+        return false;
+    }
+  }
   return true;
 }
 
 // DiffusionMLP: time MLP time_dim -> 2 time_dim -> time_dim, then the MLP whose input
-// width is `mlp_in_without_time` + time_dim.
-bool check_diffusion_mlp(const DiffusionMlpWeights& d, int32_t mlp_in_without_time, int32_t out,
-                         const std::string& p, Budget& budget, Err e) {
+// width is `chunk` + time_dim + (`cond` or, with a cond_mlp, its output width). Only an
+// actor may have a cond_mlp (allow_cond_mlp).
+bool check_diffusion_mlp(const DiffusionMlpWeights& d, int32_t chunk, int32_t cond, int32_t out,
+                         bool allow_cond_mlp, const std::string& p, Budget& budget, Err e) {
   // half - 1 divides in the sinusoid's frequencies (SPEC 2), so half >= 2.
   if (!check_int(d.time_dim, 4, Limits::kMaxTimeDim, p + ".time_dim", e)) return false;
   if (d.time_dim % 2 != 0)
     return fail(e, p + ".time_dim", "must be even, got " + std::to_string(d.time_dim));
+  int32_t cond_width = cond;
+  if (d.cond_mlp) {
+    if (!allow_cond_mlp) return fail(e, p + ".cond_mlp", "only an actor may have one");
+    const MlpWeights& c = *d.cond_mlp;
+    if (c.residual_style)
+      return fail(e, p + ".cond_mlp.residual_style", "must be false (DPPO's MLP)");
+    if (c.layers.empty()) return fail(e, p + ".cond_mlp.layers", "empty");
+    const int32_t cw = c.layers.back().out;
+    if (!check_int(cw, 1, Limits::kMaxHiddenWidth,
+                   at(p + ".cond_mlp.layers", c.layers.size() - 1) + ".out", e) ||
+        !check_mlp(c, cond, cw, p + ".cond_mlp", budget, e))
+      return false;
+    cond_width = cw;
+  }
   return check_linear(d.time_fc1, d.time_dim, 2 * d.time_dim, p + ".time_fc1", budget, e) &&
          check_linear(d.time_fc2, 2 * d.time_dim, d.time_dim, p + ".time_fc2", budget, e) &&
-         check_mlp(d.mlp, mlp_in_without_time + d.time_dim, out, p + ".mlp", budget, e);
+         check_mlp(d.mlp, chunk + d.time_dim + cond_width, out, p + ".mlp", budget, e);
 }
 
 bool same_mlp_shape(const MlpWeights& a, const MlpWeights& b, const std::string& p, Err e) {
@@ -186,6 +228,10 @@ bool same_mlp_shape(const MlpWeights& a, const MlpWeights& b, const std::string&
       return fail(e, at(p + ".layers", i),
                   std::to_string(b.layers[i].out) + "x" + std::to_string(b.layers[i].in) + " vs " +
                       std::to_string(a.layers[i].out) + "x" + std::to_string(a.layers[i].in));
+  if (a.layer_norms.size() != b.layer_norms.size())
+    return fail(
+        e, p + ".layer_norms",
+        std::to_string(b.layer_norms.size()) + " vs " + std::to_string(a.layer_norms.size()));
   return true;
 }
 
@@ -282,9 +328,22 @@ bool validate_impl(const PolicyModel& m, Err e) {
       !check_nonnegative(q.min_logprob_denoising_std, "ddpm.min_logprob_denoising_std", e))
     return false;
 
-  // Actors: concat(x (Ta*Da), temb, obs (To*Do)) -> eps (Ta*Da).
-  if (!check_diffusion_mlp(m.actor_pretrained, chunk + obs, chunk, "actor_pretrained", budget, e) ||
-      !check_diffusion_mlp(m.actor_finetuned, chunk + obs, chunk, "actor_finetuned", budget, e))
+  if (static_cast<unsigned>(n.obs_scaling) > static_cast<unsigned>(ObsScaling::kDppoEpsilon))
+    return fail(e, "normalization.obs_scaling",
+                "unknown value " + std::to_string(static_cast<unsigned>(n.obs_scaling)));
+
+  // Actors: concat(x (Ta*Da), temb, obs (To*Do) or cond_mlp(obs)) -> eps (Ta*Da).
+  if (!check_diffusion_mlp(m.actor_pretrained, chunk, obs, chunk, true, "actor_pretrained", budget,
+                           e) ||
+      !check_diffusion_mlp(m.actor_finetuned, chunk, obs, chunk, true, "actor_finetuned", budget,
+                           e))
+    return false;
+  if (m.actor_pretrained.cond_mlp.has_value() != m.actor_finetuned.cond_mlp.has_value())
+    return fail(e, "actor_finetuned.cond_mlp",
+                "present in one actor only (actor_finetuned must have actor_pretrained's shape)");
+  if (m.actor_pretrained.cond_mlp &&
+      !same_mlp_shape(*m.actor_pretrained.cond_mlp, *m.actor_finetuned.cond_mlp,
+                      "actor_finetuned.cond_mlp", e))
     return false;
   if (m.actor_finetuned.time_dim != m.actor_pretrained.time_dim)
     return fail(e, "actor_finetuned.time_dim", "differs from actor_pretrained.time_dim");
@@ -315,8 +374,8 @@ bool validate_impl(const PolicyModel& m, Err e) {
         return false;
     }
     // V_k: concat(obs, x_k, temb(k)) -> 1 (model.h).
-    if (c.inner_value &&
-        !check_diffusion_mlp(*c.inner_value, obs + chunk, 1, "critics.inner_value", budget, e))
+    if (c.inner_value && !check_diffusion_mlp(*c.inner_value, obs + chunk, 0, 1, false,
+                                              "critics.inner_value", budget, e))
       return false;
   }
   return true;
@@ -343,14 +402,27 @@ flatbuffers::Offset<fb::Mlp> write_mlp(Fbb& fbb, const MlpWeights& m) {
   layers.reserve(m.layers.size());
   for (const LinearWeights& l : m.layers) layers.push_back(write_linear(fbb, l));
   const auto lv = fbb.CreateVector(layers);
-  return fb::CreateMlp(fbb, static_cast<fb::Activation>(m.activation), m.residual_style, lv);
+  // Absent when there are none, so a model without them has no trace of the field.
+  flatbuffers::Offset<flatbuffers::Vector<flatbuffers::Offset<fb::LayerNorm>>> nv = 0;
+  if (!m.layer_norms.empty()) {
+    std::vector<flatbuffers::Offset<fb::LayerNorm>> norms;
+    norms.reserve(m.layer_norms.size());
+    for (const LayerNormWeights& ln : m.layer_norms) {
+      const auto w = floats(fbb, ln.weight);
+      const auto b = floats(fbb, ln.bias);
+      norms.push_back(fb::CreateLayerNorm(fbb, w, b, ln.eps));
+    }
+    nv = fbb.CreateVector(norms);
+  }
+  return fb::CreateMlp(fbb, static_cast<fb::Activation>(m.activation), m.residual_style, lv, nv);
 }
 
 flatbuffers::Offset<fb::DiffusionMlp> write_diffusion_mlp(Fbb& fbb, const DiffusionMlpWeights& d) {
   const auto t1 = write_linear(fbb, d.time_fc1);
   const auto t2 = write_linear(fbb, d.time_fc2);
   const auto mlp = write_mlp(fbb, d.mlp);
-  return fb::CreateDiffusionMlp(fbb, d.time_dim, t1, t2, mlp);
+  const flatbuffers::Offset<fb::Mlp> cond = d.cond_mlp ? write_mlp(fbb, *d.cond_mlp) : 0;
+  return fb::CreateDiffusionMlp(fbb, d.time_dim, t1, t2, mlp, cond);
 }
 
 flatbuffers::Offset<flatbuffers::Vector<flatbuffers::Offset<fb::Mlp>>> write_mlps(
@@ -364,12 +436,13 @@ flatbuffers::Offset<flatbuffers::Vector<flatbuffers::Offset<fb::Mlp>>> write_mlp
 uint64_t mlp_floats(const MlpWeights& m) {
   uint64_t n = 0;
   for (const LinearWeights& l : m.layers) n += l.weight.size() + l.bias.size();
+  for (const LayerNormWeights& l : m.layer_norms) n += l.weight.size() + l.bias.size();
   return n;
 }
 
 uint64_t dmlp_floats(const DiffusionMlpWeights& d) {
   return d.time_fc1.weight.size() + d.time_fc1.bias.size() + d.time_fc2.weight.size() +
-         d.time_fc2.bias.size() + mlp_floats(d.mlp);
+         d.time_fc2.bias.size() + mlp_floats(d.mlp) + (d.cond_mlp ? mlp_floats(*d.cond_mlp) : 0);
 }
 
 // ---- reading --------------------------------------------------------------------------
@@ -435,6 +508,24 @@ struct Decoder {
     out.layers.resize(layers->size());
     for (flatbuffers::uoffset_t i = 0; i < layers->size(); ++i)
       if (!linear(layers->Get(i), out.layers[i], at(p + ".layers", i))) return false;
+    out.layer_norms.clear();
+    if (const auto* norms = m->layer_norms()) {
+      // validate() checks the count against the layers; this only bounds the allocation.
+      if (norms->size() > static_cast<flatbuffers::uoffset_t>(Limits::kMaxLayers))
+        return fail(error, p + ".layer_norms",
+                    "at most " + std::to_string(Limits::kMaxLayers) + ", got " +
+                        std::to_string(norms->size()));
+      out.layer_norms.resize(norms->size());
+      for (flatbuffers::uoffset_t i = 0; i < norms->size(); ++i) {
+        const fb::LayerNorm* ln = norms->Get(i);
+        const std::string np = at(p + ".layer_norms", i);
+        if (!ln) return fail(error, np, "missing");
+        out.layer_norms[i].eps = ln->eps();
+        if (!copy(ln->weight(), out.layer_norms[i].weight, np + ".weight") ||
+            !copy(ln->bias(), out.layer_norms[i].bias, np + ".bias"))
+          return false;
+      }
+    }
     return true;
   }
 
@@ -455,6 +546,8 @@ struct Decoder {
   bool diffusion_mlp(const fb::DiffusionMlp* d, DiffusionMlpWeights& out, const std::string& p) {
     if (!d) return fail(error, p, "missing");
     out.time_dim = d->time_dim();
+    out.cond_mlp.reset();
+    if (d->cond_mlp() && !mlp(d->cond_mlp(), out.cond_mlp.emplace(), p + ".cond_mlp")) return false;
     return linear(d->time_fc1(), out.time_fc1, p + ".time_fc1") &&
            linear(d->time_fc2(), out.time_fc2, p + ".time_fc2") &&
            mlp(d->mlp(), out.mlp, p + ".mlp");
@@ -492,6 +585,13 @@ struct Decoder {
         !copy(n->action_min(), m.normalization.action_min, "normalization.action_min") ||
         !copy(n->action_max(), m.normalization.action_max, "normalization.action_max"))
       return false;
+    const auto scaling = static_cast<unsigned>(n->obs_scaling());
+    if (scaling > static_cast<unsigned>(fb::ObsScaling::MAX)) {
+      status = LoadStatus::kUnsupported;
+      return fail(error, "normalization.obs_scaling",
+                  "unknown value " + std::to_string(scaling) + " (written by a newer dia?)");
+    }
+    m.normalization.obs_scaling = static_cast<ObsScaling>(scaling);
 
     const fb::Ddpm* q = c->ddpm();
     if (!q) return fail(error, "ddpm", "missing");
@@ -662,7 +762,8 @@ std::vector<uint8_t> detail::serialize_unchecked(const PolicyModel& model) {
   const auto obs_max = floats(fbb, nm.obs_max);
   const auto act_min = floats(fbb, nm.action_min);
   const auto act_max = floats(fbb, nm.action_max);
-  const auto norm = fb::CreateNormalization(fbb, obs_min, obs_max, act_min, act_max);
+  const auto norm = fb::CreateNormalization(fbb, obs_min, obs_max, act_min, act_max,
+                                            static_cast<fb::ObsScaling>(nm.obs_scaling));
 
   const DdpmConstants& q = model.ddpm;
   const auto betas = floats(fbb, q.betas);
@@ -953,6 +1054,14 @@ bool eq_mlp(const MlpWeights& a, const MlpWeights& b, const std::string& p, Err 
   if (a.layers.size() != b.layers.size()) return differ(w, p + ".layers (count)");
   for (size_t i = 0; i < a.layers.size(); ++i)
     if (!eq_linear(a.layers[i], b.layers[i], at(p + ".layers", i), w)) return false;
+  if (a.layer_norms.size() != b.layer_norms.size()) return differ(w, p + ".layer_norms (count)");
+  for (size_t i = 0; i < a.layer_norms.size(); ++i) {
+    const std::string np = at(p + ".layer_norms", i);
+    if (!eq_floats(a.layer_norms[i].weight, b.layer_norms[i].weight, np + ".weight", w) ||
+        !eq_floats(a.layer_norms[i].bias, b.layer_norms[i].bias, np + ".bias", w) ||
+        !eq_float(a.layer_norms[i].eps, b.layer_norms[i].eps, np + ".eps", w))
+      return false;
+  }
   return true;
 }
 
@@ -967,6 +1076,9 @@ bool eq_mlps(const std::vector<MlpWeights>& a, const std::vector<MlpWeights>& b,
 bool eq_dmlp(const DiffusionMlpWeights& a, const DiffusionMlpWeights& b, const std::string& p,
              Err w) {
   if (a.time_dim != b.time_dim) return differ(w, p + ".time_dim");
+  if (a.cond_mlp.has_value() != b.cond_mlp.has_value())
+    return differ(w, p + ".cond_mlp (presence)");
+  if (a.cond_mlp && !eq_mlp(*a.cond_mlp, *b.cond_mlp, p + ".cond_mlp", w)) return false;
   return eq_linear(a.time_fc1, b.time_fc1, p + ".time_fc1", w) &&
          eq_linear(a.time_fc2, b.time_fc2, p + ".time_fc2", w) &&
          eq_mlp(a.mlp, b.mlp, p + ".mlp", w);
@@ -990,6 +1102,7 @@ bool models_equal(const PolicyModel& a, const PolicyModel& b, std::string* w) {
       !eq_floats(na.action_min, nb.action_min, "normalization.action_min", w) ||
       !eq_floats(na.action_max, nb.action_max, "normalization.action_max", w))
     return false;
+  if (na.obs_scaling != nb.obs_scaling) return differ(w, "normalization.obs_scaling");
   const DdpmConstants &qa = a.ddpm, &qb = b.ddpm;
   if (qa.denoising_steps != qb.denoising_steps) return differ(w, "ddpm.denoising_steps");
   if (qa.ft_denoising_steps != qb.ft_denoising_steps) return differ(w, "ddpm.ft_denoising_steps");

@@ -18,7 +18,10 @@ namespace dia::checkpoint {
 
 // Written into every file; parse() accepts files whose version is in [1, kSchemaVersion]
 // (fields are only ever appended, so an older file is a valid newer one with defaults).
-constexpr uint32_t kSchemaVersion = 1;
+// Version 2 added Activation ELU..Softplus, Mlp.layer_norms, DiffusionMlp.cond_mlp and
+// Normalization.obs_scaling (DPPO's networks, `dia import-dppo`); a version-1 file reads as
+// a version-2 one without them.
+constexpr uint32_t kSchemaVersion = 2;
 // The FlatBuffers file_identifier, at bytes 4..7 of every .dia file.
 constexpr char kFileIdentifier[] = "DIA1";
 constexpr char kFileExtension[] = "dia";

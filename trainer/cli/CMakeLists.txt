@@ -8,6 +8,7 @@ add_executable(dia
   cmd_eval.cpp
   cmd_probe.cpp
   cmd_import_d3il.cpp
+  cmd_import_dppo.cpp
 )
 target_link_libraries(dia PRIVATE dia_trainer CLI11::CLI11 dia_warnings)
 # `dia demo` loads its checkpoint through the C ABI, as a controller would (issue 2).
@@ -45,3 +46,13 @@ add_custom_command(OUTPUT ${_import_py}
   DEPENDS ${PROJECT_SOURCE_DIR}/scripts/import_d3il.py ${CMAKE_CURRENT_SOURCE_DIR}/embed_script.cmake
   COMMENT "Embedding scripts/import_d3il.py")
 target_sources(dia PRIVATE ${_import_py})
+
+# `dia import-dppo` carries scripts/import_dppo.py the same way; it needs Debian's
+# python3-torch and python3-yaml at run time (docs/IMPORT_DPPO.md), never at build time.
+set(_import_dppo_py ${CMAKE_CURRENT_BINARY_DIR}/import_dppo_py.cpp)
+add_custom_command(OUTPUT ${_import_dppo_py}
+  COMMAND ${CMAKE_COMMAND} -DIN=${PROJECT_SOURCE_DIR}/scripts/import_dppo.py -DOUT=${_import_dppo_py}
+          -DSYMBOL=kImportDppoPy -P ${CMAKE_CURRENT_SOURCE_DIR}/embed_script.cmake
+  DEPENDS ${PROJECT_SOURCE_DIR}/scripts/import_dppo.py ${CMAKE_CURRENT_SOURCE_DIR}/embed_script.cmake
+  COMMENT "Embedding scripts/import_dppo.py")
+target_sources(dia PRIVATE ${_import_dppo_py})

@@ -21,6 +21,7 @@ int main(int argc, char** argv) {
   dia::cli::add_eval_command(app);
   dia::cli::add_probe_command(app);
   dia::cli::add_import_d3il_command(app);
+  dia::cli::add_import_dppo_command(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
