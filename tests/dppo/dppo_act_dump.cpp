@@ -7,7 +7,8 @@
 //                    1 + k the z of chain step k), unclipped, as the runtime draws them;
 //   det c v...       the deterministic session's last latent (normalised, before
 //                    final_action_clip_value) then its raw action;
-//   exp c v...       the same for the exploring session.
+//   exp c v...       the same for the exploring session;
+//   critic i out in v...  layer i of critics.value (weight row-major, then bias), if any.
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
@@ -55,6 +56,15 @@ int main(int argc, char** argv) {
               static_cast<std::streamsize>(obs.size() * sizeof(float)))) {
     std::fprintf(stderr, "dppo_act_dump: cannot read %ld observations from %s\n", n, argv[2]);
     return 1;
+  }
+  if (policy->model().critics && policy->model().critics->value) {
+    const auto& layers = policy->model().critics->value->layers;
+    for (size_t i = 0; i < layers.size(); ++i) {
+      std::printf("critic %zu %d %d", i, layers[i].out, layers[i].in);
+      for (float x : layers[i].weight) std::printf(" %a", static_cast<double>(x));
+      for (float x : layers[i].bias) std::printf(" %a", static_cast<double>(x));
+      std::printf("\n");
+    }
   }
   const int K = policy->denoising_steps();
   std::vector<float> z(A), act(A), chain(C), last(A);

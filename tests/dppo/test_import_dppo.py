@@ -235,15 +235,17 @@ def run_import(paths, *extra):
 
 
 def parse_dump(text, A):
-    noise, det, exp = {}, {}, {}
+    noise, det, exp, critic = {}, {}, {}, []
     for line in text.splitlines():
         w = line.split()
-        if w[0] == "noise":
+        if w[0] == "critic":
+            critic.append((int(w[2]), int(w[3]), np.array([float.fromhex(v) for v in w[4:]])))
+        elif w[0] == "noise":
             noise.setdefault(int(w[1]), {})[int(w[2])] = [float.fromhex(v) for v in w[3:]]
         else:
             vals = [float.fromhex(v) for v in w[2:]]
             (det if w[0] == "det" else exp)[int(w[1])] = (np.array(vals[:A]), np.array(vals[A:]))
-    return noise, det, exp
+    return noise, det, exp, critic
 
 
 CASES = {
@@ -286,7 +288,19 @@ class ImportMatchesReference(unittest.TestCase):
             d = subprocess.run([DUMP, paths["out"], obs_file, str(n_calls), str(seed)],
                                capture_output=True, text=True)
             self.assertEqual(d.returncode, 0, d.stderr)
-            noise, det, exp = parse_dump(d.stdout, A)
+            noise, det, exp, critic = parse_dump(d.stdout, A)
+        if c.get("K_ft") is not None:
+            # The critic, DPPO's CriticObs ResidualMLP [O, 16, 16, 16, 1], in dia's layer order.
+            sd = sds[0][0]
+            order = ["critic.Q1.layers.0", "critic.Q1.layers.1.l1", "critic.Q1.layers.1.l2",
+                     "critic.Q1.layers.2"]
+            self.assertEqual(len(critic), len(order))
+            for (out_f, in_f, vals), k in zip(critic, order):
+                want = torch.cat([sd[k + ".weight"].flatten(), sd[k + ".bias"]]).float().numpy()
+                self.assertEqual((out_f, in_f), tuple(sd[k + ".weight"].shape), k)
+                np.testing.assert_array_equal(vals, want, k)
+        else:
+            self.assertEqual(critic, [])
         rc = c.get("randn_clip", 10.0)
         a_lo = np.tile(norm["action_min"], c["horizon"]).astype(np.float64)
         a_hi = np.tile(norm["action_max"], c["horizon"]).astype(np.float64)
