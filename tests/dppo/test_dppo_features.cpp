@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "dia_checkpoint_generated.h"
 #include "runtime/checkpoint/checkpoint.h"
 #include "runtime/checkpoint/random_model.h"
 #include "runtime/policy.h"
@@ -147,6 +148,43 @@ TEST(SchemaV2, PlainModelHasNoVersion2Fields) {
   EXPECT_FALSE(back.actor_pretrained.cond_mlp);
   EXPECT_TRUE(back.actor_pretrained.mlp.layer_norms.empty());
   EXPECT_EQ(back.normalization.obs_scaling, ObsScaling::kMinMaxClip);
+}
+
+TEST(SchemaV2, Version1FileLoadsAndActsUnchanged) {
+  // A version-1 file is the same bytes as a version-2 one of a model without the new
+  // fields, apart from the version (and so the CRC): patch the version of a plain model's
+  // file to 1 and check it loads as that model and acts bit-identically.
+  checkpoint::RandomModelSpec s;
+  s.mlp_dims = {16, 16, 16};
+  s.with_value = true;
+  const PolicyModel m = checkpoint::make_random_model(s, 2);
+  const std::vector<uint8_t> bytes = checkpoint::serialize(m);
+  std::vector<uint64_t> v1((bytes.size() + 7) / 8);
+  std::memcpy(v1.data(), bytes.data(), bytes.size());
+  auto* buf = reinterpret_cast<uint8_t*>(v1.data());
+  auto* root = flatbuffers::GetMutableRoot<flatbuffers::Table>(buf);
+  ASSERT_TRUE(root->SetField<uint32_t>(dia_fb::Checkpoint::VT_SCHEMA_VERSION, 1, 0));
+  ASSERT_TRUE(checkpoint::detail::reseal(buf, bytes.size()));
+  PolicyModel a, b;
+  std::string error;
+  ASSERT_TRUE(checkpoint::parse(buf, bytes.size(), &a, &error)) << error;
+  ASSERT_TRUE(checkpoint::parse(bytes.data(), bytes.size(), &b, &error)) << error;
+  EXPECT_EQ(a.schema_version, 1u);
+  EXPECT_EQ(b.schema_version, 2u);
+  b.schema_version = 1;
+  std::string where;
+  EXPECT_TRUE(checkpoint::models_equal(a, b, &where)) << where;
+  auto pa = Policy::create(a, nullptr), pb = Policy::create(b, nullptr);
+  ASSERT_TRUE(pa && pb);
+  SessionOptions o;
+  o.deterministic = false;
+  Session sa(*pa, o), sb(*pb, o);
+  std::vector<float> obs(4, 0.25f), x(8), y(8);
+  for (int i = 0; i < 5; ++i) {
+    ASSERT_EQ(sa.act(obs.data(), x.data()), Status::kOk);
+    ASSERT_EQ(sb.act(obs.data(), y.data()), Status::kOk);
+    EXPECT_EQ(std::memcmp(x.data(), y.data(), sizeof(float) * 8), 0);
+  }
 }
 
 TEST(RuntimeV2, BatchEqualsSingleCallsBitForBit) {
