@@ -322,6 +322,19 @@ def write_actor(cfg, net_key, w, obs_size, chunk, action_dim, lines, name):
     w.check_all_used()
 
 
+def task_name(cfg):
+    """metadata.task_name: the config's env_name, else env, else "dppo". Only a label, so an
+    interpolation this tool cannot resolve (e.g. ${oc.env:...}) is not an error here."""
+    for key in ("env_name", "env"):
+        try:
+            v = cfg.get(key)
+        except ImportError_:
+            continue
+        if isinstance(v, str) and v and "${" not in v and "\n" not in v:
+            return v
+    return "dppo"
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("checkpoint")
@@ -418,15 +431,13 @@ def convert(args):
 
     blob = Blob()
     lines = ["dia-dppo 1", f"source {source}",
-             f"task {cfg.get('env_name', None) or cfg.get('env', None) or cfg.get('name', 'dppo')}",
+             f"task {task_name(cfg)}",
              f"dims {obs_dim} {action_dim} {horizon} {act_steps} {cond_steps}",
              f"ddpm {K} {K_ft} {dclip!r} {rclip!r} {'none' if fclip is None else repr(fclip)} "
              f"{min_std!r} {min_lp!r}",
              "obs_scaling dppo"]
     for name, arr in zip(("betas", "alphas_cumprod", "alphas_cumprod_prev"), dppo_schedule(torch, K)):
         lines.append(f"array ddpm.{name} {K} {blob.add(arr.astype(np.float32))}")
-    if not isinstance(lines[2], str) or "${" in lines[2]:
-        lines[2] = "task dppo"
 
     try:
         norm = np.load(args.normalization)
