@@ -727,6 +727,26 @@ struct TempFile {
 
 bool validate(const PolicyModel& model, std::string* error) { return validate_impl(model, error); }
 
+namespace {
+bool uses_v2(const MlpWeights& w) {
+  return (w.activation != Activation::kMish && w.activation != Activation::kReLU) || !w.layer_norms.empty();
+}
+bool uses_v2(const DiffusionMlpWeights& w) { return w.cond_mlp.has_value() || uses_v2(w.mlp); }
+}  // namespace
+
+uint32_t required_schema_version(const PolicyModel& m) {
+  bool v2 = m.normalization.obs_scaling != ObsScaling::kMinMaxClip || uses_v2(m.actor_pretrained) ||
+            uses_v2(m.actor_finetuned);
+  if (m.critics) {
+    const CriticWeights& c = *m.critics;
+    if (c.value) v2 = v2 || uses_v2(*c.value);
+    for (const MlpWeights& h : c.q_heads) v2 = v2 || uses_v2(h);
+    for (const MlpWeights& h : c.q_target_heads) v2 = v2 || uses_v2(h);
+    if (c.inner_value) v2 = v2 || uses_v2(*c.inner_value);
+  }
+  return v2 ? 2 : 1;
+}
+
 std::vector<uint8_t> serialize(const PolicyModel& model) {
   std::string error;
   if (!validate_impl(model, &error))
@@ -800,7 +820,7 @@ std::vector<uint8_t> detail::serialize_unchecked(const PolicyModel& model) {
   // The checksum field must be stored even while it is 0 (its default), so force defaults
   // for the root table only.
   fbb.ForceDefaults(true);
-  const auto root = fb::CreateCheckpoint(fbb, kSchemaVersion, metadata, dims, norm, ddpm, pre, ft,
+  const auto root = fb::CreateCheckpoint(fbb, required_schema_version(model), metadata, dims, norm, ddpm, pre, ft,
                                          critics, /*checksum=*/0);
   fbb.ForceDefaults(false);
   fb::FinishCheckpointBuffer(fbb, root);

@@ -22,6 +22,11 @@ namespace dia::checkpoint {
 // Normalization.obs_scaling (DPPO's networks, `dia import-dppo`); a version-1 file reads as
 // a version-2 one without them.
 constexpr uint32_t kSchemaVersion = 2;
+
+// The oldest schema version that holds `m`: 1 unless it uses a version-2 feature. The
+// writer stores this, so a model without the new features is written byte for byte as
+// before and older readers still load it.
+uint32_t required_schema_version(const PolicyModel& m);
 // The FlatBuffers file_identifier, at bytes 4..7 of every .dia file.
 constexpr char kFileIdentifier[] = "DIA1";
 constexpr char kFileExtension[] = "dia";

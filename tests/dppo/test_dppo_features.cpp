@@ -97,6 +97,30 @@ TEST(SchemaV2, RoundTripsEveryNewField) {
   }
 }
 
+TEST(SchemaV2, EachNewFeatureNeedsVersion2) {
+  checkpoint::RandomModelSpec s;
+  s.mlp_dims = {8, 8, 8};
+  s.with_value = true;
+  const PolicyModel plain = checkpoint::make_random_model(s, 4);
+  ASSERT_EQ(checkpoint::required_schema_version(plain), 1u);
+  PolicyModel m = plain;
+  m.normalization.obs_scaling = ObsScaling::kDppoEpsilon;
+  EXPECT_EQ(checkpoint::required_schema_version(m), 2u);
+  m = plain;
+  m.critics->value->activation = Activation::kTanh;
+  EXPECT_EQ(checkpoint::required_schema_version(m), 2u);
+  m = plain;
+  m.critics->value->layer_norms.push_back({std::vector<float>(8, 1.f), std::vector<float>(8, 0.f), 1e-5f});
+  EXPECT_EQ(checkpoint::required_schema_version(m), 2u);
+  EXPECT_EQ(checkpoint::required_schema_version(v2_model(Activation::kGELU, true)), 2u);
+  // And the file says so: serialize writes the required version.
+  PolicyModel back;
+  std::string error;
+  const std::vector<uint8_t> bytes = checkpoint::serialize(plain);
+  ASSERT_TRUE(checkpoint::parse(bytes.data(), bytes.size(), &back, &error)) << error;
+  EXPECT_EQ(back.schema_version, 1u);
+}
+
 TEST(SchemaV2, ValidationNamesTheField) {
   std::string error;
   PolicyModel m = v2_model(Activation::kGELU, true);
@@ -151,24 +175,26 @@ TEST(SchemaV2, PlainModelHasNoVersion2Fields) {
 }
 
 TEST(SchemaV2, Version1FileLoadsAndActsUnchanged) {
-  // A version-1 file is the same bytes as a version-2 one of a model without the new
-  // fields, apart from the version (and so the CRC): patch the version of a plain model's
-  // file to 1 and check it loads as that model and acts bit-identically.
+  // The writer stores the oldest version that holds the model: a plain model is written
+  // as version 1, byte for byte as before schema 2, so older readers keep loading it. The
+  // same bytes with the version patched to 2 (a version-2 file without the new fields)
+  // load as the same model and act bit-identically.
   checkpoint::RandomModelSpec s;
   s.mlp_dims = {16, 16, 16};
   s.with_value = true;
   const PolicyModel m = checkpoint::make_random_model(s, 2);
+  EXPECT_EQ(checkpoint::required_schema_version(m), 1u);
   const std::vector<uint8_t> bytes = checkpoint::serialize(m);
-  std::vector<uint64_t> v1((bytes.size() + 7) / 8);
-  std::memcpy(v1.data(), bytes.data(), bytes.size());
-  auto* buf = reinterpret_cast<uint8_t*>(v1.data());
+  std::vector<uint64_t> v2((bytes.size() + 7) / 8);
+  std::memcpy(v2.data(), bytes.data(), bytes.size());
+  auto* buf = reinterpret_cast<uint8_t*>(v2.data());
   auto* root = flatbuffers::GetMutableRoot<flatbuffers::Table>(buf);
-  ASSERT_TRUE(root->SetField<uint32_t>(dia_fb::Checkpoint::VT_SCHEMA_VERSION, 1, 0));
+  ASSERT_TRUE(root->SetField<uint32_t>(dia_fb::Checkpoint::VT_SCHEMA_VERSION, 2, 0));
   ASSERT_TRUE(checkpoint::detail::reseal(buf, bytes.size()));
   PolicyModel a, b;
   std::string error;
-  ASSERT_TRUE(checkpoint::parse(buf, bytes.size(), &a, &error)) << error;
-  ASSERT_TRUE(checkpoint::parse(bytes.data(), bytes.size(), &b, &error)) << error;
+  ASSERT_TRUE(checkpoint::parse(bytes.data(), bytes.size(), &a, &error)) << error;
+  ASSERT_TRUE(checkpoint::parse(buf, bytes.size(), &b, &error)) << error;
   EXPECT_EQ(a.schema_version, 1u);
   EXPECT_EQ(b.schema_version, 2u);
   b.schema_version = 1;

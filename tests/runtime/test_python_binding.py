@@ -75,7 +75,7 @@ class PythonBinding(unittest.TestCase):
         info = self.policy.info
         for k, v in TINY.items():
             self.assertEqual(getattr(info, k), v, k)
-        self.assertEqual(info.schema_version, 2)  # the writer's kSchemaVersion
+        self.assertEqual(info.schema_version, 1)
         self.assertEqual(info.task_name, "tiny")
         self.assertTrue(info.creator.startswith("dia "), info.creator)
         self.assertEqual(info.obs_size, 3)
@@ -273,7 +273,7 @@ class PythonBinding(unittest.TestCase):
             slot = 4 + 2 * index
             return struct.unpack_from("<H", b, vtable + slot)[0] if slot < vt_size else 0
 
-        self.assertEqual(struct.unpack_from("<I", b, root + field_offset(0))[0], 2)  # schema_version
+        self.assertEqual(struct.unpack_from("<I", b, root + field_offset(0))[0], 1)  # schema_version
         off = root + field_offset(8)  # Checkpoint.checksum, the 9th field
         stored = struct.unpack_from("<I", b, off)[0]
         b[off:off + 4] = b"\0\0\0\0"

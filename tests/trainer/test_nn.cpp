@@ -280,6 +280,24 @@ TEST(NnNetworks, WeightsRoundTrip) {
   EXPECT_EQ(nn::Mlp<float>::from_weights(vw).to_weights().layers.size(), vw.layers.size());
 }
 
+TEST(NnNetworks, RefusesSchema2FeaturesItCannotTrain) {
+  // Imported DPPO networks (dia import-dppo) may use features the runtime runs but the
+  // trainer's layers do not implement; loading them for training must fail, not silently
+  // train a different network.
+  nn::NetworkConfig c{{8, 8, 8}, 8, Activation::kMish, true};
+  const DiffusionMlpWeights w = nn::make_actor<float>(small_dims(), c).to_weights();
+  DiffusionMlpWeights gelu = w;
+  gelu.mlp.activation = Activation::kGELU;
+  EXPECT_THROW(nn::DiffusionMlp<float>::from_weights(gelu, 4, 6), std::invalid_argument);
+  DiffusionMlpWeights normed = w;
+  normed.mlp.layer_norms.resize(2 * 1, {std::vector<float>(8, 1.f), std::vector<float>(8, 0.f), 1e-5f});
+  EXPECT_THROW(nn::DiffusionMlp<float>::from_weights(normed, 4, 6), std::invalid_argument);
+  DiffusionMlpWeights encoded = w;
+  encoded.cond_mlp = nn::make_value<float>(small_dims(), c).to_weights();
+  EXPECT_THROW(nn::DiffusionMlp<float>::from_weights(encoded, 4, 6), std::invalid_argument);
+  EXPECT_NO_THROW(nn::DiffusionMlp<float>::from_weights(w, 4, 6));
+}
+
 TEST(NnDdpmMean, MatchesFormulaAndGradients) {
   DdpmConstants q;
   fill_cosine_schedule(20, q);

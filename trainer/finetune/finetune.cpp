@@ -274,6 +274,11 @@ void Finetuner::Impl::init(FinetuneConfig c, PolicyModel base, std::string text,
   cfg = std::move(c);
   config_text = std::move(text);
   model = std::move(base);
+  // The trainer normalises observations with SPEC 1's clipped map; an imported DPPO policy's
+  // unclipped +1e-6 variant would make its updates see other inputs than its rollouts.
+  if (model.normalization.obs_scaling != ObsScaling::kMinMaxClip)
+    throw std::runtime_error("the checkpoint's obs_scaling is DPPO's (+1e-6, no clip; dia import-dppo): "
+                             "fine-tuning supports SPEC 1's clipped min-max map only");
   // Shapes come from the checkpoint; the config must agree where it states them.
   const Dimensions& d = model.dims;
   if (model.ddpm.denoising_steps != cfg.denoising_steps)

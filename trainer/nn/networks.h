@@ -109,6 +109,14 @@ class Mlp {
   static Mlp from_weights(const MlpWeights& w) {
     const size_t n = w.layers.size();
     if (n < 2) throw std::invalid_argument("MlpWeights: need at least 2 layers");
+    // Schema-2 features (imported DPPO networks) the trainer's layers do not implement:
+    // refused, so that training never silently runs a different network than the runtime.
+    if (w.activation != Activation::kMish && w.activation != Activation::kReLU)
+      throw std::invalid_argument("MlpWeights: activation " + std::to_string(static_cast<int>(w.activation)) +
+                                  " is not trainable here (the trainer has Mish and ReLU; the runtime can run it)");
+    if (!w.layer_norms.empty())
+      throw std::invalid_argument("MlpWeights: layer_norms (DPPO's use_layernorm) are not trainable here "
+                                  "(the runtime can run them)");
     std::vector<int> dims;
     for (size_t i = 0; i + 1 < n; ++i) dims.push_back(w.layers[i].out);
     Mlp m(w.layers.front().in, dims, w.layers.back().out, w.activation, w.residual_style);
@@ -250,6 +258,9 @@ class DiffusionMlp {
   // names them (from the checkpoint's Dimensions).
   static DiffusionMlp from_weights(const DiffusionMlpWeights& w, int x_dim, int obs_dim,
                                    InputOrder order = InputOrder::kActor) {
+    if (w.cond_mlp)
+      throw std::invalid_argument("DiffusionMlpWeights: cond_mlp (DPPO's observation encoder) is not trainable "
+                                  "here (the runtime can run it)");
     DiffusionMlp n;
     n.time_ = TimeMlp<T>(w.time_dim);
     if (w.time_fc1.in != w.time_dim || w.time_fc1.out != 2 * w.time_dim || w.time_fc2.in != 2 * w.time_dim ||
