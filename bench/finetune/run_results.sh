@@ -134,7 +134,10 @@ if [ "$STAGE" != report ]; then
     done
   done
 fi
-# 5. docs/RESULTS.md and its figures (docs/results/).
+# 5. The path figure, coloured along the episode (needs `plot-paths --color-by`, so a build
+# newer than the study's own may draw it: PLOT_BUILD, default build), then docs/RESULTS.md
+# and its figures (docs/results/).
+OUT="$OUT" VARIANTS="$VARIANTS" SEED="${SEEDS%% *}" bash bench/finetune/path_grid.sh "${PLOT_BUILD:-build}"
 python3 bench/finetune/make_results.py "$OUT" "$VARIANTS" $SEEDS > docs/RESULTS.md.tmp
 mv docs/RESULTS.md.tmp docs/RESULTS.md
 echo "wrote docs/RESULTS.md"
