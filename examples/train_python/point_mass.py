@@ -6,11 +6,22 @@ acceleration in [-1, 1]; two goals at (-0.5, 0.8) and (0.5, 0.8). Reaching eithe
 0.1) ends the episode (terminated) with reward 1; otherwise each step costs the distance to
 the nearer goal / 10. Episodes are truncated after 30 steps.
 
-    python3 examples/train_python/point_mass.py BASE.dia [--iterations N] [--run-dir DIR]
+    python3 examples/train_python/point_mass.py BASE.dia [--iterations N] [--n-envs N]
+        [--actor-lr LR] [--run-dir DIR] [--check-improvement MARGIN]
 
-BASE.dia is the pre-trained policy to fine-tune (obs_dim 4, action_dim 2, horizon 4; for a
-quick look, tests/train_abi's make_toy_policy writes a random-weight one). The loop below is
-all a user writes: act, step the envs with DPPO's chunk semantics, observe, update.
+BASE.dia is the pre-trained policy to fine-tune (obs_dim 4, action_dim 2, horizon 4). For a
+quick look, tests/train_abi's make_toy_policy writes a random-weight one: its actions are a
+random function of the observation, so it wanders and rarely reaches a goal (train return
+about -2.8). The step cost is dense (the distance to the nearer goal), so even such a base
+gets a gradient: at the defaults (15 iterations x 32 envs x 8 decisions, a few seconds) the
+train return printed per iteration rises to about -2.1 over the last iterations and the
+deterministic evaluation of the snapshot improves too. --actor-lr 0 is the control: the
+return then stays flat. --check-improvement M exits 1 unless the mean train return of the
+last 3 iterations exceeds that of the first 3 by at least M (the ctest
+train_abi.ExamplePython).
+
+The loop below is all a user writes: act, step the envs with DPPO's chunk semantics,
+observe, update.
 """
 
 from __future__ import annotations
@@ -39,14 +50,18 @@ train:
   n_steps: 8
   n_threads: 1
   n_critic_warmup_itr: 1
-  actor_lr: 1e-4
+  actor_lr: %(actor_lr)g
   critic_lr: 1e-3
   actor_lr_scheduler: {first_cycle_steps: 100, warmup_steps: 1, min_lr: 1e-5}
   critic_lr_scheduler: {first_cycle_steps: 100, warmup_steps: 1, min_lr: 1e-3}
   save_model_freq: 1
   batch_size: 32
-  update_epochs: 2
+  update_epochs: 10
 model:
+  # Wider exploration and clipping than the paper's robot tasks: the toy base is far from
+  # good, and a few seconds of training must move it visibly.
+  clip_ploss_coef: 0.2
+  min_sampling_denoising_std: 0.2
   critic: {mlp_dims: [32, 32, 32]}
 dia:
   alpha: 0.5
@@ -149,10 +164,12 @@ def iteration(trainer: dia.Trainer, env: PointMass) -> dict:
     return trainer.update()
 
 
-def train(base, iterations: int = 3, n_envs: int = 8, run_dir=None, quiet: bool = False):
+def train(base, iterations: int = 3, n_envs: int = 8, run_dir=None, quiet: bool = False,
+          actor_lr: float = 3e-3):
     """Fine-tunes `base` (a path or a dia.Policy) on PointMass; returns (the metrics rows,
     the final dia.Policy)."""
-    trainer = dia.Trainer(CONFIG % {"iterations": iterations}, base, n_envs, run_dir=run_dir)
+    config = CONFIG % {"iterations": iterations, "actor_lr": actor_lr}
+    trainer = dia.Trainer(config, base, n_envs, run_dir=run_dir)
     env = PointMass(n_envs, seed=0)
     rows = []
     for _ in range(trainer.info.n_train_itr):
@@ -169,14 +186,28 @@ def train(base, iterations: int = 3, n_envs: int = 8, run_dir=None, quiet: bool 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("base", help="pre-trained .dia (obs_dim 4, action_dim 2, horizon 4)")
-    ap.add_argument("--iterations", type=int, default=3)
-    ap.add_argument("--n-envs", type=int, default=8)
+    ap.add_argument("--iterations", type=int, default=15)
+    ap.add_argument("--n-envs", type=int, default=32)
+    ap.add_argument("--actor-lr", type=float, default=3e-3, help="0: the no-learning control")
     ap.add_argument("--run-dir", default=None, help="write metrics and checkpoints here")
+    ap.add_argument("--check-improvement", type=float, default=None, metavar="MARGIN",
+                    help="exit 1 unless the last 3 iterations' mean train return beats the first 3's by MARGIN")
     args = ap.parse_args(argv)
+    if args.check_improvement is not None and args.iterations < 6:
+        ap.error("--check-improvement needs --iterations >= 6 (first 3 and last 3 must not overlap)")
     before = evaluate(dia.Policy.load(args.base))
-    rows, policy = train(args.base, args.iterations, args.n_envs, args.run_dir)
+    rows, policy = train(args.base, args.iterations, args.n_envs, args.run_dir, actor_lr=args.actor_lr)
     after = evaluate(policy)
     print(f"deterministic eval return: base {before:.3f}, fine-tuned {after:.3f}")
+    returns = [m["train_return"] for m in rows]
+    k = min(3, len(returns))
+    first, last = float(np.mean(returns[:k])), float(np.mean(returns[-k:]))
+    print(f"mean train return: first {k} iterations {first:.3f}, last {k} iterations {last:.3f}, "
+          f"gain {last - first:+.3f}")
+    if args.check_improvement is not None and not last - first >= args.check_improvement:
+        print(f"point_mass.py: the train return improved by {last - first:+.3f}, less than "
+              f"{args.check_improvement}: no learning shown", file=sys.stderr)
+        return 1
     return 0
 
 

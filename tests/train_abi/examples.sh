@@ -16,9 +16,14 @@ if [ "$mode" = c ]; then
   [ "$(wc -l <"$tmp/run/metrics.csv")" = 4 ] || fail "metrics.csv does not have 3 rows"
   [ -f "$tmp/run/checkpoint/policy_3.dia" ] && [ -f "$tmp/run/config.yaml" ] || fail "run directory incomplete"
 else
-  "$prog" "$src/examples/train_python/point_mass.py" "$tmp/base.dia" --iterations 2 --n-envs 4 | tee "$tmp/log" ||
-    fail "point_mass.py"
-  grep -q "^itr 1: env steps" "$tmp/log" || fail "no second iteration"
+  # The default run (15 iterations x 32 envs) must show learning: the mean train return of
+  # the last 3 iterations beats the first 3's by 0.3 (measured: about +0.7; with
+  # --actor-lr 0, the no-learning control, about 0.0, which fails this check).
+  "$prog" "$src/examples/train_python/point_mass.py" "$tmp/base.dia" --check-improvement 0.3 | tee "$tmp/log" ||
+    fail "point_mass.py (or no learning shown)"
+  grep -q "^itr 14: env steps" "$tmp/log" || fail "no 15th iteration"
+  grep -Eq "^mean train return: first 3 iterations -?[0-9.]+, last 3 iterations -?[0-9.]+, gain [-+][0-9.]+$" "$tmp/log" ||
+    fail "no train-return summary"
   grep -Eq "^deterministic eval return: base -?[0-9.]+, fine-tuned -?[0-9.]+$" "$tmp/log" || fail "no evaluation"
 fi
 echo "examples.sh: the $mode example ran"

@@ -73,7 +73,7 @@ class TrainerTest(unittest.TestCase):
     def test_run_dir_and_resume(self):
         run_dir = os.path.join(self.tmp.name, "run")
         env = point_mass.PointMass(4, seed=0)  # the caller's env outlives the trainer
-        t = dia.Trainer(point_mass.CONFIG % {"iterations": 2}, self.base, 4, run_dir=run_dir)
+        t = dia.Trainer(point_mass.CONFIG % {"iterations": 2, "actor_lr": 3e-3}, self.base, 4, run_dir=run_dir)
         first = point_mass.iteration(t, env)
         t.close()
         self.assertTrue(os.path.exists(os.path.join(run_dir, "checkpoint", "policy_1.dia")))
@@ -94,7 +94,7 @@ class TrainerTest(unittest.TestCase):
         self.assertTrue(math.isfinite(point_mass.evaluate(self.policy, episodes=2)))
 
     def test_refused_calls(self):
-        t = dia.Trainer(point_mass.CONFIG % {"iterations": 1}, self.base, 2)
+        t = dia.Trainer(point_mass.CONFIG % {"iterations": 1, "actor_lr": 3e-3}, self.base, 2)
         obs = np.zeros((2, 4), dtype=np.float32)
         bad = obs.copy()
         bad[1, 2] = np.nan
