@@ -14,8 +14,9 @@ quick look, tests/train_abi's make_toy_policy writes a random-weight one: its ac
 random function of the observation, so it wanders and rarely reaches a goal (train return
 about -2.8). The step cost is dense (the distance to the nearer goal), so even such a base
 gets a gradient: at the defaults (15 iterations x 32 envs x 8 decisions, a few seconds) the
-train return printed per iteration rises to about -2.1 over the last iterations and the
-deterministic evaluation of the snapshot improves too. --actor-lr 0 is the control: the
+train return printed per iteration rises from about -2.8 to about -1.7 over the last
+iterations (+0.9 to +1.1 for make_toy_policy seeds 1, 2 and 3), and the deterministic
+evaluation of the snapshot improves too. --actor-lr 0 is the control: the
 return then stays flat. --check-improvement M exits 1 unless the mean train return of the
 last 3 iterations exceeds that of the first 3 by at least M (the ctest
 train_abi.ExamplePython).
@@ -58,7 +59,8 @@ train:
   batch_size: 32
   update_epochs: 10
 model:
-  # Wider exploration and clipping than the paper's robot tasks: the toy base is far from
+  # Wider exploration and clipping than the paper's robot tasks (and 8 Q and V_k epochs per
+  # iteration, so the critics DIA relies on keep up): the toy base is far from
   # good, and a few seconds of training must move it visibly.
   clip_ploss_coef: 0.2
   min_sampling_denoising_std: 0.2
@@ -66,8 +68,8 @@ model:
 dia:
   alpha: 0.5
   q_batch_size: 32
-  q_update_epochs: 2
-  vk_update_epochs: 2
+  q_update_epochs: 8
+  vk_update_epochs: 8
   q_network: {mlp_dims: [32, 32, 32]}
   vk_network: {mlp_dims: [32, 32, 32], time_dim: 16}
 """

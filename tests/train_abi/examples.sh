@@ -17,9 +17,10 @@ if [ "$mode" = c ]; then
   [ -f "$tmp/run/checkpoint/policy_3.dia" ] && [ -f "$tmp/run/config.yaml" ] || fail "run directory incomplete"
 else
   # The default run (15 iterations x 32 envs) must show learning: the mean train return of
-  # the last 3 iterations beats the first 3's by 0.3 (measured: about +0.7; with
-  # --actor-lr 0, the no-learning control, about 0.0, which fails this check).
-  "$prog" "$src/examples/train_python/point_mass.py" "$tmp/base.dia" --check-improvement 0.3 | tee "$tmp/log" ||
+  # the last 3 iterations beats the first 3's by 0.4 (measured: +1.08 on this base, +0.89
+  # and +0.99 on make_toy_policy seeds 3 and 2; with --actor-lr 0, the no-learning
+  # control, -0.01, which fails this check).
+  "$prog" "$src/examples/train_python/point_mass.py" "$tmp/base.dia" --check-improvement 0.4 | tee "$tmp/log" ||
     fail "point_mass.py (or no learning shown)"
   grep -q "^itr 14: env steps" "$tmp/log" || fail "no 15th iteration"
   grep -Eq "^mean train return: first 3 iterations -?[0-9.]+, last 3 iterations -?[0-9.]+, gain [-+][0-9.]+$" "$tmp/log" ||
