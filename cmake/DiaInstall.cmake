@@ -4,7 +4,8 @@
 #   lib/cmake/dia/diaConfig.cmake, diaConfigVersion.cmake, diaTargets*.cmake  (dia::dia)
 #   lib/pkgconfig/dia.pc
 #   bin/dia  (with DIA_BUILD_TRAINER; finds its libdia.so through RUNPATH $ORIGIN/../lib)
-#   include/dia_train.h, lib/libdia_train.so*  (with DIA_BUILD_TRAINER: the training ABI)
+#   include/dia_train.h, lib/libdia_train.so*, lib/pkgconfig/dia_train.pc  (with
+#     DIA_BUILD_TRAINER: the training ABI; CMake target dia::dia_train, component `train`)
 # libdia.so is self-contained (the runtime is linked in statically, only dia_ symbols are
 # exported), so neither the CMake package nor dia.pc carries dependencies: a consumer
 # needs no Eigen or FlatBuffers. examples/ shows both ways; scripts/test-install.sh
@@ -20,9 +21,15 @@ install(FILES ${PROJECT_SOURCE_DIR}/include/dia.h DESTINATION ${CMAKE_INSTALL_IN
   COMPONENT Development)
 
 # The training C ABI (issue 16), with the trainer: include/dia_train.h and libdia_train.so
-# (RUNPATH $ORIGIN finds the prefix's libdia.so). Not part of the dia::dia package yet.
+# (RUNPATH $ORIGIN finds the prefix's libdia.so). In the same CMake package as dia::dia:
+# dia::dia_train links dia::dia publicly (its functions take and return dia_policy), and
+# its trainer, MuJoCo and yaml-cpp dependencies are private to libdia_train.so, so a
+# consumer finds nothing else. find_package(dia COMPONENTS train) fails on a runtime-only
+# prefix.
 if(TARGET dia_train_shared)
-  install(TARGETS dia_train_shared LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR} NAMELINK_COMPONENT Development
+  set_target_properties(dia_train_shared PROPERTIES EXPORT_NAME dia_train)
+  install(TARGETS dia_train_shared EXPORT diaTargets
+          LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR} NAMELINK_COMPONENT Development
           COMPONENT Runtime)
   install(FILES ${PROJECT_SOURCE_DIR}/include/dia_train.h DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}
           COMPONENT Development)
@@ -60,6 +67,17 @@ install(CODE "
 " COMPONENT Development)
 install(FILES ${CMAKE_CURRENT_BINARY_DIR}/dia.pc DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig
   COMPONENT Development)
+# dia_train.pc (with the trainer): -ldia_train, and dia through Requires.
+if(TARGET dia_train_shared)
+  configure_file(${CMAKE_CURRENT_LIST_DIR}/dia_train.pc.in ${CMAKE_CURRENT_BINARY_DIR}/dia_train.pc.in.configured @ONLY)
+  install(CODE "
+    file(READ \"${CMAKE_CURRENT_BINARY_DIR}/dia_train.pc.in.configured\" _pc)
+    string(REPLACE \"@DIA_INSTALL_PREFIX@\" \"\${CMAKE_INSTALL_PREFIX}\" _pc \"\${_pc}\")
+    file(WRITE \"${CMAKE_CURRENT_BINARY_DIR}/dia_train.pc\" \"\${_pc}\")
+  " COMPONENT Development)
+  install(FILES ${CMAKE_CURRENT_BINARY_DIR}/dia_train.pc DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig
+    COMPONENT Development)
+endif()
 
 if(TARGET dia)
   # The program runs from the prefix without LD_LIBRARY_PATH.

@@ -8,8 +8,10 @@
 #     bin/dia when the trainer was built;
 #   - examples/cmake_consumer (find_package, dia::dia) and examples/c_pkgconfig (a plain
 #     Makefile with pkg-config) build against the prefix and act on a checkpoint;
-#   - with the trainer: include/dia_train.h and libdia_train.so are installed, and
-#     examples/train_c (its Makefile, pkg-config) builds against the prefix and fine-tunes;
+#   - with the trainer: include/dia_train.h, libdia_train.so and lib/pkgconfig/dia_train.pc
+#     are installed and diaTargets.cmake has dia::dia_train; examples/train_c builds
+#     against the prefix with its Makefile (pkg-config dia_train) and with CMake
+#     (find_package(dia COMPONENTS train), dia::dia_train), and both fine-tune alike;
 #   - `pip install --no-build-isolation --no-index ./bindings/python` into the venv gives a
 #     `dia` module that finds the prefix's libdia by itself and acts;
 #   - C, C++ and Python print bit-identical deterministic and exploring actions;
@@ -93,21 +95,38 @@ cp -r "$src/examples/c_pkgconfig" "$tmp/c_pkgconfig"
 make -s -C "$tmp/c_pkgconfig" >"$tmp/pc.log" 2>&1 || { cat "$tmp/pc.log"; fail "examples/c_pkgconfig: make"; }
 "$tmp/c_pkgconfig/dia_act_c" "$ckpt" >"$tmp/out_c" || fail "examples/c_pkgconfig: run"
 
-# 4b. The training ABI (include/dia_train.h, libdia_train.so; trainer builds only):
-#     examples/train_c built with its Makefile against the prefix and run at toy size on a
-#     toy-shaped base policy from the build tree's make_toy_policy.
+# 4b. The training ABI (include/dia_train.h, libdia_train.so, dia_train.pc, dia::dia_train;
+#     trainer builds only): examples/train_c built against the prefix twice, with its
+#     Makefile (pkg-config dia_train) and with its CMakeLists.txt (find_package(dia
+#     COMPONENTS train), dia::dia_train), each run at toy size on a toy-shaped base policy
+#     from the build tree's make_toy_policy; the two fine-tuned policies are identical.
 if [ -x "$prefix/bin/dia" ]; then
-  for f in include/dia_train.h; do [ -f "$prefix/$f" ] || fail "not installed: $f"; done
+  for f in include/dia_train.h lib/pkgconfig/dia_train.pc; do [ -f "$prefix/$f" ] || fail "not installed: $f"; done
+  cmp -s "$prefix/include/dia_train.h" "$src/include/dia_train.h" || fail "installed dia_train.h differs from include/dia_train.h"
   [ -f "$libdir/libdia_train.so.$version" ] || fail "not installed: $libdir/libdia_train.so.$version"
+  [ "$(readlink "$libdir/libdia_train.so")" = "libdia_train.so.$major" ] || fail "libdia_train.so is not a link to libdia_train.so.$major"
+  [ "$(pkg-config --modversion dia_train)" = "$version" ] || fail "dia_train.pc version $(pkg-config --modversion dia_train) != $version"
+  [ "$(pkg-config --variable=libdir dia_train)" = "$libdir" ] || fail "dia_train.pc libdir differs from dia.pc's"
+  pkg-config --libs dia_train | grep -q -- '-ldia_train.*-ldia\b' ||
+    fail "pkg-config --libs dia_train is '$(pkg-config --libs dia_train)', expected -ldia_train and (Requires: dia) -ldia"
+  grep -q 'dia::dia_train' "$prefix/lib/cmake/dia/diaTargets.cmake" || fail "diaTargets.cmake has no dia::dia_train"
   if [ -x "$build/bin/make_toy_policy" ]; then
-    cp -r "$src/examples/train_c" "$tmp/train_c"
-    make -s -C "$tmp/train_c" >"$tmp/tc.log" 2>&1 || { cat "$tmp/tc.log"; fail "examples/train_c: make"; }
     "$build/bin/make_toy_policy" "$tmp/toy.dia" >/dev/null || fail "make_toy_policy"
+    cp -r "$src/examples/train_c" "$tmp/train_c"
+    make -s -C "$tmp/train_c" >"$tmp/tc.log" 2>&1 || { cat "$tmp/tc.log"; fail "examples/train_c: make (pkg-config dia_train)"; }
     "$tmp/train_c/train_point" "$tmp/train_c/point.yaml" "$tmp/toy.dia" "$tmp/toy_ft.dia" >"$tmp/tc.log" 2>&1 ||
-      { cat "$tmp/tc.log"; fail "examples/train_c: run"; }
-    grep -q "^wrote $tmp/toy_ft.dia" "$tmp/tc.log" || { cat "$tmp/tc.log"; fail "examples/train_c wrote no policy"; }
-    echo "test-install: examples/train_c built against the prefix and fine-tuned a toy policy"
+      { cat "$tmp/tc.log"; fail "examples/train_c (Makefile): run"; }
+    grep -q "^wrote $tmp/toy_ft.dia" "$tmp/tc.log" || { cat "$tmp/tc.log"; fail "examples/train_c (Makefile) wrote no policy"; }
+    cmake -S "$src/examples/train_c" -B "$tmp/train_c_cmake" -DCMAKE_PREFIX_PATH="$prefix" \
+      -DCMAKE_BUILD_TYPE=Release >"$tmp/tcc.log" 2>&1 || { cat "$tmp/tcc.log"; fail "examples/train_c: cmake configure (dia::dia_train)"; }
+    cmake --build "$tmp/train_c_cmake" >>"$tmp/tcc.log" 2>&1 || { cat "$tmp/tcc.log"; fail "examples/train_c: cmake build"; }
+    "$tmp/train_c_cmake/train_point" "$src/examples/train_c/point.yaml" "$tmp/toy.dia" "$tmp/toy_ft_cmake.dia" >"$tmp/tcc.log" 2>&1 ||
+      { cat "$tmp/tcc.log"; fail "examples/train_c (CMake): run"; }
+    cmp -s "$tmp/toy_ft.dia" "$tmp/toy_ft_cmake.dia" || fail "examples/train_c: the Makefile and CMake builds fine-tuned different policies"
+    echo "test-install: examples/train_c built against the prefix (pkg-config dia_train, and dia::dia_train) and fine-tuned a toy policy"
   fi
+elif [ -e "$prefix/lib/pkgconfig/dia_train.pc" ] || [ -e "$prefix/include/dia_train.h" ]; then
+  fail "the training ABI installed by a tree without the trainer"
 fi
 
 # 5. The Python module, pip-installed offline, finding the prefix's libdia by itself; run
