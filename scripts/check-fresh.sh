@@ -38,9 +38,9 @@ else cache=/var/cache/dia-fresh; fi
 case "$cache/" in "$repo"/*) echo "check-fresh: the cache $cache must lie outside the repository" >&2; exit 2 ;; esac
 # The smoke subset (67 of 208 tests, about 2 min on 2 busy cores): the checkpoint suites
 # but the fuzzer, every runtime suite (C ABI, C99, exports), the Python tests, the
-# networks and configs, the Avoid task (MuJoCo), the CLI, the demo, `dia --version`, and
-# the installed-package test.
-smoke=${DIA_FRESH_TESTS:-'^(Checkpoint(Format|RoundTrip|BadInput|Write|Read|Equality)|runtime\.|python_|Nn|Config\.|AvoidEnv\.|Cli\.|cli\.(demo|version)$|install\.)'}
+# networks and configs, the Avoid task (MuJoCo), the CLI, the demo, `dia --version`, the
+# installed-package test, and `dia import-dppo` against torch (python3-torch from install-deps).
+smoke=${DIA_FRESH_TESTS:-'^(Checkpoint(Format|RoundTrip|BadInput|Write|Read|Equality)|runtime\.|python_|Nn|Config\.|AvoidEnv\.|Cli\.|cli\.(demo|version)$|install\.|dppo\.)'}
 
 [ "$(id -u)" -eq 0 ] || { echo "check-fresh: needs root (debootstrap, chroot, mount)" >&2; exit 2; }
 if ! command -v debootstrap >/dev/null; then
