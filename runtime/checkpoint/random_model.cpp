@@ -69,7 +69,6 @@ DiffusionMlpWeights random_diffusion_mlp(int32_t in_without_time, int32_t out, i
 
 PolicyModel make_random_model(const RandomModelSpec& s, uint64_t seed) {
   PolicyModel m;
-  m.schema_version = kSchemaVersion;
   m.metadata.task_name = s.task_name;
   m.metadata.config_text = s.config_text;
   m.metadata.creator = s.creator;
@@ -117,6 +116,7 @@ PolicyModel make_random_model(const RandomModelSpec& s, uint64_t seed) {
   std::string error;
   if (!validate(m, &error))
     throw std::invalid_argument("make_random_model: spec gives an invalid model: " + error);
+  m.schema_version = required_schema_version(m);  // what a reader of its file reports
   return m;
 }
 

@@ -87,11 +87,11 @@ PolicyModel parse_or_die(const std::vector<uint8_t>& bytes) {
 
 TEST(CheckpointRoundTrip, PreservesEveryFieldWithCritics) {
   PolicyModel m = distinctive_model();
-  m.schema_version = kSchemaVersion;  // what the reader reports
+  m.schema_version = required_schema_version(m);  // what the reader reports (1: no schema-2 feature)
   const PolicyModel back = parse_or_die(serialize(m));
   std::string where;
   EXPECT_TRUE(models_equal(m, back, &where)) << "first difference: " << where;
-  EXPECT_EQ(back.schema_version, kSchemaVersion);
+  EXPECT_EQ(back.schema_version, 1u);  // the writer stores the oldest version that holds it
   ASSERT_TRUE(back.critics);
   EXPECT_TRUE(back.critics->value);
   EXPECT_EQ(back.critics->q_heads.size(), 2u);
@@ -112,7 +112,7 @@ TEST(CheckpointRoundTrip, PreservesEveryFieldWithoutCriticsOrFinalClip) {
   s.time_dim = 6;
   s.obs_min = -4.0f, s.obs_max = 4.0f, s.action_min = -0.25f, s.action_max = 0.75f;
   PolicyModel m = make_random_model(s, 42);
-  m.schema_version = kSchemaVersion;
+  m.schema_version = required_schema_version(m);
   ASSERT_FALSE(m.critics);
   ASSERT_FALSE(m.ddpm.final_action_clip_value);
   const PolicyModel back = parse_or_die(serialize(m));
@@ -126,7 +126,7 @@ TEST(CheckpointRoundTrip, PreservesEveryFieldWithoutCriticsOrFinalClip) {
 
 TEST(CheckpointRoundTrip, PreservesEmptyCriticsAndHeadsWithoutTargets) {
   PolicyModel m = small_full_model(3);
-  m.schema_version = kSchemaVersion;
+  m.schema_version = required_schema_version(m);
   m.critics->value.reset();
   m.critics->inner_value.reset();
   m.critics->q_target_heads.clear();
@@ -150,7 +150,7 @@ TEST(CheckpointRoundTrip, DefaultValuedScalarsReadBack) {
   m.ddpm.randn_clip_value = 3.0f;
   m.ddpm.min_sampling_denoising_std = 0.1f;
   m.ddpm.min_logprob_denoising_std = 0.1f;
-  m.schema_version = kSchemaVersion;
+  m.schema_version = required_schema_version(m);
   const PolicyModel back = parse_or_die(serialize(m));
   std::string where;
   EXPECT_TRUE(models_equal(m, back, &where)) << where;
@@ -161,7 +161,7 @@ TEST(CheckpointRoundTrip, ThroughAtomicFile) {
   TempDir dir;
   const fs::path path = dir.path() / "policy.dia";
   PolicyModel m = distinctive_model();
-  m.schema_version = kSchemaVersion;
+  m.schema_version = required_schema_version(m);
   write_file_atomic(path.string(), m);
   EXPECT_EQ(dir.entries(), 1u) << "the temporary file must be gone";
   PolicyModel back;
@@ -174,7 +174,7 @@ TEST(CheckpointRoundTrip, ThroughAtomicFile) {
 
   // Overwriting replaces the content.
   PolicyModel m2 = small_full_model(99);
-  m2.schema_version = kSchemaVersion;
+  m2.schema_version = required_schema_version(m2);
   write_file_atomic(path.string(), m2);
   ASSERT_TRUE(read_file(path.string(), &back, &error)) << error;
   EXPECT_TRUE(models_equal(m2, back, &where)) << where;
@@ -189,7 +189,9 @@ TEST(CheckpointFormat, IdentifierAtBytes4To7AndVersionField) {
   EXPECT_STREQ(fb::CheckpointIdentifier(), "DIA1");
   EXPECT_STREQ(fb::CheckpointExtension(), "dia");
   AlignedBytes a(b);
-  EXPECT_EQ(fb::GetCheckpoint(a.data())->schema_version(), kSchemaVersion);
+  // The writer stores the oldest version that holds the model: 1 without schema-2 features.
+  EXPECT_EQ(fb::GetCheckpoint(a.data())->schema_version(), required_schema_version(small_full_model()));
+  EXPECT_EQ(required_schema_version(small_full_model()), 1u);
 }
 
 TEST(CheckpointFormat, FloatVectorsAre32ByteAlignedInTheBuffer) {

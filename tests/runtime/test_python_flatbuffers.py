@@ -60,7 +60,7 @@ class GeneratedPythonReader(unittest.TestCase):
 
     def test_identifier_version_and_checksum(self):
         self.assertTrue(self.Checkpoint.CheckpointBufferHasIdentifier(self.buf, 0))
-        self.assertEqual(self.ck.SchemaVersion(), 2)  # the writer's kSchemaVersion
+        self.assertEqual(self.ck.SchemaVersion(), 1)  # no schema-2 feature: the writer stores 1
         # Checksum: CRC-32 of the file with the field's 4 bytes zeroed. Find the field through
         # the generated table's vtable lookup.
         tab = self.ck._tab
