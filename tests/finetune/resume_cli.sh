@@ -17,8 +17,12 @@ cp -r full part
 rm part/checkpoint/policy_{3,4,5}.dia part/checkpoint/state_{3,4,5}.bin
 echo 2 > part/checkpoint/latest
 "$dia" finetune -q --no-plot --resume part > /dev/null
-# Columns 1-23: everything up to critic_lr; the wall times follow.
-a=$(cut -d, -f1-23 full/metrics.csv); b=$(cut -d, -f1-23 part/metrics.csv)
+# Every column but the wall times (t_*), chosen by the header's names.
+no_times() {
+  awk -F, 'NR == 1 { for (i = 1; i <= NF; i++) keep[i] = ($i !~ /^t_/) }
+           { s = ""; for (i = 1; i <= NF; i++) if (keep[i]) s = s (s == "" ? "" : ",") $i; print s }' "$1"
+}
+a=$(no_times full/metrics.csv); b=$(no_times part/metrics.csv)
 [ "$(echo "$a" | wc -l)" -eq 6 ] || { echo "expected 5 rows"; exit 1; }
 if [ "$a" != "$b" ]; then diff <(echo "$a") <(echo "$b"); echo "resumed run differs"; exit 1; fi
 echo "resumed metrics identical over 5 iterations"

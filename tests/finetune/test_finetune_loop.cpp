@@ -14,6 +14,7 @@
 #include "ft_test_util.h"
 #include "trainer/finetune/evaluate.h"
 #include "trainer/finetune/finetune.h"
+#include "trainer/finetune/metrics.h"
 #include "trainer/finetune/run_state.h"
 
 using namespace dia;
@@ -46,33 +47,47 @@ FinetuneConfig load(const std::string& yaml, const std::vector<std::string>& ov 
   return load_finetune_config(c);
 }
 
-std::vector<std::string> run_rows(const std::string& yaml, const std::vector<std::string>& ov = {}) {
+std::vector<IterationMetrics> run_metrics(const std::string& yaml, const std::vector<std::string>& ov = {}) {
   const auto cfg = load(yaml, ov);
   Finetuner ft(cfg, fttest::small_avoid_bc(), yaml);
   FinetuneOptions o;
   o.progress = false;
   o.plot = false;
   ft.run(o);
+  return ft.metrics();
+}
+
+std::vector<std::string> run_rows(const std::string& yaml, const std::vector<std::string>& ov = {}) {
   std::vector<std::string> rows;
-  for (const auto& m : ft.metrics()) rows.push_back(m.json_without_times());
+  for (const auto& m : run_metrics(yaml, ov)) rows.push_back(m.json_without_times());
   return rows;
+}
+
+// "name=value ..." over the non-time metrics not in skip, to compare rows by name.
+std::string metrics_except(const IterationMetrics& m, const std::vector<std::string>& skip) {
+  std::string s;
+  for (const auto& name : metric_names_without_times())
+    if (std::find(skip.begin(), skip.end(), name) == skip.end()) s += name + "=" + format_real(metric(m, name)) + " ";
+  return s;
 }
 
 }  // namespace
 
 TEST(FinetuneLoop, AlphaZeroIsDppo) {
-  const auto dppo = run_rows(small_yaml("dppo", "ft_run_dppo"));
-  const auto dia0 = run_rows(small_yaml("dia", "ft_run_dia0"), {"dia.alpha=0"});
-  const auto dia5 = run_rows(small_yaml("dia", "ft_run_dia5"), {"dia.alpha=0.5"});
+  const auto dppo = run_metrics(small_yaml("dppo", "ft_run_dppo"));
+  const auto dia0 = run_metrics(small_yaml("dia", "ft_run_dia0"), {"dia.alpha=0"});
+  const auto dia5 = run_metrics(small_yaml("dia", "ft_run_dia5"), {"dia.alpha=0.5"});
   ASSERT_EQ(dppo.size(), 3u);
   ASSERT_EQ(dia0.size(), 3u);
-  // The DIA rows carry Q/V_k figures DPPO has not; compare the shared prefix of the row
-  // (everything up to adv_in_std) and the PPO/V figures after it.
-  auto shared = [](const std::string& r) {
-    std::string s = r.substr(0, r.find(",\"adv_in_std\""));
-    s += r.substr(r.find(",\"minibatches\""));
-    return s;
+  ASSERT_EQ(dia5.size(), 3u);
+  // The DIA rows carry inner-advantage and Q/V_k figures DPPO has not; every other metric
+  // (rollout, eval, PPO and V figures, learning rates) must agree.
+  auto shared = [](const IterationMetrics& m) {
+    return metrics_except(m, {"adv_in_std", "c_b", "adv_in_out_corr", "q_return_corr", "q_sd_ratio", "q_loss",
+                              "vk_loss"});
   };
+  EXPECT_TRUE(std::isnan(metric(dppo[1], "adv_in_std")));  // DPPO has no inner advantages
+  EXPECT_FALSE(std::isnan(metric(dia0[2], "q_loss")));      // DIA's critics are trained
   for (size_t i = 0; i < dppo.size(); ++i) EXPECT_EQ(shared(dppo[i]), shared(dia0[i])) << "iteration " << i;
   // And alpha matters: with 0.5 the actor updates differ from iteration 1 (after warm-up).
   EXPECT_NE(shared(dppo[2]), shared(dia5[2]));
@@ -210,6 +225,72 @@ TEST(FinetuneLoop, ResumeRejectsOldOrDamagedState) {
   EXPECT_EQ(Finetuner::resume(dir)->next_iteration(), 1);
 }
 
+// The trainer state keeps the metric rows as numbers (DIA_FT4): a resumed run has every
+// value bit for bit. A state of the previous format DIA_FT3 (rows as CSV and JSON text)
+// still resumes, with the rows its text held, and runs on.
+TEST(FinetuneLoop, ResumeKeepsMetricRowsAndReadsFt3) {
+  namespace fs = std::filesystem;
+  const std::string dir = "ft_run_ft3";
+  fs::remove_all(dir);
+  const std::vector<std::string> ov = {"train.n_train_itr=2"};
+  FinetuneOptions o;
+  o.progress = false;
+  o.plot = false;
+  IterationMetrics first;
+  {
+    const auto yaml = small_yaml("dia", dir);
+    auto c = config::Config::from_string(yaml, ov);
+    Finetuner ft(load(yaml, ov), fttest::small_avoid_bc(), c.dump());
+    o.stop_after = 1;
+    ft.run(o);
+    ASSERT_EQ(ft.metrics().size(), 1u);
+    first = ft.metrics()[0];
+  }
+  {
+    const auto ft = Finetuner::resume(dir);
+    ASSERT_EQ(ft->metrics().size(), 1u);
+    for (const auto& c : metric_columns()) {
+      const double want = c.get(first), got = c.get(ft->metrics()[0]);
+      if (std::isnan(want)) EXPECT_TRUE(std::isnan(got)) << c.name;
+      else EXPECT_EQ(got, want) << c.name;  // exact, not rounded to the CSV's 9 digits
+    }
+  }
+  // Rewrite the state as DIA_FT3: its rows section was the row count, then each row's
+  // csv_row() and json() text; everything around it is unchanged.
+  const std::string state = dir + "/checkpoint/state_1.bin";
+  const auto v4 = read_state_file(state);
+  ASSERT_EQ(v4[6], '4');
+  ByteWriter names;
+  names.u64(metric_columns().size());
+  for (const auto& c : metric_columns()) names.str(c.name);
+  const auto at = std::search(v4.begin(), v4.end(), names.bytes().begin(), names.bytes().end());
+  ASSERT_NE(at, v4.end());
+  ByteWriter rows_v4, rows_v3;
+  rows_v4.u64(1);
+  std::vector<double> values;
+  for (const auto& c : metric_columns()) values.push_back(c.get(first));
+  rows_v4.f64s(values);
+  const auto rows_at = at + static_cast<long>(names.bytes().size());
+  ASSERT_TRUE(std::equal(rows_v4.bytes().begin(), rows_v4.bytes().end(), rows_at));
+  rows_v3.u64(1);
+  rows_v3.str(first.csv_row());
+  rows_v3.str(first.json());
+  std::vector<uint8_t> v3(v4.begin(), at);
+  v3.insert(v3.end(), rows_v3.bytes().begin(), rows_v3.bytes().end());
+  v3.insert(v3.end(), rows_at + static_cast<long>(rows_v4.bytes().size()), v4.end());
+  v3[6] = '3';
+  write_state_file(state, v3);
+  const auto ft = Finetuner::resume(dir);
+  ASSERT_EQ(ft->metrics().size(), 1u);
+  EXPECT_EQ(ft->metrics()[0].csv_row(), first.csv_row());
+  o.stop_after = -1;
+  ft->run(o);
+  EXPECT_EQ(ft->next_iteration(), 2);
+  EXPECT_EQ(ft->metrics().size(), 2u);
+  // ... and the state it wrote is DIA_FT4 again.
+  EXPECT_EQ(read_state_file(dir + "/checkpoint/state_2.bin")[6], '4');
+}
+
 TEST(FinetuneLoop, AblationSwitchesRunAndDiffer) {
   const auto base = run_rows(small_yaml("dia", "ft_run_abl0"), {"train.n_train_itr=2"});
   // The Q target schedule only matters for td0 targets (gae_return's are fixed), so that
@@ -259,21 +340,13 @@ std::vector<double> metric_column(const std::string& csv_path, const std::string
   std::ifstream csv(csv_path);
   std::string line;
   std::getline(csv, line);
-  auto split = [](const std::string& l) {
-    std::vector<std::string> cells;
-    std::stringstream ss(l);
-    for (std::string c; std::getline(ss, c, ',');) cells.push_back(c);
-    return cells;
-  };
-  const auto header = split(line);
-  const auto it = std::find(header.begin(), header.end(), name);
-  if (it == header.end()) throw std::runtime_error("no column " + name + " in " + csv_path);
-  const size_t col = static_cast<size_t>(it - header.begin());
+  std::vector<std::string> header;
+  std::stringstream ss(line);
+  for (std::string c; std::getline(ss, c, ',');) header.push_back(c);
+  if (std::find(header.begin(), header.end(), name) == header.end())
+    throw std::runtime_error("no column " + name + " in " + csv_path);
   std::vector<double> out;
-  while (std::getline(csv, line)) {
-    const auto cells = split(line);
-    out.push_back(cells.at(col) == "NaN" ? std::nan("") : std::stod(cells.at(col)));
-  }
+  while (std::getline(csv, line)) out.push_back(metric(metrics_from_csv_row(line, header), name));
   return out;
 }
 

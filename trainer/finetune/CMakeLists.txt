@@ -21,6 +21,7 @@ if(TARGET dia_trainer AND TARGET dia_models)
     q_update.cpp
     vk_update.cpp
     probe.cpp
+    metrics.cpp
     finetune.cpp
     run_finetune.cpp
   )

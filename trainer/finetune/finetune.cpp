@@ -23,6 +23,7 @@
 #include "trainer/finetune/critics.h"
 #include "trainer/finetune/evaluate.h"
 #include "trainer/finetune/logprob.h"
+#include "trainer/finetune/metrics.h"
 #include "trainer/finetune/ppo_math.h"
 #include "trainer/finetune/ppo_update.h"
 #include "trainer/finetune/q_update.h"
@@ -40,8 +41,11 @@ namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 // Trainer state format. DIA_FT2 appended the VecEnv state (docs/FINETUNE.md, "Determinism
-// and exact resume"), DIA_FT3 the Q replay; older files are refused with a clear message.
-constexpr uint64_t kStateMagic = 0x3354465f414944ull;    // "DIA_FT3"
+// and exact resume"), DIA_FT3 the Q replay; DIA_FT4 stores the metric rows as numbers
+// under their column names (DIA_FT3 stored CSV and JSON text; still read). Older files
+// are refused with a clear message.
+constexpr uint64_t kStateMagic = 0x3454465f414944ull;    // "DIA_FT4"
+constexpr uint64_t kStateMagicV3 = 0x3354465f414944ull;  // "DIA_FT3"
 constexpr uint64_t kStateMagicV2 = 0x3254465f414944ull;  // "DIA_FT2"
 constexpr uint64_t kStateMagicV1 = 0x3154465f414944ull;  // "DIA_FT1"
 
@@ -59,64 +63,9 @@ uint64_t session_seed(uint64_t seed) { return models::derive_seed(seed, 0x5e55, 
 uint64_t env_seed(uint64_t seed, int itr) { return models::derive_seed(seed, 0xe0e0, static_cast<uint64_t>(itr)); }
 uint64_t eval_seed(uint64_t seed) { return models::derive_seed(seed, 0xe7a1, 0); }
 
-std::string fmt(double v) {
-  if (std::isnan(v)) return "NaN";
-  if (std::isinf(v)) return v > 0 ? "Infinity" : "-Infinity";
-  char buf[64];
-  std::snprintf(buf, sizeof buf, "%.9g", v);
-  return buf;
-}
-std::string jnum(double v) { return std::isfinite(v) ? fmt(v) : "null"; }
-
 bool finite(double x) { return std::isfinite(x); }
 
 }  // namespace
-
-// ---------------------------------------------------------------- metrics rows
-
-std::string IterationMetrics::csv_header() {
-  return "itr,env_steps,train_return,train_success,train_time_to_success,train_episodes,"
-         "eval_return,eval_success,approx_kl,clipfrac,ratio,pg_loss,v_loss,explained_variance,"
-         "adv_out_std,adv_in_std,c_b,adv_in_out_corr,q_return_corr,q_sd_ratio,q_loss,vk_loss,minibatches,actor_lr,critic_lr,t_rollout,"
-         "t_advantage,t_update,t_critics,t_eval,t_total";
-}
-std::string IterationMetrics::csv_row() const {
-  std::ostringstream s;
-  s << itr << "," << env_steps << "," << fmt(train_return) << "," << fmt(train_success) << ","
-    << fmt(train_time_to_success) << "," << train_episodes << "," << fmt(eval_return) << ","
-    << fmt(eval_success) << "," << fmt(approx_kl) << "," << fmt(clipfrac) << "," << fmt(ratio) << ","
-    << fmt(pg_loss) << "," << fmt(v_loss) << "," << fmt(explained_variance) << ","
-    << fmt(adv_out_std) << "," << fmt(adv_in_std) << "," << fmt(c_b) << "," << fmt(adv_in_out_corr) << ","
-    << fmt(q_return_corr) << "," << fmt(q_sd_ratio) << ","
-    << fmt(q_loss) << ","
-    << fmt(vk_loss) << "," << minibatches << "," << fmt(actor_lr) << "," << fmt(critic_lr) << ","
-    << fmt(t_rollout) << "," << fmt(t_advantage) << "," << fmt(t_update) << "," << fmt(t_critics)
-    << "," << fmt(t_eval) << "," << fmt(t_total);
-  return s.str();
-}
-std::string IterationMetrics::json_without_times() const {
-  std::ostringstream s;
-  s << "{\"itr\":" << itr << ",\"env_steps\":" << env_steps << ",\"train_return\":" << jnum(train_return)
-    << ",\"train_success\":" << jnum(train_success) << ",\"train_time_to_success\":"
-    << jnum(train_time_to_success) << ",\"train_episodes\":" << train_episodes
-    << ",\"eval_return\":" << jnum(eval_return) << ",\"eval_success\":" << jnum(eval_success)
-    << ",\"approx_kl\":" << jnum(approx_kl) << ",\"clipfrac\":" << jnum(clipfrac)
-    << ",\"ratio\":" << jnum(ratio) << ",\"pg_loss\":" << jnum(pg_loss) << ",\"v_loss\":" << jnum(v_loss)
-    << ",\"explained_variance\":" << jnum(explained_variance) << ",\"adv_out_std\":" << jnum(adv_out_std)
-    << ",\"adv_in_std\":" << jnum(adv_in_std) << ",\"c_b\":" << jnum(c_b)
-    << ",\"adv_in_out_corr\":" << jnum(adv_in_out_corr) << ",\"q_return_corr\":" << jnum(q_return_corr)
-    << ",\"q_sd_ratio\":" << jnum(q_sd_ratio) << ",\"q_loss\":" << jnum(q_loss)
-    << ",\"vk_loss\":" << jnum(vk_loss) << ",\"minibatches\":" << minibatches
-    << ",\"actor_lr\":" << jnum(actor_lr) << ",\"critic_lr\":" << jnum(critic_lr);
-  return s.str();
-}
-std::string IterationMetrics::json() const {
-  std::ostringstream s;
-  s << json_without_times() << ",\"t_rollout\":" << jnum(t_rollout) << ",\"t_advantage\":"
-    << jnum(t_advantage) << ",\"t_update\":" << jnum(t_update) << ",\"t_critics\":" << jnum(t_critics)
-    << ",\"t_eval\":" << jnum(t_eval) << ",\"t_total\":" << jnum(t_total) << "}";
-  return s.str();
-}
 
 // ---------------------------------------------------------------- the trainer
 
@@ -846,7 +795,7 @@ void Finetuner::Impl::ppo_update(IterationMetrics& m) {
       vl = 0.5 * vl / M;
       if (!finite(st.loss) || !finite(vl))
         throw NonFiniteError("non-finite loss at iteration " + std::to_string(itr) + " (policy loss " +
-                             fmt(st.loss) + ", value loss " + fmt(vl) + ")");
+                             format_real(st.loss) + ", value loss " + format_real(vl) + ")");
       if (actor_on) {
         if (cfg.max_grad_norm) optim::clip_grad_norm(actor_opt.params(), *cfg.max_grad_norm);
         actor_opt.step();
@@ -959,10 +908,16 @@ std::vector<uint8_t> Finetuner::Impl::state_bytes() const {
   w.u64(envs_started ? 1 : 0);
   w.f32s(carry_obs_raw);
   w.f32s(std::vector<float>(carry_done.begin(), carry_done.end()));
+  // DIA_FT4: the metric rows, as numbers under the table's column names (a state written
+  // before a metric was added reads back with that metric NaN).
+  const auto& columns = metric_columns();
+  w.u64(columns.size());
+  for (const auto& c : columns) w.str(c.name);
   w.u64(rows.size());
   for (const auto& r : rows) {
-    w.str(r.csv_row());
-    w.str(r.json());
+    std::vector<double> v;
+    for (const auto& c : columns) v.push_back(c.get(r));
+    w.f64s(v);
   }
   // DIA_FT3: the Q replay (dia.q_replay_iterations).
   auto bytes_f = [](const std::vector<uint8_t>& v) { return std::vector<float>(v.begin(), v.end()); };
@@ -1038,7 +993,7 @@ const char* phase_call(Finetuner::Phase p) {
 // The first non-finite value of a[n] as "row r, value j", or "" if all are finite.
 std::string first_non_finite(const float* a, size_t n, int row) {
   for (size_t i = 0; i < n; ++i)
-    if (!std::isfinite(a[i])) return "env " + std::to_string(i / row) + ", value " + std::to_string(i % row) + " is " + fmt(a[i]);
+    if (!std::isfinite(a[i])) return "env " + std::to_string(i / row) + ", value " + std::to_string(i % row) + " is " + format_real(a[i]);
   return "";
 }
 }  // namespace
@@ -1077,7 +1032,7 @@ void Finetuner::observe(const ChunkOutcome& o) {
     throw std::invalid_argument("observe: rewards, terminated, truncated and next_obs are required");
   for (int e = 0; e < N; ++e) {
     if (!std::isfinite(o.reward[e]))
-      throw std::invalid_argument("observe: the reward of env " + std::to_string(e) + " is " + fmt(o.reward[e]));
+      throw std::invalid_argument("observe: the reward of env " + std::to_string(e) + " is " + format_real(o.reward[e]));
     if (o.steps_executed && (o.steps_executed[e] < 1 || o.steps_executed[e] > s.act_steps))
       throw std::invalid_argument("observe: steps_executed of env " + std::to_string(e) + " is " +
                                   std::to_string(o.steps_executed[e]) + ", must be in [1, act_steps = " +
@@ -1151,6 +1106,58 @@ std::unique_ptr<Finetuner> Finetuner::resume(const std::string& run_dir, EnvSour
   return std::unique_ptr<Finetuner>(new Finetuner(std::move(impl)));
 }
 
+namespace {
+// DIA_FT4 metric rows: the column names, then each row's values in that order. A name this
+// build does not know is refused (a newer dia wrote the file); a column the file lacks is NaN.
+std::vector<IterationMetrics> read_rows(ByteReader& r) {
+  const uint64_t n_cols = r.u64();
+  if (n_cols > 4096) throw std::runtime_error("trainer state: " + std::to_string(n_cols) + " metric columns");
+  std::vector<const MetricColumn*> cols;
+  for (uint64_t i = 0; i < n_cols; ++i) {
+    const std::string name = r.str();
+    const MetricColumn* c = find_metric(name);
+    if (!c) throw std::runtime_error("trainer state: unknown metric '" + name + "' (written by a newer dia?)");
+    cols.push_back(c);
+  }
+  IterationMetrics absent;
+  for (const auto& c : metric_columns()) c.set(absent, kNaN);
+  const uint64_t n = r.u64();
+  std::vector<IterationMetrics> rows;
+  for (uint64_t i = 0; i < n; ++i) {
+    const std::vector<double> v = r.f64s();
+    if (v.size() != cols.size())
+      throw std::runtime_error("trainer state: metrics row " + std::to_string(i) + " has " + std::to_string(v.size()) +
+                               " values, its header " + std::to_string(cols.size()));
+    IterationMetrics m = absent;
+    for (size_t j = 0; j < v.size(); ++j) cols[j]->set(m, v[j]);
+    rows.push_back(m);
+  }
+  return rows;
+}
+
+// DIA_FT3 metric rows: each row's CSV and JSON text, in the 31 columns of that format.
+std::vector<IterationMetrics> read_rows_v3(ByteReader& r) {
+  static const std::vector<std::string> kFt3Columns = {
+      "itr", "env_steps", "train_return", "train_success", "train_time_to_success", "train_episodes",
+      "eval_return", "eval_success", "approx_kl", "clipfrac", "ratio", "pg_loss", "v_loss",
+      "explained_variance", "adv_out_std", "adv_in_std", "c_b", "adv_in_out_corr", "q_return_corr",
+      "q_sd_ratio", "q_loss", "vk_loss", "minibatches", "actor_lr", "critic_lr", "t_rollout",
+      "t_advantage", "t_update", "t_critics", "t_eval", "t_total"};
+  const uint64_t n = r.u64();
+  std::vector<IterationMetrics> rows;
+  for (uint64_t i = 0; i < n; ++i) {
+    const std::string csv = r.str();
+    r.str();  // the JSON text of the same values
+    try {
+      rows.push_back(metrics_from_csv_row(csv, kFt3Columns));
+    } catch (const std::runtime_error& e) {
+      throw std::runtime_error("trainer state: DIA_FT3 " + std::string(e.what()));
+    }
+  }
+  return rows;
+}
+}  // namespace
+
 void Finetuner::Impl::load_state(const std::vector<uint8_t>& bytes) {
   ByteReader r(bytes);
   const uint64_t magic = r.u64();
@@ -1160,7 +1167,8 @@ void Finetuner::Impl::load_state(const std::vector<uint8_t>& bytes) {
   if (magic == kStateMagicV2)
     throw std::runtime_error("trainer state: format DIA_FT2 (written by an older dia, without the Q "
                              "replay) cannot be resumed by this version; restart the run");
-  if (magic != kStateMagic) throw std::runtime_error("trainer state: bad magic (not a DIA_FT3 state file)");
+  if (magic != kStateMagic && magic != kStateMagicV3)
+    throw std::runtime_error("trainer state: bad magic (not a DIA_FT3 or DIA_FT4 state file)");
   itr = static_cast<int>(r.i64());
   env_steps = r.i64();
   session_counter = r.u64();
@@ -1189,34 +1197,7 @@ void Finetuner::Impl::load_state(const std::vector<uint8_t>& bytes) {
   if (envs_started && (carry_done.size() != static_cast<size_t>(cfg.n_envs) ||
                        carry_obs_raw.size() != static_cast<size_t>(cfg.n_envs) * O))
     throw std::runtime_error("trainer state: carried env observations do not match env.n_envs");
-  const uint64_t n = r.u64();
-  rows.clear();
-  // Rows come back as text; only what later code needs (plots, progress) is re-parsed.
-  for (uint64_t i = 0; i < n; ++i) {
-    const std::string csv = r.str();
-    r.str();
-    IterationMetrics m;
-    std::vector<double> v;
-    std::stringstream ss2(csv);
-    std::string cell;
-    while (std::getline(ss2, cell, ',')) v.push_back(cell == "NaN" ? kNaN : std::stod(cell));
-    if (v.size() != 31) throw std::runtime_error("trainer state: bad metrics row");
-    int j = 0;
-    m.itr = static_cast<int>(v[j++]);
-    m.env_steps = static_cast<long long>(v[j++]);
-    double* fields[] = {&m.train_return, &m.train_success, &m.train_time_to_success};
-    for (double* f : fields) *f = v[j++];
-    m.train_episodes = static_cast<int>(v[j++]);
-    double* f2[] = {&m.eval_return, &m.eval_success, &m.approx_kl, &m.clipfrac, &m.ratio, &m.pg_loss,
-                    &m.v_loss, &m.explained_variance, &m.adv_out_std, &m.adv_in_std, &m.c_b,
-                    &m.adv_in_out_corr, &m.q_return_corr, &m.q_sd_ratio, &m.q_loss, &m.vk_loss};
-    for (double* f : f2) *f = v[j++];
-    m.minibatches = static_cast<int>(v[j++]);
-    double* f3[] = {&m.actor_lr, &m.critic_lr, &m.t_rollout, &m.t_advantage, &m.t_update,
-                    &m.t_critics, &m.t_eval, &m.t_total};
-    for (double* f : f3) *f = v[j++];
-    rows.push_back(m);
-  }
+  rows = magic == kStateMagicV3 ? read_rows_v3(r) : read_rows(r);
   const uint64_t n_replay = r.u64();
   if (n_replay > static_cast<uint64_t>(cfg.q_replay_iterations))
     throw std::runtime_error("trainer state: more replayed Q iterations than dia.q_replay_iterations");
@@ -1300,9 +1281,9 @@ void Finetuner::run(const FinetuneOptions& opt) {
     // entering each iteration).
     const auto r = s.evaluate_now();
     std::ostringstream js;
-    js << "{\"itr\": " << s.itr << ", \"episodes\": " << r.episodes << ", \"mean_return\": " << jnum(r.mean_return)
-       << ", \"sd_return\": " << jnum(r.sd_return) << ", \"success_rate\": " << jnum(r.success_rate)
-       << ", \"mean_time_to_first_success\": " << jnum(r.mean_time_to_first_success) << "}\n";
+    js << "{\"itr\": " << s.itr << ", \"episodes\": " << r.episodes << ", \"mean_return\": " << json_real(r.mean_return)
+       << ", \"sd_return\": " << json_real(r.sd_return) << ", \"success_rate\": " << json_real(r.success_rate)
+       << ", \"mean_time_to_first_success\": " << json_real(r.mean_time_to_first_success) << "}\n";
     write_text_atomic((fs::path(s.cfg.logdir) / "final_eval.json").string(), js.str());
     s.final_eval = r;
     if (opt.progress)
