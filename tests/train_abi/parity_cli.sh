@@ -25,16 +25,21 @@ n_envs=$(sed -n 's/^  n_envs: *//p' "$tmp/cli/config.yaml" | head -1)
   { cat "$tmp/abi.log"; fail "parity_avoid"; }
 cat "$tmp/abi.log"
 
-# Columns 1-25 of metrics.csv are everything before t_rollout (the wall times).
-header=$(head -1 "$tmp/cli/metrics.csv")
-[ "$(echo "$header" | cut -d, -f26)" = t_rollout ] || fail "metrics.csv layout changed: $header"
-cut -d, -f1-25 "$tmp/cli/metrics.csv" >"$tmp/cli.rows"
-cut -d, -f1-25 "$tmp/abi/metrics.csv" >"$tmp/abi.rows"
+# Every column but the wall times (named t_*), chosen by the header's names, not positions.
+untimed() {
+  awk -F, 'NR == 1 { for (i = 1; i <= NF; i++) keep[i] = ($i !~ /^t_/); n = NF }
+           { out = ""; for (i = 1; i <= n; i++) if (keep[i]) out = out (out == "" ? "" : ",") $i; print out }' "$1"
+}
+head -1 "$tmp/cli/metrics.csv" | grep -q '\bt_rollout\b' || fail "no t_rollout column: $(head -1 "$tmp/cli/metrics.csv")"
+untimed "$tmp/cli/metrics.csv" >"$tmp/cli.rows"
+untimed "$tmp/abi/metrics.csv" >"$tmp/abi.rows"
+head -1 "$tmp/cli.rows" | grep -q q_return_corr || fail "the untimed columns lost q_return_corr"
 rows=$(($(wc -l <"$tmp/cli.rows") - 1))
 [ "$rows" -ge 2 ] || fail "the CLI wrote $rows rows"
 diff "$tmp/cli.rows" "$tmp/abi.rows" >&2 || fail "metric rows differ between dia finetune and the C ABI loop"
 # Episodes finished inside the iterations, so the train_* columns were exercised.
-awk -F, 'NR > 1 && $6 == 0 { bad = 1 } END { exit bad }' "$tmp/cli.rows" || fail "an iteration finished no episode"
+awk -F, 'NR == 1 { for (i = 1; i <= NF; i++) if ($i == "train_episodes") c = i; next }
+         !c || $c == 0 { bad = 1 } END { exit bad || !c }' "$tmp/cli.rows" || fail "an iteration finished no episode"
 # The checkpoints hold the same networks: the final policies act identically.
 last=$(cat "$tmp/cli/checkpoint/latest")
 for run in cli abi; do
@@ -52,7 +57,7 @@ if [ "$variant" = reset ]; then
   grep -q '^  n_train_itr: 2$' "$tmp/cli2/config.yaml" || fail "no train.n_train_itr: 2 in the CLI's config.yaml"
   sed -i 's/^  n_train_itr: 2$/  n_train_itr: 3/' "$tmp/cli2/config.yaml"
   "$parity" --resume "$tmp/cli2" >"$tmp/resume_abi.log" 2>&1 || { cat "$tmp/resume_abi.log"; fail "parity_avoid --resume"; }
-  cut -d, -f1-25 "$tmp/cli2/metrics.csv" >"$tmp/cli2.rows"
+  untimed "$tmp/cli2/metrics.csv" >"$tmp/cli2.rows"
   diff "$tmp/cli.rows" "$tmp/cli2.rows" >&2 || fail "a CLI run resumed through the C ABI differs from the uninterrupted run"
 fi
 # A run trained through the ABI has no built-in env state: `dia finetune --resume` refuses

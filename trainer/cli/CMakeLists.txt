@@ -9,6 +9,7 @@ add_executable(dia
   cmd_probe.cpp
   cmd_import_d3il.cpp
   cmd_import_dppo.cpp
+  python_tool.cpp
 )
 target_link_libraries(dia PRIVATE dia_trainer CLI11::CLI11 dia_warnings)
 # `dia demo` loads its checkpoint through the C ABI, as a controller would (issue 2).

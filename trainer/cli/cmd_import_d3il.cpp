@@ -5,16 +5,10 @@
 // which has Debian's numpy); it builds DPPO's observations and actions, applies DPPO's
 // mode filter and hands the steps over as text. This side checks that text and writes
 // the HDF5 with the trainer's atomic writer, so Python needs no HDF5 library.
-#include <spawn.h>
-#include <stdlib.h>
-#include <sys/wait.h>
-#include <unistd.h>
 
 #include <algorithm>
-#include <cerrno>
 #include <cmath>
 #include <cstdio>
-#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <memory>
@@ -24,9 +18,8 @@
 #include <vector>
 
 #include "trainer/cli/commands.h"
+#include "trainer/cli/python_tool.h"
 #include "trainer/dataset/robomimic_hdf5.h"
-
-extern char** environ;
 
 namespace dia::cli::embedded {
 extern const char* const kImportD3ilPy;  // scripts/import_d3il.py
@@ -37,34 +30,6 @@ namespace {
 
 struct ImportArgs {
   std::string dir, out, variant, python;
-};
-
-// Runs argv[0] with argv, waits, returns the exit status (or throws if it cannot start).
-int run_process(const std::vector<std::string>& argv) {
-  std::vector<char*> p;
-  for (const auto& a : argv) p.push_back(const_cast<char*>(a.c_str()));
-  p.push_back(nullptr);
-  pid_t pid = 0;
-  const int rc = posix_spawnp(&pid, p[0], nullptr, nullptr, p.data(), environ);
-  if (rc != 0) throw std::runtime_error("cannot run " + argv[0] + ": " + std::strerror(rc));
-  int status = 0;
-  while (waitpid(pid, &status, 0) < 0) {
-    if (errno != EINTR) throw std::runtime_error(std::string("waitpid: ") + std::strerror(errno));
-  }
-  return WIFEXITED(status) ? WEXITSTATUS(status) : 128;
-}
-
-struct TmpDir {
-  std::filesystem::path path;
-  TmpDir() {
-    std::string t = (std::filesystem::temp_directory_path() / "dia-import-d3il-XXXXXX").string();
-    if (!mkdtemp(t.data())) throw std::runtime_error("cannot create a temporary directory");
-    path = t;
-  }
-  ~TmpDir() {
-    std::error_code ec;
-    std::filesystem::remove_all(path, ec);
-  }
 };
 
 // Parses the tool's text (scripts/import_d3il.py documents it). Every malformed line is an
@@ -142,23 +107,14 @@ void run_import(const ImportArgs& a) {
   if (!a.variant.empty() && a.variant != "m1" && a.variant != "m2" && a.variant != "m3")
     throw std::invalid_argument("import-d3il: unknown --variant '" + a.variant +
                                 "' (m1, m2 or m3)");
-  TmpDir tmp;
-  const std::string script = (tmp.path / "import_d3il.py").string();
-  const std::string text = (tmp.path / "episodes.txt").string();
-  {
-    std::ofstream s(script);
-    s << embedded::kImportD3ilPy;
-    if (!s) throw std::runtime_error("import-d3il: cannot write " + script);
-  }
-  std::vector<std::string> argv = {a.python, script, a.dir, "--out", text};
+  const PythonTool tool("import-d3il", embedded::kImportD3ilPy, "import_d3il.py");
+  const std::string text = (tool.dir() / "episodes.txt").string();
+  std::vector<std::string> args = {a.dir, "--out", text};
   if (!a.variant.empty()) {
-    argv.push_back("--variant");
-    argv.push_back(a.variant);
+    args.push_back("--variant");
+    args.push_back(a.variant);
   }
-  const int rc = run_process(argv);
-  if (rc != 0)
-    throw std::runtime_error("import-d3il: the reader failed (exit " + std::to_string(rc) +
-                             "); nothing written");
+  tool.run(a.python, args);
   int files = 0;
   std::vector<std::string> dropped;
   data::DemoSet set = parse_episodes(text, &files, &dropped);
@@ -187,8 +143,7 @@ void run_import(const ImportArgs& a) {
 
 void add_import_d3il_command(CLI::App& app) {
   auto args = std::make_shared<ImportArgs>();
-  const char* env_python = std::getenv("DIA_PYTHON");
-  args->python = env_python && *env_python ? env_python : DIA_PYTHON;
+  args->python = default_python();
   auto* cmd = app.add_subcommand(
       "import-d3il", "Convert D3IL avoiding demonstrations (pickles) to robomimic HDF5");
   cmd->add_option("dir", args->dir, "directory of D3IL per-episode pickle files")->required();

@@ -6,12 +6,7 @@
 // and hands it over as a small text description plus raw float32 weights; this side
 // parses that strictly, builds the PolicyModel (with DPPO's float32 DDPM schedule arrays),
 // validates it and writes it with the atomic checkpoint writer.
-#include <spawn.h>
-#include <stdlib.h>
-#include <sys/wait.h>
-#include <unistd.h>
 
-#include <cerrno>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -26,8 +21,7 @@
 #include "dia.h"
 #include "runtime/checkpoint/checkpoint.h"
 #include "trainer/cli/commands.h"
-
-extern char** environ;
+#include "trainer/cli/python_tool.h"
 
 namespace dia::cli::embedded {
 extern const char* const kImportDppoPy;  // scripts/import_dppo.py
@@ -40,34 +34,6 @@ struct ImportArgs {
   std::string checkpoint, config, normalization, out, weights = "auto", python;
   int act_steps = 0;
   bool no_critic = false;
-};
-
-// As cmd_import_d3il.cpp: run argv, wait, return the exit status.
-int run_process(const std::vector<std::string>& argv) {
-  std::vector<char*> p;
-  for (const auto& a : argv) p.push_back(const_cast<char*>(a.c_str()));
-  p.push_back(nullptr);
-  pid_t pid = 0;
-  const int rc = posix_spawnp(&pid, p[0], nullptr, nullptr, p.data(), environ);
-  if (rc != 0) throw std::runtime_error("cannot run " + argv[0] + ": " + std::strerror(rc));
-  int status = 0;
-  while (waitpid(pid, &status, 0) < 0) {
-    if (errno != EINTR) throw std::runtime_error(std::string("waitpid: ") + std::strerror(errno));
-  }
-  return WIFEXITED(status) ? WEXITSTATUS(status) : 128;
-}
-
-struct TmpDir {
-  std::filesystem::path path;
-  TmpDir() {
-    std::string t = (std::filesystem::temp_directory_path() / "dia-import-dppo-XXXXXX").string();
-    if (!mkdtemp(t.data())) throw std::runtime_error("cannot create a temporary directory");
-    path = t;
-  }
-  ~TmpDir() {
-    std::error_code ec;
-    std::filesystem::remove_all(path, ec);
-  }
 };
 
 std::string read_text(const std::string& path, const char* what) {
@@ -295,26 +261,16 @@ void run_import(const ImportArgs& a) {
       throw std::invalid_argument("import-dppo: " + *p + ": not a file");
   if (a.weights != "auto" && a.weights != "ema" && a.weights != "model")
     throw std::invalid_argument("import-dppo: --weights must be auto, ema or model");
-  TmpDir tmp;
-  const std::string script = (tmp.path / "import_dppo.py").string();
-  const std::string outdir = (tmp.path / "out").string();
-  {
-    std::ofstream s(script);
-    s << embedded::kImportDppoPy;
-    if (!s) throw std::runtime_error("import-dppo: cannot write " + script);
-  }
-  std::vector<std::string> argv = {
-      a.python,        script,  a.checkpoint, "--config",  a.config, "--normalization",
-      a.normalization, "--out", outdir,       "--weights", a.weights};
+  const PythonTool tool("import-dppo", embedded::kImportDppoPy, "import_dppo.py");
+  const std::string outdir = (tool.dir() / "out").string();
+  std::vector<std::string> args = {a.checkpoint, "--config",  a.config,   "--normalization", a.normalization,
+                                   "--out",      outdir,      "--weights", a.weights};
   if (a.act_steps > 0) {
-    argv.push_back("--act-steps");
-    argv.push_back(std::to_string(a.act_steps));
+    args.push_back("--act-steps");
+    args.push_back(std::to_string(a.act_steps));
   }
-  if (a.no_critic) argv.push_back("--no-critic");
-  const int rc = run_process(argv);
-  if (rc != 0)
-    throw std::runtime_error("import-dppo: the reader failed (exit " + std::to_string(rc) +
-                             "); nothing written");
+  if (a.no_critic) args.push_back("--no-critic");
+  tool.run(a.python, args);
   std::string source;
   PolicyModel m = parse_model(outdir + "/model.txt", outdir + "/weights.bin", &source);
   m.metadata.config_text = read_text(a.config, "config");
@@ -340,8 +296,7 @@ void run_import(const ImportArgs& a) {
 
 void add_import_dppo_command(CLI::App& app) {
   auto args = std::make_shared<ImportArgs>();
-  const char* env_python = std::getenv("DIA_PYTHON");
-  args->python = env_python && *env_python ? env_python : DIA_PYTHON;
+  args->python = default_python();
   auto* cmd = app.add_subcommand(
       "import-dppo",
       "Convert a DPPO checkpoint (state_N.pt + Hydra config + normalization.npz) to .dia");
