@@ -27,7 +27,8 @@ runtime_srcs=(runtime/checkpoint/checkpoint.cpp runtime/ddpm.cpp runtime/kernels
 pids=()
 declare -A objs
 for s in "${runtime_srcs[@]}" trainer/dataset/robomimic_hdf5.cpp trainer/config/config.cpp \
-         trainer/finetune/run_state.cpp bench/fuzz/fuzz_checkpoint.cpp bench/fuzz/fuzz_hdf5.cpp \
+         trainer/finetune/run_state.cpp trainer/finetune/trainer_state.cpp trainer/finetune/metrics.cpp \
+         bench/fuzz/fuzz_checkpoint.cpp bench/fuzz/fuzz_hdf5.cpp \
          bench/fuzz/fuzz_config.cpp bench/fuzz/fuzz_state.cpp runtime/checkpoint/random_model.cpp \
          bench/fuzz/make_seeds.cpp; do
   # At most FUZZ_JOBS compilers at once (default 2: the CI machine has 2 cores).
@@ -44,10 +45,12 @@ for s in "${runtime_srcs[@]}"; do rt+=("${objs[$s]}"); done
   -L/usr/lib/x86_64-linux-gnu/hdf5/serial -lhdf5 -o "$out/fuzz_hdf5"
 "$CXX" "${link[@]}" "${objs[bench/fuzz/fuzz_config.cpp]}" "${objs[trainer/config/config.cpp]}" -lyaml-cpp \
   -o "$out/fuzz_config"
-"$CXX" "${link[@]}" "${objs[bench/fuzz/fuzz_state.cpp]}" "${objs[trainer/finetune/run_state.cpp]}" \
+state=("${objs[trainer/finetune/run_state.cpp]}" "${objs[trainer/finetune/trainer_state.cpp]}"
+       "${objs[trainer/finetune/metrics.cpp]}")
+"$CXX" "${link[@]}" "${objs[bench/fuzz/fuzz_state.cpp]}" "${state[@]}" \
   "${objs[runtime/checkpoint/checkpoint.cpp]}" -o "$out/fuzz_state"
 # The seed generator (not a fuzzer; its output is committed in bench/fuzz/corpus/).
 "$CXX" -fsanitize=address,undefined "${objs[bench/fuzz/make_seeds.cpp]}" "${objs[runtime/checkpoint/random_model.cpp]}" \
-  "${objs[runtime/checkpoint/checkpoint.cpp]}" "${objs[runtime/ddpm.cpp]}" "${objs[trainer/finetune/run_state.cpp]}" \
+  "${objs[runtime/checkpoint/checkpoint.cpp]}" "${objs[runtime/ddpm.cpp]}" "${state[@]}" \
   -o "$out/make_seeds"
 echo "fuzz: harnesses in $out"

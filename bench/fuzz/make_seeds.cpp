@@ -2,19 +2,24 @@
 // committed files were made by this program): small valid inputs that exercise every
 // table, so mutations start from deep inside the formats. Usage: make_seeds CORPUS_DIR
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
 #include "runtime/checkpoint/checkpoint.h"
 #include "runtime/checkpoint/random_model.h"
 #include "trainer/finetune/run_state.h"
+#include "trainer/finetune/trainer_state.h"
 
 namespace {
 void put(const std::string& path, uint8_t control, const std::vector<uint8_t>& bytes) {
+  std::filesystem::create_directories(std::filesystem::path(path).parent_path());
   std::ofstream f(path, std::ios::binary);
   f.put(static_cast<char>(control));
   f.write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
+  if (!f.flush()) throw std::runtime_error("make_seeds: cannot write " + path);
 }
 }  // namespace
 
@@ -45,31 +50,37 @@ int main(int argc, char** argv) {
     put(dir + "/checkpoint/" + name + ".bin", 0, bytes);      // even: resealed
     put(dir + "/checkpoint/" + name + "_raw.bin", 1, bytes);  // odd: as is
   }
-  // A small DIA_FT2-shaped trainer state (the field order of Finetuner's load_state).
-  dia::finetune::ByteWriter w;
-  w.u64(0x3254465f414944ull);
-  w.i64(2);
-  w.i64(200);
-  w.u64(16);
-  for (int i = 0; i < 4; ++i) w.rng({7, static_cast<uint32_t>(i), 3, 1});
-  w.f64(0.5);
-  w.f64(2.0);
-  w.f64(10);
-  w.f64s({0.1, 0.2});
-  w.u64(1);  // the harness reads 2 + (this & 7) optimiser states
-  for (int i = 0; i < 3; ++i) w.adam({5, {0.1f, 0.2f}, {0.01f, 0.02f}});
-  w.sched({1, 0, 100, 1, 1e-3, 5e-4});
-  w.sched({1, 0, 100, 1, 1e-3, 1e-3});
-  w.u64(1);
-  w.f32s({0.5f, -0.25f, 0.1f, 0.2f});
-  w.f32s({0.0f});
-  w.u64(1);
-  w.str("0,100,1.5");
-  w.str("{\"itr\": 0}");
-  w.str(std::string("\x01\x02\x03\x04", 4));
-  put(dir + "/state/ft2_small.bin", 0, w.bytes());
-  const auto sealed = dia::finetune::seal_state(w.bytes());
-  put(dir + "/state/ft2_small_sealed.bin", 1, sealed);
+  // A small trainer state in the format the trainer writes (DIA_FT4), from its own encoder.
+  dia::finetune::TrainerState st;
+  st.itr = 2;
+  st.env_steps = 200;
+  st.session_counter = 16;
+  st.ppo_rng = {7, 0, 3, 1};
+  st.q_rng = {7, 1, 3, 1};
+  st.vk_rng = {7, 2, 3, 1};
+  st.gauss_rng = {7, 3, 3, 1};
+  st.scaler = {0.5, 2.0, 10, {0.1, 0.2}};
+  st.actor_opt = st.value_opt = {5, {0.1f, 0.2f}, {0.01f, 0.02f}};
+  st.q_opt = {st.actor_opt, st.actor_opt};
+  st.actor_sched = {1, 0, 100, 1, 1e-3, 5e-4};
+  st.critic_sched = {1, 0, 100, 1, 1e-3, 1e-3};
+  st.envs_started = true;
+  st.carry_obs_raw = {0.5f, -0.25f, 0.1f, 0.2f};
+  st.carry_done = {0};
+  st.rows.resize(2);
+  st.rows[1].itr = 1;
+  dia::finetune::QReplayItem q;
+  q.n_steps = q.n_envs = 1;
+  q.obs = {0.1f, 0.2f, 0.3f, 0.4f};
+  q.actions = {0.5f, -0.5f};
+  q.rewards = {1.0f};
+  q.dones = q.terminated = q.truncated = {0};
+  q.last_obs = q.obs;
+  st.q_replay = {q};
+  st.env_state = std::string("\x01\x02\x03\x04", 4);
+  const std::vector<uint8_t> payload = dia::finetune::encode_trainer_state(st);
+  put(dir + "/state/ft4_small.bin", 0, payload);
+  put(dir + "/state/ft4_small_sealed.bin", 1, dia::finetune::seal_state(payload));
   std::printf("seeds written to %s\n", dir.c_str());
   return 0;
 }

@@ -9,7 +9,8 @@ target_link_libraries(test_finetune_math PRIVATE dia_finetune_math GTest::gtest_
 gtest_discover_tests(test_finetune_math TEST_PREFIX "finetune." DISCOVERY_TIMEOUT 60)
 
 if(TARGET dia_finetune)
-  add_executable(test_finetune_loop test_finetune_loop.cpp test_metrics.cpp test_ppo_update.cpp test_q_update.cpp)
+  add_executable(test_finetune_loop test_finetune_loop.cpp test_metrics.cpp test_ppo_update.cpp test_q_update.cpp
+                                    test_trainer_state.cpp)
   target_link_libraries(test_finetune_loop PRIVATE dia_finetune GTest::gtest_main dia_warnings)
   target_compile_definitions(test_finetune_loop PRIVATE DIA_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   gtest_discover_tests(test_finetune_loop TEST_PREFIX "finetune." DISCOVERY_TIMEOUT 60

@@ -16,6 +16,7 @@
 #include "trainer/finetune/finetune.h"
 #include "trainer/finetune/metrics.h"
 #include "trainer/finetune/run_state.h"
+#include "trainer/finetune/trainer_state.h"
 
 using namespace dia;
 using namespace dia::finetune;
@@ -260,6 +261,8 @@ TEST(FinetuneLoop, ResumeKeepsMetricRowsAndReadsFt3) {
   const std::string state = dir + "/checkpoint/state_1.bin";
   const auto v4 = read_state_file(state);
   ASSERT_EQ(v4[6], '4');
+  // A real run's state: the one decoder and encoder give its bytes back unchanged.
+  EXPECT_EQ(encode_trainer_state(decode_trainer_state(v4)), v4);
   ByteWriter names;
   names.u64(metric_columns().size());
   for (const auto& c : metric_columns()) names.str(c.name);

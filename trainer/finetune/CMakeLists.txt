@@ -22,6 +22,7 @@ if(TARGET dia_trainer AND TARGET dia_models)
     vk_update.cpp
     probe.cpp
     metrics.cpp
+    trainer_state.cpp
     finetune.cpp
     run_finetune.cpp
   )

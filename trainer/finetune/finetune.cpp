@@ -29,6 +29,7 @@
 #include "trainer/finetune/q_update.h"
 #include "trainer/finetune/reward_scaler.h"
 #include "trainer/finetune/run_state.h"
+#include "trainer/finetune/trainer_state.h"
 #include "trainer/finetune/vk_update.h"
 #include "trainer/nn/ddpm_mean.h"
 #include "trainer/optim/scheduler.h"
@@ -40,15 +41,6 @@ namespace dia::finetune {
 namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
-// Trainer state format. DIA_FT2 appended the VecEnv state (docs/FINETUNE.md, "Determinism
-// and exact resume"), DIA_FT3 the Q replay; DIA_FT4 stores the metric rows as numbers
-// under their column names (DIA_FT3 stored CSV and JSON text; still read). Older files
-// are refused with a clear message.
-constexpr uint64_t kStateMagic = 0x3454465f414944ull;    // "DIA_FT4"
-constexpr uint64_t kStateMagicV3 = 0x3354465f414944ull;  // "DIA_FT3"
-constexpr uint64_t kStateMagicV2 = 0x3254465f414944ull;  // "DIA_FT2"
-constexpr uint64_t kStateMagicV1 = 0x3154465f414944ull;  // "DIA_FT1"
-
 using Clock = std::chrono::steady_clock;
 double seconds_since(Clock::time_point t0) {
   return std::chrono::duration<double>(Clock::now() - t0).count();
@@ -82,15 +74,6 @@ struct RolloutBuffer {
   const float* chain(int b, int k) const {
     return chains.data() + (static_cast<size_t>(b) * (K + 1) + k) * A;
   }
-};
-
-// One iteration's Q-regression data kept for dia.q_replay_iterations > 1 (SPEC 6.1): the
-// targets are recomputed from it with the networks as they are when it is replayed.
-struct QReplayItem {
-  int n_steps = 0, n_envs = 0;
-  std::vector<float> obs, actions, rewards;  // [B x O], [B x A] normalised, [B] scaled
-  std::vector<uint8_t> dones, terminated, truncated;
-  std::vector<float> last_obs, final_obs;    // [N x O], [B x O] (bootstrap_truncated)
 };
 
 struct Finetuner::Impl {
@@ -888,57 +871,34 @@ void Finetuner::Impl::update_vk(IterationMetrics& m) {
 // ---------------------------------------------------------------- state and checkpoints
 
 std::vector<uint8_t> Finetuner::Impl::state_bytes() const {
-  ByteWriter w;
-  w.u64(kStateMagic);
-  w.i64(itr);
-  w.i64(env_steps);
-  w.u64(session_counter);
-  w.rng(ppo_rng.state());
-  w.rng(q_rng.state());
-  w.rng(vk_rng.state());
-  w.rng(gauss_rng.state());
-  const auto ss = scaler.state();
-  w.f64(ss.mean);
-  w.f64(ss.var);
-  w.f64(ss.count);
-  w.f64s(ss.ret);
-  w.adam(actor_opt.state());
-  w.adam(critics->value_opt.state());
-  w.u64(critics->q_opt.size());
-  for (const auto& o : critics->q_opt) w.adam(o.state());
-  w.u64(critics->has_dia ? 1 : 0);
-  if (critics->has_dia) w.adam(critics->vk_opt.state());
-  w.sched(actor_sched.state());
-  w.sched(critic_sched.state());
-  w.u64(envs_started ? 1 : 0);
-  w.f32s(carry_obs_raw);
-  w.f32s(std::vector<float>(carry_done.begin(), carry_done.end()));
-  // DIA_FT4: the metric rows, as numbers under the table's column names (a state written
-  // before a metric was added reads back with that metric NaN).
-  const auto& columns = metric_columns();
-  w.u64(columns.size());
-  for (const auto& c : columns) w.str(c.name);
-  w.u64(rows.size());
-  for (const auto& r : rows) {
-    std::vector<double> v;
-    for (const auto& c : columns) v.push_back(c.get(r));
-    w.f64s(v);
+  TrainerState st;
+  st.itr = itr;
+  st.env_steps = env_steps;
+  st.session_counter = session_counter;
+  st.ppo_rng = ppo_rng.state();
+  st.q_rng = q_rng.state();
+  st.vk_rng = vk_rng.state();
+  st.gauss_rng = gauss_rng.state();
+  st.scaler = scaler.state();
+  st.actor_opt = actor_opt.state();
+  st.value_opt = critics->value_opt.state();
+  for (const auto& o : critics->q_opt) st.q_opt.push_back(o.state());
+  st.has_vk_opt = critics->has_dia;
+  if (critics->has_dia) st.vk_opt = critics->vk_opt.state();
+  st.actor_sched = actor_sched.state();
+  st.critic_sched = critic_sched.state();
+  st.envs_started = envs_started;
+  st.carry_obs_raw = carry_obs_raw;
+  st.carry_done = carry_done;
+  st.rows = rows;
+  st.q_replay.assign(q_replay.begin(), q_replay.end());
+  // Without reset_at_iteration the next iteration continues these episodes. None for a
+  // trainer on the caller's environments (EnvSource::kExternal).
+  if (venv) {
+    const std::vector<uint8_t> env = venv->save_state();
+    st.env_state.assign(env.begin(), env.end());
   }
-  // DIA_FT3: the Q replay (dia.q_replay_iterations).
-  auto bytes_f = [](const std::vector<uint8_t>& v) { return std::vector<float>(v.begin(), v.end()); };
-  w.u64(q_replay.size());
-  for (const auto& q : q_replay) {
-    w.i64(q.n_steps);
-    w.i64(q.n_envs);
-    for (const auto* v : {&q.obs, &q.actions, &q.rewards, &q.last_obs, &q.final_obs}) w.f32s(*v);
-    for (const auto* v : {&q.dones, &q.terminated, &q.truncated}) w.f32s(bytes_f(*v));
-  }
-  // The environments (every env's simulation and task state, the VecEnv's seed and episode
-  // indices): without reset_at_iteration the next iteration continues these episodes.
-  // None for a trainer on the caller's environments (EnvSource::kExternal).
-  const std::vector<uint8_t> env_state = venv ? venv->save_state() : std::vector<uint8_t>{};
-  w.str(std::string(env_state.begin(), env_state.end()));
-  return w.bytes();
+  return encode_trainer_state(st);
 }
 
 void Finetuner::Impl::save_checkpoint() {
@@ -1111,131 +1071,51 @@ std::unique_ptr<Finetuner> Finetuner::resume(const std::string& run_dir, EnvSour
   return std::unique_ptr<Finetuner>(new Finetuner(std::move(impl)));
 }
 
-namespace {
-// DIA_FT4 metric rows: the column names, then each row's values in that order. A name this
-// build does not know is refused (a newer dia wrote the file); a column the file lacks is NaN.
-std::vector<IterationMetrics> read_rows(ByteReader& r) {
-  const uint64_t n_cols = r.u64();
-  if (n_cols > 4096) throw std::runtime_error("trainer state: " + std::to_string(n_cols) + " metric columns");
-  std::vector<const MetricColumn*> cols;
-  for (uint64_t i = 0; i < n_cols; ++i) {
-    const std::string name = r.str();
-    const MetricColumn* c = find_metric(name);
-    if (!c) throw std::runtime_error("trainer state: unknown metric '" + name + "' (written by a newer dia?)");
-    cols.push_back(c);
-  }
-  IterationMetrics absent;
-  for (const auto& c : metric_columns()) c.set(absent, kNaN);
-  const uint64_t n = r.u64();
-  std::vector<IterationMetrics> rows;
-  for (uint64_t i = 0; i < n; ++i) {
-    const std::vector<double> v = r.f64s();
-    if (v.size() != cols.size())
-      throw std::runtime_error("trainer state: metrics row " + std::to_string(i) + " has " + std::to_string(v.size()) +
-                               " values, its header " + std::to_string(cols.size()));
-    IterationMetrics m = absent;
-    for (size_t j = 0; j < v.size(); ++j) cols[j]->set(m, v[j]);
-    rows.push_back(m);
-  }
-  return rows;
-}
-
-// DIA_FT3 metric rows: each row's CSV and JSON text, in the 31 columns of that format.
-std::vector<IterationMetrics> read_rows_v3(ByteReader& r) {
-  static const std::vector<std::string> kFt3Columns = {
-      "itr", "env_steps", "train_return", "train_success", "train_time_to_success", "train_episodes",
-      "eval_return", "eval_success", "approx_kl", "clipfrac", "ratio", "pg_loss", "v_loss",
-      "explained_variance", "adv_out_std", "adv_in_std", "c_b", "adv_in_out_corr", "q_return_corr",
-      "q_sd_ratio", "q_loss", "vk_loss", "minibatches", "actor_lr", "critic_lr", "t_rollout",
-      "t_advantage", "t_update", "t_critics", "t_eval", "t_total"};
-  const uint64_t n = r.u64();
-  std::vector<IterationMetrics> rows;
-  for (uint64_t i = 0; i < n; ++i) {
-    const std::string csv = r.str();
-    r.str();  // the JSON text of the same values
-    try {
-      rows.push_back(metrics_from_csv_row(csv, kFt3Columns));
-    } catch (const std::runtime_error& e) {
-      throw std::runtime_error("trainer state: DIA_FT3 " + std::string(e.what()));
-    }
-  }
-  return rows;
-}
-}  // namespace
-
 void Finetuner::Impl::load_state(const std::vector<uint8_t>& bytes) {
-  ByteReader r(bytes);
-  const uint64_t magic = r.u64();
-  if (magic == kStateMagicV1)
-    throw std::runtime_error("trainer state: format DIA_FT1 (written by an older dia, without the "
-                             "environments' state) cannot be resumed by this version; restart the run");
-  if (magic == kStateMagicV2)
-    throw std::runtime_error("trainer state: format DIA_FT2 (written by an older dia, without the Q "
-                             "replay) cannot be resumed by this version; restart the run");
-  if (magic != kStateMagic && magic != kStateMagicV3)
-    throw std::runtime_error("trainer state: bad magic (not a DIA_FT3 or DIA_FT4 state file)");
-  itr = static_cast<int>(r.i64());
-  env_steps = r.i64();
-  session_counter = r.u64();
-  ppo_rng.set_state(r.rng());
-  q_rng.set_state(r.rng());
-  vk_rng.set_state(r.rng());
-  gauss_rng.set_state(r.rng());
-  RunningRewardScaler::State ss;
-  ss.mean = r.f64();
-  ss.var = r.f64();
-  ss.count = r.f64();
-  ss.ret = r.f64s();
-  scaler.set_state(ss);
-  actor_opt.set_state(r.adam());
-  critics->value_opt.set_state(r.adam());
-  const uint64_t nq = r.u64();
-  if (nq != critics->q_opt.size()) throw std::runtime_error("trainer state: Q head count differs");
-  for (auto& o : critics->q_opt) o.set_state(r.adam());
-  if (r.u64()) critics->vk_opt.set_state(r.adam());
-  actor_sched.set_state(r.sched());
-  critic_sched.set_state(r.sched());
-  envs_started = r.u64() != 0;
-  carry_obs_raw = r.f32s();
-  const std::vector<float> done_f = r.f32s();
-  carry_done.assign(done_f.begin(), done_f.end());
-  if (envs_started && (carry_done.size() != static_cast<size_t>(cfg.n_envs) ||
-                       carry_obs_raw.size() != static_cast<size_t>(cfg.n_envs) * O))
+  TrainerState st = decode_trainer_state(bytes);
+  // What the format cannot check: that the state belongs to a run of this config.
+  if (st.q_opt.size() != critics->q_opt.size()) throw std::runtime_error("trainer state: Q head count differs");
+  if (st.envs_started && (st.carry_done.size() != static_cast<size_t>(cfg.n_envs) ||
+                          st.carry_obs_raw.size() != static_cast<size_t>(cfg.n_envs) * O))
     throw std::runtime_error("trainer state: carried env observations do not match env.n_envs");
-  rows = magic == kStateMagicV3 ? read_rows_v3(r) : read_rows(r);
-  const uint64_t n_replay = r.u64();
-  if (n_replay > static_cast<uint64_t>(cfg.q_replay_iterations))
+  if (st.q_replay.size() > static_cast<size_t>(cfg.q_replay_iterations))
     throw std::runtime_error("trainer state: more replayed Q iterations than dia.q_replay_iterations");
-  q_replay.clear();
-  for (uint64_t i = 0; i < n_replay; ++i) {
-    QReplayItem q;
-    q.n_steps = static_cast<int>(r.i64());
-    q.n_envs = static_cast<int>(r.i64());
-    for (auto* v : {&q.obs, &q.actions, &q.rewards, &q.last_obs, &q.final_obs}) *v = r.f32s();
-    for (auto* v : {&q.dones, &q.terminated, &q.truncated}) {
-      const auto f = r.f32s();
-      v->assign(f.begin(), f.end());
-    }
+  for (const auto& q : st.q_replay) {
     const size_t B = static_cast<size_t>(q.n_steps) * q.n_envs;
-    if (q.n_envs != cfg.n_envs || q.obs.size() != B * O || q.actions.size() != B * A || q.rewards.size() != B ||
-        q.dones.size() != B || q.terminated.size() != B || q.truncated.size() != B ||
+    if (q.n_envs != cfg.n_envs || q.obs.size() != B * O || q.actions.size() != B * A ||
         q.last_obs.size() != static_cast<size_t>(q.n_envs) * O ||
         (cfg.bootstrap_truncated && q.final_obs.size() != B * O))
       throw std::runtime_error("trainer state: a replayed Q iteration has inconsistent sizes");
-    q_replay.push_back(std::move(q));
   }
+  itr = static_cast<int>(st.itr);
+  env_steps = st.env_steps;
+  session_counter = st.session_counter;
+  ppo_rng.set_state(st.ppo_rng);
+  q_rng.set_state(st.q_rng);
+  vk_rng.set_state(st.vk_rng);
+  gauss_rng.set_state(st.gauss_rng);
+  scaler.set_state(st.scaler);
+  actor_opt.set_state(st.actor_opt);
+  critics->value_opt.set_state(st.value_opt);
+  for (size_t i = 0; i < st.q_opt.size(); ++i) critics->q_opt[i].set_state(st.q_opt[i]);
+  if (st.has_vk_opt) critics->vk_opt.set_state(st.vk_opt);
+  actor_sched.set_state(st.actor_sched);
+  critic_sched.set_state(st.critic_sched);
+  envs_started = st.envs_started;
+  carry_obs_raw = std::move(st.carry_obs_raw);
+  carry_done = std::move(st.carry_done);
+  rows = std::move(st.rows);
+  q_replay.assign(std::make_move_iterator(st.q_replay.begin()), std::make_move_iterator(st.q_replay.end()));
   // The environments, restored into this run's fresh VecEnv (same task, env count and
   // episode length, from config.yaml). With reset_at_iteration the next rollout resets
   // them anyway; without it, its episodes continue exactly where the saved run was.
-  const std::string env_state = r.str();
-  if (!r.at_end()) throw std::runtime_error("trainer state: trailing bytes");
   if (envs_started && venv) {
-    if (env_state.empty())
+    if (st.env_state.empty())
       throw std::runtime_error("trainer state: the run was trained on the caller's environments through the "
                                "training C ABI (include/dia_train.h), not on a built-in task; resume it with "
                                "dia_trainer_resume");
     try {
-      venv->restore_state(reinterpret_cast<const uint8_t*>(env_state.data()), env_state.size());
+      venv->restore_state(reinterpret_cast<const uint8_t*>(st.env_state.data()), st.env_state.size());
     } catch (const std::invalid_argument& e) {
       throw std::runtime_error(std::string("trainer state: ") + e.what());
     }

@@ -81,9 +81,17 @@ double MetricColumn::get(const M& m) const {
   return m.*real;
 }
 void MetricColumn::set(M& m, double v) const {
+  if (real) {
+    m.*real = v;
+    return;
+  }
+  // An integer column takes only an integer in its type's range: casting NaN, a fraction's
+  // overflow or 1e300 to int is undefined behaviour (a corrupt trainer state must not get there).
+  const double limit = i32 ? 2147483647.0 : 9007199254740992.0;  // int; 2^53 for long long
+  if (!(std::fabs(v) <= limit) || v != std::trunc(v))
+    throw std::invalid_argument(std::string("metric ") + name + ": " + format_real(v) + " is not an integer");
   if (i32) m.*i32 = static_cast<int>(v);
-  else if (i64) m.*i64 = static_cast<long long>(v);
-  else m.*real = v;
+  else m.*i64 = static_cast<long long>(v);
 }
 std::string MetricColumn::csv(const M& m) const {
   if (i32) return std::to_string(m.*i32);
@@ -161,7 +169,11 @@ IterationMetrics metrics_from_csv_row(const std::string& row, const std::vector<
     } catch (const std::exception&) {
       throw std::runtime_error("metrics row: column " + header[i] + ": not a number: '" + cells[i] + "'");
     }
-    c->set(m, v);
+    try {
+      c->set(m, v);
+    } catch (const std::invalid_argument& e) {
+      throw std::runtime_error("metrics row: " + std::string(e.what()));
+    }
   }
   return m;
 }

@@ -31,6 +31,7 @@ struct MetricColumn {
   bool wall_time = false;  // t_*: differs between identical runs
 
   double get(const IterationMetrics& m) const;
+  // Throws std::invalid_argument when an integer column gets a non-integer (NaN, 1.5, 1e300).
   void set(IterationMetrics& m, double v) const;
   std::string csv(const IterationMetrics& m) const;
   std::string json(const IterationMetrics& m) const;
