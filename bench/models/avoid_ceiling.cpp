@@ -2,7 +2,7 @@
 // policies sit below it (models/README.md "Avoid: the return ceiling").
 //
 //   build/bin/dia_avoid_ceiling [--checkpoint F.dia]... [--bound B] [--bounds 0.008,0.01,...]
-//                               [--episodes N] [--top K] [--require-success]
+//                               [--episodes N] [--top K] [--require-success] [--plant P] [--timing T]
 //
 // 1. The bound: --bound B (every axis +-B), else the first checkpoint's action
 //    normalisation (a DPPO-style policy's action is clipped to [-1, 1] before it is
@@ -15,6 +15,7 @@
 //    and --episodes rollouts with the deterministic and the exploring sampler through the
 //    C ABI (include/dia.h), as `dia eval` rolls Avoid out: return, time to first success
 //    and the per-step speeds of the desired position until it first passes y = 0.4.
+// --plant / --timing: another AvoidEnv than the study's (default: tracking, d3il).
 // --require-success: exit status 1 unless the best route at the bound succeeds without a
 // collision (the ctest models.avoid_ceiling).
 #include <CLI/CLI.hpp>
@@ -67,9 +68,11 @@ std::string bounds_text(const ActionBounds& b) {
 }
 
 void print_route(const RouteResult& r) {
-  std::printf("  %-40s return %7.2f | first success %3d | success %d | collided %d | modes %d/%d/%d | clearance %.4f\n",
+  std::printf("  %-40s return %7.2f | first success %3d | success %d | collided %d | modes %d/%d/%d | clearance %.4f"
+              " | steps per y band %d/%d/%d/%d\n",
               r.route.label().c_str(), r.ret, r.first_success, r.success ? 1 : 0, r.collided ? 1 : 0,
-              r.modes[0], r.modes[1], r.modes[2], r.min_clearance);
+              r.modes[0], r.modes[1], r.modes[2], r.min_clearance, r.band_steps[0], r.band_steps[1],
+              r.band_steps[2], r.band_steps[3]);
 }
 
 struct Ckpt {
@@ -104,9 +107,11 @@ struct RolloutStats {
   double at_cap = 0;         // share of those steps with dy >= 0.98 of the y bound
   double act_speed_y = 0;    // mean actual y speed over them
   int n_goal = 0;            // episodes whose desired y passed 0.4
+  double band_steps[4] = {0, 0, 0, 0};  // per episode, as RouteResult::band_steps
 };
 
-RolloutStats rollouts(const std::string& path, const ActionBounds& b, int episodes, bool deterministic) {
+RolloutStats rollouts(const std::string& path, const ActionBounds& b, int episodes, bool deterministic,
+                      const dia::models::EnvOptions& eo) {
   dia_policy* pol = nullptr;
   check(dia_policy_load_file(path.c_str(), &pol), "dia_policy_load_file");
   dia_policy_info info{};
@@ -127,7 +132,7 @@ RolloutStats rollouts(const std::string& path, const ActionBounds& b, int episod
   long n_steps = 0;
   for (int e = 0; e < episodes; ++e) {
     check(dia_session_reseed(sess, static_cast<uint64_t>(e)), "dia_session_reseed");
-    dia::models::AvoidEnv env;  // the study's env: default options
+    dia::models::AvoidEnv env(eo);
     std::vector<float> obs = env.reset(0);
     double ret = 0;
     int first = -1;
@@ -138,9 +143,11 @@ RolloutStats rollouts(const std::string& path, const ActionBounds& b, int episod
       double chunk = 0;
       for (int k = 0; k < A && !env.done(); ++k) {
         const double y0 = env.actual_y();
+        const int band = dia::bench::y_band(env.desired_y());  // before the step, as run_route
         const float* a = acts.data() + 2 * k;
         const dia::models::StepResult s = env.step(a, 2);
         if (!goal) {
+          if (band >= 0) st.band_steps[band] += 1;
           sum_dy += a[1];
           sum_adx += std::fabs(a[0]);
           sum_cap += a[1] >= 0.98 * b.y_hi ? 1 : 0;
@@ -180,6 +187,7 @@ RolloutStats rollouts(const std::string& path, const ActionBounds& b, int episod
   st.row1_left /= episodes;
   st.first_success = st.n_first ? st.first_success / st.n_first : std::nan("");
   st.steps_to_goal /= episodes;
+  for (double& v : st.band_steps) v /= episodes;
   if (n_steps) {
     st.dy = sum_dy / n_steps;
     st.adx = sum_adx / n_steps;
@@ -198,6 +206,7 @@ int main(int argc, char** argv) {
   std::string bounds_list = "0.008,0.010,0.0125,0.015,0.02";
   int episodes = 10, top = 5;
   bool require_success = false;
+  dia::models::EnvOptions eo;  // the study's env: tracking plant, D3IL timing, step checks
   app.add_option("--checkpoint", checkpoints, ".dia file(s) to report (repeatable)")->check(CLI::ExistingFile);
   app.add_option("--bound", bound, "per-axis bound (default: the first checkpoint's, else 0.0125)")
       ->check(CLI::PositiveNumber);
@@ -205,6 +214,10 @@ int main(int argc, char** argv) {
   app.add_option("--episodes", episodes, "rollouts per checkpoint and sampler (default 10)")->check(CLI::PositiveNumber);
   app.add_option("--top", top, "best routes to print (default 5)")->check(CLI::NonNegativeNumber);
   app.add_flag("--require-success", require_success, "exit 1 unless the best route succeeds without collision");
+  app.add_option("--plant", eo.plant, "Avoid plant: tracking (default, the study's) or stiff")
+      ->check(CLI::IsMember({"tracking", "stiff"}));
+  app.add_option("--timing", eo.timing, "Avoid step timing: d3il (default, the study's) or post")
+      ->check(CLI::IsMember({"d3il", "post"}));
   CLI11_PARSE(app, argc, argv);
   try {
     const std::vector<double> table = parse_list(bounds_list);
@@ -212,11 +225,11 @@ int main(int argc, char** argv) {
     for (const auto& c : checkpoints) ck.push_back(read_checkpoint(c));
     const ActionBounds b = bound > 0 ? ActionBounds::symmetric(bound)
                                      : (ck.empty() ? ActionBounds::symmetric(av::kDemoSpeedCap) : ck[0].bounds);
-    std::printf("AvoidEnv defaults (plant tracking, timing d3il, collision check step), %d steps\n",
-                av::kMaxEpisodeSteps);
+    std::printf("AvoidEnv plant %s, timing %s, collision check %s, %d steps\n", eo.plant.c_str(), eo.timing.c_str(),
+                eo.collision_check.c_str(), av::kMaxEpisodeSteps);
     std::printf("bound %s (%s)\n", bounds_text(b).c_str(),
                 bound > 0 ? "--bound" : (ck.empty() ? "the demonstrator's cap" : checkpoints[0].c_str()));
-    const auto routes = dia::bench::search_routes(b);
+    const auto routes = dia::bench::search_routes(b, eo);
     std::printf("best %d of %zu routes:\n", std::min<int>(top, static_cast<int>(routes.size())), routes.size());
     for (int i = 0; i < top && i < static_cast<int>(routes.size()); ++i) print_route(routes[static_cast<std::size_t>(i)]);
     const RouteResult& best = routes.front();
@@ -236,7 +249,7 @@ int main(int argc, char** argv) {
     std::printf("\nceiling vs per-axis bound (best route of the search):\n");
     std::printf("| bound | return | first success (steps) | collided | route |\n|---|---|---|---|---|\n");
     for (double t : table) {
-      const auto r = dia::bench::search_routes(ActionBounds::symmetric(t)).front();
+      const auto r = dia::bench::search_routes(ActionBounds::symmetric(t), eo).front();
       std::printf("| %.4f | %.2f | %d | %d | %s |\n", t, r.ret, r.first_success, r.collided ? 1 : 0,
                   r.route.label().c_str());
     }
@@ -259,11 +272,11 @@ int main(int argc, char** argv) {
                                                 : q.denoised_clip_value + q.randn_clip_value * q.min_sampling_denoising_std;
       std::printf("  largest exploring y step %.6f (normalised %.2f)\n",
                   dia::unnormalize_value(z, n.action_min[1], n.action_max[1]), z);
-      const auto r = dia::bench::search_routes(c.bounds).front();
+      const auto r = dia::bench::search_routes(c.bounds, eo).front();
       std::printf("  ceiling at its bound: return %.2f, first success %d, collided %d (%s)\n", r.ret, r.first_success,
                   r.collided ? 1 : 0, r.route.label().c_str());
       for (bool det : {true, false}) {
-        const RolloutStats s = rollouts(checkpoints[i], c.bounds, episodes, det);
+        const RolloutStats s = rollouts(checkpoints[i], c.bounds, episodes, det, eo);
         std::printf("  %-13s %d episodes: return %.2f (gap %.2f) | success %.2f | first success %.1f | collided %.2f | "
                     "mode 5 %.2f | row 1 left %.2f\n",
                     det ? "deterministic" : "exploring", episodes, s.ret, r.ret - s.ret, s.success, s.first_success,
@@ -272,6 +285,8 @@ int main(int argc, char** argv) {
                     "(%.0f%% of the bound), mean |dx| %.5f, dy at the bound on %.0f%% of the steps, actual dy %.5f\n",
                     "", s.steps_to_goal, s.n_goal, episodes, s.dy, 100 * s.dy / c.bounds.y_hi, s.adx, 100 * s.at_cap,
                     s.act_speed_y);
+        std::printf("  %-13s steps per y band (start..row 1..row 2..row 3..0.4): %.1f/%.1f/%.1f/%.1f\n", "",
+                    s.band_steps[0], s.band_steps[1], s.band_steps[2], s.band_steps[3]);
       }
     }
     if (require_success && (!best.success || best.collided)) {

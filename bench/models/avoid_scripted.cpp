@@ -51,6 +51,13 @@ std::array<Gap, 3> gaps(const Route& r) {
 
 }  // namespace
 
+int y_band(double y) {
+  if (y > av::kGoalY) return -1;
+  int b = 0;
+  while (b < 3 && y > av::kRowY[static_cast<std::size_t>(b)]) ++b;
+  return b;
+}
+
 RouteResult run_route(const Route& route, const ActionBounds& b, const models::EnvOptions& options) {
   if (!(b.x_lo < 0 && b.x_hi > 0 && b.y_hi > 0) || !std::isfinite(b.x_lo) || !std::isfinite(b.x_hi) ||
       !std::isfinite(b.y_hi)) {
@@ -89,6 +96,7 @@ RouteResult run_route(const Route& route, const ActionBounds& b, const models::E
     // never steps outside the bound.
     const float a[2] = {std::clamp(static_cast<float>(dx), static_cast<float>(b.x_lo), static_cast<float>(b.x_hi)),
                         std::clamp(static_cast<float>(dy), 0.0f, static_cast<float>(b.y_hi))};
+    if (y_band(yd) >= 0) ++r.band_steps[static_cast<std::size_t>(y_band(yd))];
     const models::StepResult s = env.step(a, 2);
     r.ret += s.reward;
     if (s.info.success && r.first_success < 0) r.first_success = s.info.elapsed_steps;

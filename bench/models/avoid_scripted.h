@@ -47,7 +47,13 @@ struct RouteResult {
   bool collided = false;
   std::array<int, 3> modes{{-1, -1, -1}};
   double min_clearance = 0;  // rod surface to the nearest obstacle surface, at step ends
+  // Env steps taken with the desired y (before the step) in each band until it first
+  // passes the goal line: start..row 1, row 1..row 2, row 2..row 3, row 3..0.4.
+  std::array<int, 4> band_steps{{0, 0, 0, 0}};
 };
+
+// The band of a desired y for RouteResult::band_steps (-1: past the goal line).
+int y_band(double y);
 
 // One episode of AvoidEnv(options) driven along `route` within `bounds`. Throws
 // std::invalid_argument for bounds that do not allow moving left, right and up.

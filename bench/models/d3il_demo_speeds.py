@@ -133,6 +133,19 @@ def report(name, eps):
              100 * sum(y >= 0.98 * y_hi for y in ys) / len(ys), sum(abs(x) for x in xs) / len(xs)))
     print("  first step with desired y > 0.4: %s; actual y > 0.4: %s"
           % (sorted(first_des), sorted(first_act)))
+    # Steps with the desired y in each band (start..row 1..row 2..row 3..0.4) until it
+    # first passes 0.4, mean over the episodes that get there.
+    bands, n = [0.0] * 4, 0
+    for e in eps:
+        if not any(o[1] > GOAL_Y for o in e["obs"]):
+            continue
+        n += 1
+        for _, y in e["obs"]:
+            if y > GOAL_Y:
+                break
+            bands[sum(y > r for r in ROW_Y)] += 1
+    print("  steps per desired-y band (start..row 1..row 2..row 3..0.4), mean of %d: %s"
+          % (n, "/".join("%.1f" % (b / max(n, 1)) for b in bands)))
 
 
 def main():
