@@ -3,6 +3,7 @@
 //
 //   build/bin/dia_avoid_ceiling [--checkpoint F.dia]... [--bound B] [--bounds 0.008,0.01,...]
 //                               [--episodes N] [--top K] [--require-success] [--plant P] [--timing T]
+//                               [--demos]
 //
 // 1. The bound: --bound B (every axis +-B), else the first checkpoint's action
 //    normalisation (a DPPO-style policy's action is clipped to [-1, 1] before it is
@@ -15,6 +16,7 @@
 //    and --episodes rollouts with the deterministic and the exploring sampler through the
 //    C ABI (include/dia.h), as `dia eval` rolls Avoid out: return, time to first success
 //    and the per-step speeds of the desired position until it first passes y = 0.4.
+// --demos: the same y-band pace for dia's scripted demonstration sets.
 // --plant / --timing: another AvoidEnv than the study's (default: tracking, d3il).
 // --require-success: exit status 1 unless the best route at the bound succeeds without a
 // collision (the ctest models.avoid_ceiling).
@@ -23,6 +25,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <map>
 #include <sstream>
 #include <stdexcept>
 #include <string>
@@ -197,6 +200,33 @@ RolloutStats rollouts(const std::string& path, const ActionBounds& b, int episod
   return st;
 }
 
+// The pace of dia's scripted demonstration sets (`dia demos` defaults: 8 episodes, seed 0):
+// the steps per desired-y band until the desired y first passes 0.4, per route.
+void report_demos() {
+  std::printf("\ndia's demonstration sets (8 episodes, seed 0), steps per desired-y band until y > 0.4:\n");
+  for (const char* v : {"m1", "m2", "m3"}) {
+    const auto demos = av::make_demos(v, av::kDefaultEpisodes, 0);
+    std::map<std::string, std::pair<int, std::array<double, 5>>> per;  // label -> n, bands + first
+    for (const auto& d : demos) {
+      auto& [n, acc] = per[d.label];
+      ++n;
+      for (int t = 0; t < d.num_steps; ++t) {
+        const int band = dia::bench::y_band(d.obs[static_cast<std::size_t>(4 * t + 1)]);
+        if (band < 0) {
+          acc[4] += t;
+          break;
+        }
+        acc[static_cast<std::size_t>(band)] += 1;
+      }
+    }
+    for (const auto& [label, na] : per) {
+      const auto& [n, a] = na;
+      std::printf("  %s %s (%d): %.1f/%.1f/%.1f/%.1f, first desired y > 0.4 at step %.1f\n", v, label.c_str(), n,
+                  a[0] / n, a[1] / n, a[2] / n, a[3] / n, a[4] / n);
+    }
+  }
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -205,7 +235,7 @@ int main(int argc, char** argv) {
   double bound = 0;
   std::string bounds_list = "0.008,0.010,0.0125,0.015,0.02";
   int episodes = 10, top = 5;
-  bool require_success = false;
+  bool require_success = false, demos = false;
   dia::models::EnvOptions eo;  // the study's env: tracking plant, D3IL timing, step checks
   app.add_option("--checkpoint", checkpoints, ".dia file(s) to report (repeatable)")->check(CLI::ExistingFile);
   app.add_option("--bound", bound, "per-axis bound (default: the first checkpoint's, else 0.0125)")
@@ -213,6 +243,7 @@ int main(int argc, char** argv) {
   app.add_option("--bounds", bounds_list, "comma-separated bounds for the table");
   app.add_option("--episodes", episodes, "rollouts per checkpoint and sampler (default 10)")->check(CLI::PositiveNumber);
   app.add_option("--top", top, "best routes to print (default 5)")->check(CLI::NonNegativeNumber);
+  app.add_flag("--demos", demos, "also print the pace of dia's scripted demonstration sets");
   app.add_flag("--require-success", require_success, "exit 1 unless the best route succeeds without collision");
   app.add_option("--plant", eo.plant, "Avoid plant: tracking (default, the study's) or stiff")
       ->check(CLI::IsMember({"tracking", "stiff"}));
@@ -289,6 +320,7 @@ int main(int argc, char** argv) {
                     s.band_steps[0], s.band_steps[1], s.band_steps[2], s.band_steps[3]);
       }
     }
+    if (demos) report_demos();
     if (require_success && (!best.success || best.collided)) {
       std::fprintf(stderr, "avoid_ceiling: the best route at the bound does not succeed without collision\n");
       return 1;
