@@ -14,8 +14,8 @@ namespace av = models::avoid;
 
 std::string Route::label() const {
   char buf[96];
-  std::snprintf(buf, sizeof buf, "modes %d-%d-5 x_final %.2f margins %.3f/%.3f", row1_mode, row2_mode, x_final,
-                gap_margin, window_margin);
+  std::snprintf(buf, sizeof buf, "modes %d-%d-5 x_final %.2f margins %.3f/%.3f", row1_mode,
+                row2_mode, x_final, gap_margin, window_margin);
   return buf;
 }
 
@@ -23,28 +23,35 @@ namespace {
 
 double clearance(double x, double y) {
   double c = std::numeric_limits<double>::infinity();
-  for (const auto& o : av::kObstacles) c = std::min(c, std::hypot(x - o.x, y - o.y) - o.r - av::kRodRadius);
+  for (const auto& o : av::kObstacles)
+    c = std::min(c, std::hypot(x - o.x, y - o.y) - o.r - av::kRodRadius);
   return c;
 }
 
 struct Gap {
-  double lo, hi;     // allowed desired x while passing the row
-  double y, half;    // the row's y and the window half-height
+  double lo, hi;   // allowed desired x while passing the row
+  double y, half;  // the row's y and the window half-height
 };
 
 // The rod's centre must stay an obstacle radius + the rod's radius from each obstacle
 // centre; the gaps below are that, shrunk by the margin.
 std::array<Gap, 3> gaps(const Route& r) {
   const auto& o = av::kObstacles;
-  const double rr = av::kRodRadius, m = r.gap_margin, lo = av::kXMin + 0.005, hi = av::kXMax - 0.005;
+  const double rr = av::kRodRadius, m = r.gap_margin, lo = av::kXMin + 0.005,
+               hi = av::kXMax - 0.005;
   const double e1 = o[0].r + rr, e2 = o[1].r + rr, e3 = o[3].r + rr;
   Gap g1{lo, hi, o[0].y, e1 + r.window_margin};
-  if (r.row1_mode == 0) g1.hi = o[0].x - e1 - m;
-  else g1.lo = o[0].x + e1 + m;
+  if (r.row1_mode == 0)
+    g1.hi = o[0].x - e1 - m;
+  else
+    g1.lo = o[0].x + e1 + m;
   Gap g2{lo, hi, o[1].y, e2 + r.window_margin};
-  if (r.row2_mode == 2) g2.hi = o[1].x - e2 - m;
-  else if (r.row2_mode == 3) g2 = {o[1].x + e2 + m, o[2].x - e2 - m, o[1].y, g2.half};
-  else g2.lo = o[2].x + e2 + m;
+  if (r.row2_mode == 2)
+    g2.hi = o[1].x - e2 - m;
+  else if (r.row2_mode == 3)
+    g2 = {o[1].x + e2 + m, o[2].x - e2 - m, o[1].y, g2.half};
+  else
+    g2.lo = o[2].x + e2 + m;
   const Gap g3{lo, o[3].x - e3 - m, o[3].y, e3 + r.window_margin};
   return {{g1, g2, g3}};
 }
@@ -58,12 +65,16 @@ int y_band(double y) {
   return b;
 }
 
-RouteResult run_route(const Route& route, const ActionBounds& b, const models::EnvOptions& options) {
-  if (!(b.x_lo < 0 && b.x_hi > 0 && b.y_hi > 0) || !std::isfinite(b.x_lo) || !std::isfinite(b.x_hi) ||
-      !std::isfinite(b.y_hi)) {
-    throw std::invalid_argument("avoid_scripted: the bounds must allow moving left, right and up (x_lo < 0 < x_hi, y_hi > 0)");
+RouteResult run_route(const Route& route, const ActionBounds& b,
+                      const models::EnvOptions& options) {
+  if (!(b.x_lo < 0 && b.x_hi > 0 && b.y_hi > 0) || !std::isfinite(b.x_lo) ||
+      !std::isfinite(b.x_hi) || !std::isfinite(b.y_hi)) {
+    throw std::invalid_argument(
+        "avoid_scripted: the bounds must allow moving left, right and up (x_lo < 0 < x_hi, y_hi > "
+        "0)");
   }
-  if ((route.row1_mode != 0 && route.row1_mode != 1) || route.row2_mode < 2 || route.row2_mode > 4) {
+  if ((route.row1_mode != 0 && route.row1_mode != 1) || route.row2_mode < 2 ||
+      route.row2_mode > 4) {
     throw std::invalid_argument("avoid_scripted: row 1 mode must be 0 or 1, row 2 mode 2..4");
   }
   const std::array<Gap, 3> g = gaps(route);
@@ -94,8 +105,9 @@ RouteResult run_route(const Route& route, const ActionBounds& b, const models::E
     const double dx = std::clamp(aim - xd, b.x_lo, b.x_hi);
     // The env takes float actions, as from a policy; clamped in float so that rounding
     // never steps outside the bound.
-    const float a[2] = {std::clamp(static_cast<float>(dx), static_cast<float>(b.x_lo), static_cast<float>(b.x_hi)),
-                        std::clamp(static_cast<float>(dy), 0.0f, static_cast<float>(b.y_hi))};
+    const float a[2] = {
+        std::clamp(static_cast<float>(dx), static_cast<float>(b.x_lo), static_cast<float>(b.x_hi)),
+        std::clamp(static_cast<float>(dy), 0.0f, static_cast<float>(b.y_hi))};
     if (y_band(yd) >= 0) ++r.band_steps[static_cast<std::size_t>(y_band(yd))];
     const models::StepResult s = env.step(a, 2);
     r.ret += s.reward;
@@ -108,13 +120,15 @@ RouteResult run_route(const Route& route, const ActionBounds& b, const models::E
     }
     r.collided = r.collided || s.info.collided;
     r.min_clearance = std::min(r.min_clearance, clearance(env.actual_x(), env.actual_y()));
-    for (int m = 0; m < 3; ++m) r.modes[static_cast<std::size_t>(m)] = s.info.modes[static_cast<std::size_t>(m)];
+    for (int m = 0; m < 3; ++m)
+      r.modes[static_cast<std::size_t>(m)] = s.info.modes[static_cast<std::size_t>(m)];
   }
   r.success = best_chunk >= av::kSuccessThreshold;
   return r;
 }
 
-std::vector<RouteResult> search_routes(const ActionBounds& bounds, const models::EnvOptions& options) {
+std::vector<RouteResult> search_routes(const ActionBounds& bounds,
+                                       const models::EnvOptions& options) {
   std::vector<RouteResult> out;
   for (int m1 : {0, 1}) {
     for (int m2 : {2, 3}) {

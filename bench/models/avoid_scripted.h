@@ -35,15 +35,15 @@ struct Route {
   double x_final = 0.26;
   double gap_margin = 0.01;
   double window_margin = 0.01;  // < 0 cuts the corners of the round obstacles
-  double y_stop = 0.5;  // the desired y rests here (well past the goal line)
+  double y_stop = 0.5;          // the desired y rests here (well past the goal line)
   std::string label() const;
 };
 
 struct RouteResult {
   Route route;
-  double ret = 0;            // sum of the 100 step rewards
-  int first_success = -1;    // env steps until the first step with reward >= 2 (as dia eval)
-  bool success = false;      // DPPO's criterion: best chunk (4 steps) reward / 4 >= 2
+  double ret = 0;          // sum of the 100 step rewards
+  int first_success = -1;  // env steps until the first step with reward >= 2 (as dia eval)
+  bool success = false;    // DPPO's criterion: best chunk (4 steps) reward / 4 >= 2
   bool collided = false;
   std::array<int, 3> modes{{-1, -1, -1}};
   double min_clearance = 0;  // rod surface to the nearest obstacle surface, at step ends
@@ -61,8 +61,8 @@ RouteResult run_route(const Route& route, const ActionBounds& bounds,
                       const models::EnvOptions& options = {});
 
 // The search: every row-1 side, the left and middle gaps of row 2, x_final 0.24 / 0.27,
-// gap margins 0.005..0.03 and window margins -0.035..0.01. Returns every route's result, best first:
-// routes without a collision, by return, then earliest first success, then clearance.
+// gap margins 0.005..0.03 and window margins -0.035..0.01. Returns every route's result, best
+// first: routes without a collision, by return, then earliest first success, then clearance.
 std::vector<RouteResult> search_routes(const ActionBounds& bounds,
                                        const models::EnvOptions& options = {});
 
