@@ -194,6 +194,58 @@ for v in variants:
     P(f"- {v.upper()}: train return {verdict(mt, ht)}; eval return {verdict(me, he)}.")
 P()
 
+# ---- against the paper: the return ceiling and the route ---------------------------------
+# The ceiling comes from OUT/ceiling.txt (dia_avoid_ceiling's output, its command in
+# OUT/ceiling.cmd): the best route's return and first success on each side of obstacle 1.
+ceiling_txt = os.path.join(out, "ceiling.txt")
+best = {}  # "left" / "right" -> (return, first success), routes with >= 5 mm clearance
+if os.path.exists(ceiling_txt):
+    lines = open(ceiling_txt).read().splitlines()
+    for k, line in enumerate(lines):
+        for side in ("left", "right"):
+            if line.startswith(f"best passing row 1 {side}") and "clearance >= 0.005" in line and k + 1 < len(lines):
+                nxt = lines[k + 1]
+                best[side] = (float(nxt.split("return")[1].split("|")[0]),
+                              int(nxt.split("first success")[1].split("|")[0]))
+P("## Against the paper: the return ceiling and the route past obstacle 1\n")
+if len(best) == 2:
+    (lr, lt), (rr, rt) = best["left"], best["right"]
+    P("The highest return our Avoid allows at the policies' action bound (the demonstrations' range,")
+    P("0.0125 per step and axis) is measured by `dia_avoid_ceiling` (models/README.md \"Avoid: the return")
+    P(f"ceiling\"), with at least 5 mm clearance: **{lr:.0f}** through the left of obstacle 1 (row-1 mode 0,")
+    P(f"first success at step {lt}), {rr:.0f} on the right (mode 1, step {rt}). Every demonstration in M1-M3")
+    P("passes on the right. The paper's DIA figures (97-99) need the left route, which its appendix says")
+    P("DIA finds during fine-tuning; its DPPO figures (94-95) fit the right one.\n")
+else:
+    lr = float("nan")
+    P("The return ceiling has not been measured for this run directory (`OUT/ceiling.txt`, written by")
+    P("`dia_avoid_ceiling`; models/README.md \"Avoid: the return ceiling\").\n")
+P("Share of the final checkpoints' deterministic eval episodes that pass obstacle 1 on the left, their")
+P("mean time to first success (env steps), and the gap of the eval return to the ceiling:\n")
+P("| variant | method | episodes left of obstacle 1 | time to first success | eval return | gap to the ceiling |")
+P("|---|---|---|---|---|---|")
+for v in variants:
+    for m in methods_of(v):
+        lst = runs[(v, m)]
+        if not lst:
+            continue
+        left = sum(int(r["eval"].get("modes", {}).get("row1", {}).get("0", 0)) for r in lst)
+        total = sum(int(r["eval"]["episodes"]) for r in lst)
+        ev = stats([r["eval"]["mean_return"] for r in lst])
+        gap = f"{lr - ev[0]:.1f}" if not math.isnan(lr) else "–"
+        P(f"| {v.upper()} | {LABEL[m]} | {left} of {total} | "
+          f"{fmt(stats([r['eval']['mean_time_to_first_success'] for r in lst])).split(' [')[0]} | "
+          f"{fmt(ev).split(' [')[0]} | {gap} |")
+P()
+if os.path.exists(ceiling_txt):
+    cmd_file = os.path.join(out, "ceiling.cmd")
+    cmd = " ".join(open(cmd_file).read().split()) if os.path.exists(cmd_file) else ""
+    P(f"The ceiling and the first seed's checkpoints against it (`{cmd}`):\n" if cmd else
+      "The ceiling and the first seed's checkpoints against it:\n")
+    P("```")
+    P(open(ceiling_txt).read().rstrip())
+    P("```\n")
+
 # ---- critic health ---------------------------------------------------------------------
 P("## DIA's critics (SPEC 6.1 health), medians over iterations, then mean over seeds\n")
 P("| variant | method | q_return_corr | q_sd_ratio | c_B | adv_in_out_corr |")
