@@ -134,6 +134,23 @@ if [ "$STAGE" != report ]; then
     done
   done
 fi
+# 4b. The return ceiling (models/README.md "Avoid: the return ceiling") and the first seed's
+# final checkpoints against it, for make_results.py (OUT/ceiling.txt, its command in
+# OUT/ceiling.cmd). dia_avoid_ceiling (bench/models) is newer than the study's build:
+# CEILING_BUILD, default build.
+if [ ! -f "$OUT/ceiling.txt" ]; then
+  ceiling="$(cd "${CEILING_BUILD:-build}" && pwd)/bin/dia_avoid_ceiling"
+  ck=()
+  for v in $VARIANTS; do
+    for m in dppo dia gauss; do
+      f="$OUT/avoid_$v/${m}_s${SEEDS%% *}/checkpoint/policy_51.dia"
+      [ -f "$f" ] && ck+=(--checkpoint "$f")
+    done
+  done
+  echo "build/bin/dia_avoid_ceiling --top 3 --episodes 20 ${ck[*]}" > "$OUT/ceiling.cmd"
+  "$ceiling" --top 3 --episodes 20 "${ck[@]}" > "$OUT/ceiling.txt.tmp"
+  mv "$OUT/ceiling.txt.tmp" "$OUT/ceiling.txt"
+fi
 # 5. The path figure, coloured along the episode (needs `plot-paths --color-by`, so a build
 # newer than the study's own may draw it: PLOT_BUILD, default build), then docs/RESULTS.md
 # and its figures (docs/results/).
