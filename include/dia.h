@@ -12,9 +12,10 @@
  *
  * Real-time rules
  *   After dia_session_create() returns, the act calls (dia_policy_act, dia_policy_act_chain,
- *   dia_policy_act_batch, dia_session_reseed) perform no heap allocation, take no lock,
- *   throw nothing, make no system call, and run a fixed amount of work for a given policy
- *   and batch size.
+ *   dia_policy_act_batch, the anytime calls dia_policy_act_begin / _step / _end / _cancel,
+ *   dia_session_reseed) perform no heap allocation, take no lock, throw nothing, make no
+ *   system call, and run a fixed amount of work for a given policy and batch size (for
+ *   dia_policy_act_step: per denoising step run).
  *
  * Errors
  *   Every call that can fail returns a dia_status. dia_last_error_message() returns a
@@ -57,9 +58,10 @@ extern "C" {
 #endif
 
 /* Version of this header. Compare with dia_version() at run time: a library whose major
- * version differs from DIA_VERSION_MAJOR is not ABI compatible. */
+ * version differs from DIA_VERSION_MAJOR is not ABI compatible. A minor version adds
+ * functions (existing signatures never change): 0.2 added the anytime act calls. */
 #define DIA_VERSION_MAJOR 0
-#define DIA_VERSION_MINOR 1
+#define DIA_VERSION_MINOR 2
 #define DIA_VERSION_PATCH 0
 #define DIA_VERSION_ENCODE(maj, min, pat) (((maj) << 16) | ((min) << 8) | (pat))
 #define DIA_VERSION DIA_VERSION_ENCODE(DIA_VERSION_MAJOR, DIA_VERSION_MINOR, DIA_VERSION_PATCH)
@@ -74,7 +76,7 @@ typedef enum dia_status {
   DIA_ERR_UNSUPPORTED = 6,    /* a valid checkpoint uses a feature this library lacks */
   DIA_ERR_OUT_OF_MEMORY = 7,  /* allocation failed (load or session creation only) */
   DIA_ERR_INVALID_ARGUMENT = 8, /* an argument outside its documented range */
-  DIA_ERR_CALL_ORDER = 9,       /* training ABI (dia_train.h): a call out of its documented order */
+  DIA_ERR_CALL_ORDER = 9,       /* a call out of its documented order (anytime act, dia_train.h) */
   DIA_ERR_TRAINER_FAILED = 10   /* training ABI: the trainer failed earlier and refuses further calls */
   /* Values are never renumbered; new codes are only appended. */
 } dia_status;
@@ -182,6 +184,46 @@ DIA_API dia_status dia_policy_act_chain(dia_session* session, const float* obs, 
 DIA_API dia_status dia_policy_act_batch(dia_session* session, size_t n, const float* obs,
                                         size_t obs_len, float* actions, size_t actions_len,
                                         float* chain, size_t chain_len);
+
+/* ---- Anytime act (since 0.2) --------------------------------------------------------- */
+
+/* One dia_policy_act cut into bounded pieces, for a fixed-rate loop that cannot wait for a
+ * whole chain in one period (examples/anytime_controller, docs/RUNTIME.md):
+ *
+ *   dia_policy_act_begin(s, obs, obs_len);            -- observation terms, initial latent
+ *   do dia_policy_act_step(s, steps_this_tick, &done); while (!done);   -- over ticks
+ *   dia_policy_act_end(s, actions, actions_len, NULL, 0);
+ *
+ * The actions (and chain) are bit-identical to what dia_policy_act (dia_policy_act_chain)
+ * would have returned in place of dia_policy_act_begin, for every way of splitting the K
+ * steps. dia_policy_act_begin takes the session's next call index, as dia_policy_act does
+ * (the stream advances by one there); the chain keeps its seed and index even if
+ * dia_session_reseed runs before its end.
+ *
+ * Call order: begin, then step until *done is nonzero, then end. DIA_ERR_CALL_ORDER, with
+ * the session and any chain in progress left exactly as they were, for: begin while a
+ * chain is in progress, step or end without one, end before done, and dia_policy_act /
+ * _chain / _batch while a chain is in progress (they share its buffers). Argument errors
+ * (NULL, sizes, NaN/Inf in obs) change nothing either; dia_policy_act_begin's leave the
+ * stream where it was. A DIA_ERR_NON_FINITE from dia_policy_act_end (overflowed outputs)
+ * ends the chain as DIA_OK would. Time: dia_policy_act_begin costs the observation terms
+ * (the first layer's observation columns per actor, and DPPO's cond_mlp if the checkpoint
+ * has one), each step one network evaluation, dia_policy_act_end O(Ta * Da); bench/runtime
+ * prints the worst case of each so a loop can size its per-tick budget. */
+
+/* Starts a chain on the raw observation history obs[cond_steps * obs_dim]. */
+DIA_API dia_status dia_policy_act_begin(dia_session* session, const float* obs, size_t obs_len);
+/* Runs min(max_steps, steps left) denoising steps of the chain in progress (max_steps >= 0,
+ * else DIA_ERR_INVALID_ARGUMENT) and sets *done to 1 when all K steps have run, else 0. */
+DIA_API dia_status dia_policy_act_step(dia_session* session, int32_t max_steps, int32_t* done);
+/* Finishes a done chain: actions[horizon_steps * action_dim] raw, and if chain is not NULL
+ * chain[(ft_denoising_steps + 1) * horizon_steps * action_dim] as dia_policy_act_chain
+ * (chain_len is ignored when chain is NULL). */
+DIA_API dia_status dia_policy_act_end(dia_session* session, float* actions, size_t actions_len,
+                                      float* chain, size_t chain_len);
+/* Drops the chain in progress, if any (its call index stays used); always DIA_OK for a
+ * non-NULL session. */
+DIA_API dia_status dia_policy_act_cancel(dia_session* session);
 
 #ifdef __cplusplus
 }

@@ -48,12 +48,16 @@ StepCoefficients step_coefficients(const DdpmConstants& ddpm) {
   for (auto* v : {&c.x0_from_xt, &c.x0_from_eps, &c.mu_from_x0, &c.mu_from_xt, &c.std,
                   &c.sqrt_abar, &c.sqrt_one_minus_abar})
     v->resize(K);
+  // Everything in double from the stored betas alone: abar_t = prod_{i<=t} (1 - beta_i) and
+  // abar_prev_t = abar_{t-1} (1 at t = 0), each coefficient rounded to float once. The
+  // stored float alphas_cumprod / alphas_cumprod_prev are not read: 1 - abar_t is small at
+  // t = 0, 1 (about beta_0 = 6e-4 at K = 100), so one float ulp of abar there is a relative
+  // error of up to 2e-5 in mu_from_xt and the others (issue 13 item 6).
+  double abar_prev = 1.0;
   for (size_t t = 0; t < K; ++t) {
-    // Computed in double from the stored float arrays, then rounded once.
     const double beta = ddpm.betas[t];
     const double alpha = 1.0 - beta;
-    const double abar = ddpm.alphas_cumprod[t];
-    const double abar_prev = ddpm.alphas_cumprod_prev[t];
+    const double abar = abar_prev * alpha;
     c.x0_from_xt[t] = static_cast<float>(std::sqrt(1.0 / abar));
     c.x0_from_eps[t] = static_cast<float>(std::sqrt(1.0 / abar - 1.0));
     c.mu_from_x0[t] = static_cast<float>(beta * std::sqrt(abar_prev) / (1.0 - abar));
@@ -62,6 +66,7 @@ StepCoefficients step_coefficients(const DdpmConstants& ddpm) {
     c.std[t] = static_cast<float>(std::exp(0.5 * std::log(std::max(var, 1e-20))));
     c.sqrt_abar[t] = static_cast<float>(std::sqrt(abar));
     c.sqrt_one_minus_abar[t] = static_cast<float>(std::sqrt(1.0 - abar));
+    abar_prev = abar;
   }
   return c;
 }

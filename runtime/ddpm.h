@@ -17,8 +17,9 @@ CosineSchedule cosine_beta_schedule(int denoising_steps);
 // Fills ddpm.betas / alphas_cumprod / alphas_cumprod_prev (float) from the cosine schedule.
 void fill_cosine_schedule(int denoising_steps, DdpmConstants& ddpm);
 
-// Per-time-index coefficients derived from the stored arrays, so the sampler and the
-// trainer evaluate exactly the same formulas:
+// Per-time-index coefficients derived in double from the stored betas alone (abar =
+// cumprod(1 - beta); the stored float alphas_cumprod arrays are not used), so the sampler
+// and the trainer evaluate exactly the same formulas:
 //   x0   = x0_from_xt[t] * x_t - x0_from_eps[t] * eps          (then clipped)
 //   mu   = mu_from_x0[t] * x0 + mu_from_xt[t] * x_t
 //   std  = exp(0.5 log(max(var_t, 1e-20)))

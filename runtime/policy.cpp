@@ -144,6 +144,15 @@ struct SessionImpl {
   AlignedFloats obs_n, obsc[2], x, eps, h, u, v, z;
   AlignedFloats act_n;  // n * A: normalised actions before un-normalisation
 
+  // The anytime chain (act_begin / act_step / act_end): its state lives in sample 0 of
+  // obs_n, obsc and x between calls; any_chain records its chain whether or not act_end
+  // asks for it (a copy of A floats per fine-tuned step).
+  enum class Anytime { kIdle, kRunning } any_state = Anytime::kIdle;
+  int any_k = 0;            // denoising steps done of this chain
+  uint64_t any_seed = 0;    // the noise key and call index the chain was begun with
+  uint64_t any_call = 0;
+  AlignedFloats any_chain;  // chain_size floats
+
   // eps[j] = actor(x[j], t, obs) for j < n; obsc[a] must hold the obs contribution.
   void forward(int a, size_t n, int t) {
     const ActorPacked& ac = P->actor[a];
@@ -270,43 +279,63 @@ struct SessionImpl {
     }
   }
 
-  void draw_clipped(uint64_t call, uint32_t draw, float* out) {
-    runtime_noise(seed, call, draw, static_cast<size_t>(P->A), out);
+  void draw_clipped(uint64_t key, uint64_t call, uint32_t draw, float* out) {
+    runtime_noise(key, call, draw, static_cast<size_t>(P->A), out);
     const float rc = P->model.ddpm.randn_clip_value;
     for (int e = 0; e < P->A; ++e) out[e] = std::min(std::max(out[e], -rc), rc);
   }
 
-  // The sampler (SPEC 3) on obs_n[0..n), noise of calls counter .. counter+n-1.
+  // The sampler (SPEC 3) on obs_n[0..n), noise of calls counter .. counter+n-1, in three
+  // parts so that the anytime act runs exactly this code, split at any step boundary:
+  // sample_begin (obs contributions, initial latent), sample_steps (steps k0 .. k1-1 of
+  // the K, k = K-1-t), sample_finish (final clip, the K_ft = 0 chain entry).
   void sample(size_t n, float* actions_n, float* chain) {
-    const int K = P->K, K_ft = P->K_ft, A = P->A;
+    sample_begin(n, seed, counter);
+    sample_steps(n, 0, P->K, seed, counter, chain);
+    sample_finish(n, actions_n, chain);
+  }
+
+  void sample_begin(size_t n, uint64_t key, uint64_t call0) {
+    const int K = P->K, K_ft = P->K_ft;
     const size_t Ap = static_cast<size_t>(P->A_pad);
     if (K > K_ft) obs_contribution(static_cast<int>(ActorId::kPretrained), n);
     if (K_ft > 0) obs_contribution(static_cast<int>(ActorId::kFinetuned), n);
-    for (size_t j = 0; j < n; ++j) draw_clipped(counter + j, 0, x.data() + j * Ap);
-    const size_t clen = static_cast<size_t>(K_ft + 1) * A;
-    auto record = [&](int entry) {
-      for (size_t j = 0; j < n; ++j)
-        std::memcpy(chain + j * clen + static_cast<size_t>(entry) * A, x.data() + j * Ap, sizeof(float) * A);
-    };
-    for (int k = 0; k < K; ++k) {
+    for (size_t j = 0; j < n; ++j) draw_clipped(key, call0 + j, 0, x.data() + j * Ap);
+  }
+
+  void record(size_t n, float* chain, int entry) {
+    const size_t A = static_cast<size_t>(P->A), Ap = static_cast<size_t>(P->A_pad);
+    const size_t clen = static_cast<size_t>(P->K_ft + 1) * A;
+    for (size_t j = 0; j < n; ++j)
+      std::memcpy(chain + j * clen + static_cast<size_t>(entry) * A, x.data() + j * Ap, sizeof(float) * A);
+  }
+
+  void sample_steps(size_t n, int k0, int k1, uint64_t key, uint64_t call0, float* chain) {
+    const int K = P->K, K_ft = P->K_ft, A = P->A;
+    for (int k = k0; k < k1; ++k) {
       const int t = K - 1 - k;
       const int a = t < K_ft ? static_cast<int>(ActorId::kFinetuned) : static_cast<int>(ActorId::kPretrained);
-      if (chain && t == K_ft - 1) record(0);
+      if (chain && t == K_ft - 1) record(n, chain, 0);
       forward(a, n, t);
       const float s = s_mode[t];
       for (size_t j = 0; j < n; ++j) {
         if (s != 0.0f) {
-          draw_clipped(counter + j, static_cast<uint32_t>(1 + k), z.data());
+          draw_clipped(key, call0 + j, static_cast<uint32_t>(1 + k), z.data());
         } else {
           std::memset(z.data(), 0, sizeof(float) * A);  // deterministic t = 0: no noise
         }
         step_sample(j, t, s, z.data(), nullptr);
       }
-      if (chain && t < K_ft) record(K_ft - t);
+      if (chain && t < K_ft) record(n, chain, K_ft - t);
     }
+  }
+
+  void sample_finish(size_t n, float* actions_n, float* chain) {
+    const int A = P->A;
+    const size_t Ap = static_cast<size_t>(P->A_pad);
     // K_ft = 0: the chain's single entry is its last latent (dia.h: the last entry is the
     // normalised action before final_action_clip_value).
-    if (chain && K_ft == 0) record(0);
+    if (chain && P->K_ft == 0) record(n, chain, 0);
     const auto& fc = P->model.ddpm.final_action_clip_value;
     for (size_t j = 0; j < n; ++j) {
       const float* xj = x.data() + j * Ap;
@@ -454,6 +483,7 @@ Session::Session(const Policy& policy, const SessionOptions& options)
   S.v = AlignedFloats(mb * H);
   S.z = AlignedFloats(round_up(static_cast<size_t>(P.A), 4));
   S.act_n = AlignedFloats(mb * static_cast<size_t>(P.A));
+  S.any_chain = AlignedFloats(static_cast<size_t>(P.K_ft + 1) * static_cast<size_t>(P.A));
 }
 
 Session::~Session() = default;
@@ -482,11 +512,14 @@ inline bool all_finite(const float* p, size_t count) {
   for (size_t i = 0; i < count; ++i) ok &= std::isfinite(p[i]);
   return ok;
 }
+constexpr const char* kAnytimeBusy =
+    "an anytime chain is in progress (finish it with act_end or drop it with act_cancel)";
 }  // namespace
 
 Status Session::act_batch(size_t n, const float* obs_raw, float* actions_raw, float* chain,
                           const char** message) {
   detail::SessionImpl& S = *impl_;
+  if (S.any_state != detail::SessionImpl::Anytime::kIdle) return fail(Status::kCallOrder, kAnytimeBusy, message);
   if (!obs_raw || !actions_raw) return fail(Status::kNullArgument, "obs or actions is NULL", message);
   if (n < 1 || n > S.max_batch)
     return fail(Status::kInvalidArgument, "batch size n must be in [1, max_batch]", message);
@@ -505,6 +538,7 @@ Status Session::act_batch(size_t n, const float* obs_raw, float* actions_raw, fl
 Status Session::act_batch_normalized(size_t n, const float* obs_normalized, float* actions_normalized,
                                      float* chain, const char** message) {
   detail::SessionImpl& S = *impl_;
+  if (S.any_state != detail::SessionImpl::Anytime::kIdle) return fail(Status::kCallOrder, kAnytimeBusy, message);
   if (!obs_normalized || !actions_normalized)
     return fail(Status::kNullArgument, "obs or actions is NULL", message);
   if (n < 1 || n > S.max_batch)
@@ -518,6 +552,66 @@ Status Session::act_batch_normalized(size_t n, const float* obs_normalized, floa
   S.counter += n;
   return check_outputs(n, actions_normalized, chain, message);
 }
+
+// ---- Anytime act -----------------------------------------------------------------------
+// The chain of one act call, cut at step boundaries: begin does what sample() does before
+// its first step, each act_step runs the next steps of the same loop (sample_steps), end
+// what follows the last. Same code on the same buffers, so the result is bit-identical to
+// act() for the same seed and counter, whatever the split.
+
+Status Session::act_begin(const float* obs_raw, const char** message) {
+  detail::SessionImpl& S = *impl_;
+  if (S.any_state != detail::SessionImpl::Anytime::kIdle)
+    return fail(Status::kCallOrder, "act_begin: a chain is already in progress (act_end or act_cancel it first)",
+                message);
+  if (!obs_raw) return fail(Status::kNullArgument, "obs is NULL", message);
+  if (!all_finite(obs_raw, static_cast<size_t>(S.P->O)))
+    return fail(Status::kNonFinite, "observation holds NaN or Inf", message);
+  S.policy->normalize_obs(1, obs_raw, S.obs_n.data());
+  // The chain takes call index counter() now, as act() would: the k-th act or act_begin
+  // that passed its checks draws noise k, also if the chain is later cancelled.
+  S.any_seed = S.seed;
+  S.any_call = S.counter;
+  S.counter += 1;
+  S.any_k = 0;
+  S.sample_begin(1, S.any_seed, S.any_call);
+  S.any_state = detail::SessionImpl::Anytime::kRunning;
+  return Status::kOk;
+}
+
+Status Session::act_step(int max_steps, bool* done, const char** message) {
+  detail::SessionImpl& S = *impl_;
+  if (!done) return fail(Status::kNullArgument, "done is NULL", message);
+  if (S.any_state != detail::SessionImpl::Anytime::kRunning)
+    return fail(Status::kCallOrder, "act_step: no chain in progress (call act_begin first)", message);
+  if (max_steps < 0) return fail(Status::kInvalidArgument, "max_steps must be >= 0", message);
+  const int k1 = S.any_k + std::min(max_steps, S.P->K - S.any_k);
+  S.sample_steps(1, S.any_k, k1, S.any_seed, S.any_call, S.any_chain.data());
+  S.any_k = k1;
+  *done = S.any_k == S.P->K;
+  return Status::kOk;
+}
+
+Status Session::act_end(float* actions_raw, float* chain, const char** message) {
+  detail::SessionImpl& S = *impl_;
+  if (S.any_state != detail::SessionImpl::Anytime::kRunning)
+    return fail(Status::kCallOrder, "act_end: no chain in progress (call act_begin first)", message);
+  if (S.any_k < S.P->K)
+    return fail(Status::kCallOrder, "act_end: the chain has steps left (call act_step until done)", message);
+  if (!actions_raw) return fail(Status::kNullArgument, "actions is NULL", message);
+  float* an = S.act_n.data();
+  S.sample_finish(1, an, S.any_chain.data());
+  S.policy->unnormalize_action(1, an, actions_raw);
+  if (chain) std::memcpy(chain, S.any_chain.data(), sizeof(float) * static_cast<size_t>(S.policy->chain_size()));
+  S.any_state = detail::SessionImpl::Anytime::kIdle;
+  return check_outputs(1, actions_raw, chain, message);
+}
+
+void Session::act_cancel() { impl_->any_state = detail::SessionImpl::Anytime::kIdle; }
+bool Session::act_in_progress() const {
+  return impl_->any_state != detail::SessionImpl::Anytime::kIdle;
+}
+int Session::act_steps_done() const { return act_in_progress() ? impl_->any_k : 0; }
 
 // The act half of the non-finite guard (issue 12): a model that passed load's magnitude
 // checks can still overflow float32 somewhere in the network; the caller then gets
@@ -537,6 +631,7 @@ Status Session::predict_noise(ActorId actor, size_t n, const float* x_normalized
                               const float* obs_normalized, float* eps_out, const char** message) {
   detail::SessionImpl& S = *impl_;
   const detail::PolicyImpl& P = *S.P;
+  if (S.any_state != detail::SessionImpl::Anytime::kIdle) return fail(Status::kCallOrder, kAnytimeBusy, message);
   if (!x_normalized || !obs_normalized || !eps_out)
     return fail(Status::kNullArgument, "a required pointer is NULL", message);
   if (n < 1 || n > S.max_batch)

@@ -35,6 +35,7 @@ enum class Status : int {
   kUnsupported = 6,
   kOutOfMemory = 7,
   kInvalidArgument = 8,
+  kCallOrder = 9,  // an anytime act call out of order (act_step before act_begin, ...)
 };
 
 // Which copy of the actor evaluates a step: SPEC 3, steps with t < K_ft use the fine-tuned
@@ -134,6 +135,29 @@ class Session {
   // actions_normalized is the final latent after final_action_clip_value.
   Status act_batch_normalized(size_t n, const float* obs_normalized, float* actions_normalized,
                               float* chain, const char** message = nullptr);
+
+  // ---- Anytime act (one chain, n = 1, cut into bounded pieces of work) ------------------
+  // act_begin normalises obs_raw[obs_size], computes the chain's observation terms and its
+  // initial latent, and takes call index counter() (the counter advances by 1 now; the
+  // chain keeps that seed and index even if reseed() or set_counter() run before its end).
+  // act_step runs min(max_steps, steps left) denoising steps (max_steps >= 0) and sets
+  // *done when all K have run; act_end writes actions_raw[action_size] and, if chain is
+  // not NULL, chain[chain_size], exactly as act() would have for the same seed and counter
+  // (bit-identical for every split). act_cancel drops a chain in progress (its call index
+  // stays used). Order errors are kCallOrder and change nothing: act_begin while a chain
+  // is in progress, act_step/act_end without one, act_end before done. While a chain is in
+  // progress the other act methods, predict_noise and denoise_step return kCallOrder too
+  // (they share its buffers). Otherwise errors as act_batch: kNullArgument, kNonFinite for
+  // NaN/Inf in obs (act_begin, counter unchanged) or in the outputs (act_end, the chain is
+  // over). Same real-time contract as act_batch; the cost of act_begin is that of the
+  // observation terms (one matrix-vector product per actor, plus the cond_mlp if any),
+  // each act_step is one network evaluation, act_end is O(action_size).
+  Status act_begin(const float* obs_raw, const char** message = nullptr);
+  Status act_step(int max_steps, bool* done, const char** message = nullptr);
+  Status act_end(float* actions_raw, float* chain, const char** message = nullptr);
+  void act_cancel();
+  bool act_in_progress() const;
+  int act_steps_done() const;  // steps run of the chain in progress (0 if none)
 
   // Restarts the noise stream at `seed`; the counter returns to 0.
   void reseed(uint64_t seed);

@@ -321,4 +321,67 @@ dia_status dia_policy_act_batch(dia_session* session, size_t n, const float* obs
   return run_act(session, n, obs, obs_len, actions, actions_len, chain, chain_len, false);
 }
 
+dia_status dia_policy_act_begin(dia_session* session, const float* obs, size_t obs_len) {
+  if (!session) return set_error(DIA_ERR_NULL_ARGUMENT, "session is NULL");
+  // Order first: a chain in progress is reported as such whatever the other arguments.
+  if (session->session->act_in_progress())
+    return set_error(DIA_ERR_CALL_ORDER,
+                     "dia_policy_act_begin: a chain is already in progress (dia_policy_act_end or "
+                     "dia_policy_act_cancel it first)");
+  if (!obs) return set_error(DIA_ERR_NULL_ARGUMENT, "obs is NULL");
+  const size_t obs_size = static_cast<size_t>(session->session->policy().obs_size());
+  if (obs_len != obs_size)
+    return set_error(DIA_ERR_SIZE_MISMATCH, "obs_len is %zu, expected %zu (cond_steps * obs_dim)", obs_len,
+                     obs_size);
+  const char* msg = nullptr;
+  const dia::Status st = session->session->act_begin(obs, &msg);
+  if (st != dia::Status::kOk) return set_error(to_c(st), "%s", msg ? msg : "act_begin failed");
+  return DIA_OK;
+}
+
+dia_status dia_policy_act_step(dia_session* session, int32_t max_steps, int32_t* done) {
+  if (!session || !done) return set_error(DIA_ERR_NULL_ARGUMENT, "session or done is NULL");
+  if (!session->session->act_in_progress())
+    return set_error(DIA_ERR_CALL_ORDER, "dia_policy_act_step: no chain in progress (call dia_policy_act_begin first)");
+  if (max_steps < 0) return set_error(DIA_ERR_INVALID_ARGUMENT, "max_steps is %d, must be >= 0", int(max_steps));
+  bool d = false;
+  const char* msg = nullptr;
+  const dia::Status st = session->session->act_step(max_steps, &d, &msg);
+  if (st != dia::Status::kOk) return set_error(to_c(st), "%s", msg ? msg : "act_step failed");
+  *done = d ? 1 : 0;
+  return DIA_OK;
+}
+
+dia_status dia_policy_act_end(dia_session* session, float* actions, size_t actions_len, float* chain,
+                              size_t chain_len) {
+  if (!session) return set_error(DIA_ERR_NULL_ARGUMENT, "session is NULL");
+  dia::Session& s = *session->session;
+  if (!s.act_in_progress())
+    return set_error(DIA_ERR_CALL_ORDER, "dia_policy_act_end: no chain in progress (call dia_policy_act_begin first)");
+  if (s.act_steps_done() < s.policy().denoising_steps())
+    return set_error(DIA_ERR_CALL_ORDER,
+                     "dia_policy_act_end: %d of %d denoising steps done (call dia_policy_act_step until done)",
+                     s.act_steps_done(), s.policy().denoising_steps());
+  if (!actions) return set_error(DIA_ERR_NULL_ARGUMENT, "actions is NULL");
+  const size_t act_size = static_cast<size_t>(s.policy().action_size());
+  const size_t chain_size = static_cast<size_t>(s.policy().chain_size());
+  if (actions_len != act_size)
+    return set_error(DIA_ERR_SIZE_MISMATCH, "actions_len is %zu, expected %zu (horizon_steps * action_dim)",
+                     actions_len, act_size);
+  if (chain && chain_len != chain_size)
+    return set_error(DIA_ERR_SIZE_MISMATCH,
+                     "chain_len is %zu, expected %zu ((ft_denoising_steps + 1) * horizon_steps * action_dim)",
+                     chain_len, chain_size);
+  const char* msg = nullptr;
+  const dia::Status st = s.act_end(actions, chain, &msg);
+  if (st != dia::Status::kOk) return set_error(to_c(st), "%s", msg ? msg : "act_end failed");
+  return DIA_OK;
+}
+
+dia_status dia_policy_act_cancel(dia_session* session) {
+  if (!session) return set_error(DIA_ERR_NULL_ARGUMENT, "session is NULL");
+  session->session->act_cancel();
+  return DIA_OK;
+}
+
 }  // extern "C"

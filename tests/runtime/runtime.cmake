@@ -18,7 +18,8 @@ target_link_libraries(dia_runtime_tests PRIVATE dia_runtime dia_random_model GTe
 gtest_discover_tests(dia_runtime_tests TEST_PREFIX "runtime." DISCOVERY_TIMEOUT 60)
 
 # The C ABI through the real libdia.so: bad input, info, versions, load from file/buffer.
-add_executable(dia_runtime_c_abi_tests test_runtime_c_abi.cpp)
+# The anytime act (begin/step/end) is tested through the same library (issue 13 item 4).
+add_executable(dia_runtime_c_abi_tests test_runtime_c_abi.cpp test_runtime_anytime.cpp)
 target_link_libraries(dia_runtime_c_abi_tests PRIVATE dia_shared dia_random_model GTest::gtest_main
                       dia_warnings)
 target_include_directories(dia_runtime_c_abi_tests PRIVATE ${PROJECT_SOURCE_DIR}/include)

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <vector>
 
 #include "runtime/ddpm.h"
@@ -102,38 +103,72 @@ TEST_P(CosineSchedule, HandCheckedFacts) {
   }
 }
 
-// SPEC 3's step formulas evaluated here in double from the stored float arrays.
-TEST_P(CosineSchedule, StepCoefficientsFollowTheFormulas) {
+// SPEC 3's step formulas (DPPO's, model/diffusion/diffusion.py) evaluated here in double
+// from the stored float betas alone: abar_t = prod_{i<=t} (1 - beta_i), abar_prev_t =
+// abar_{t-1}. Each coefficient may differ from that only by its one rounding to float
+// (2^-24 relative). Issue 13 item 6: the coefficients were formed from the stored float
+// alphas_cumprod before, which at K = 100 put them up to 2.1e-5 (K = 20: 6.5e-6) off this
+// reference (mu_from_xt at t = 2, where 1 - abar_prev is small); the old tolerance was 2e-7
+// against a reference built from those same float arrays.
+TEST_P(CosineSchedule, StepCoefficientsFollowTheFormulasFromTheStoredBetas) {
   const int K = GetParam();
   DdpmConstants d;
   fill_cosine_schedule(K, d);
   const StepCoefficients c = step_coefficients(d);
   ASSERT_EQ(c.std.size(), static_cast<size_t>(K));
+  double prev = 1.0, worst = 0.0;
   for (int t = 0; t < K; ++t) {
     const auto i = static_cast<size_t>(t);
-    const double beta = d.betas[i], abar = d.alphas_cumprod[i], prev = d.alphas_cumprod_prev[i];
-    const double alpha = 1.0 - beta;
+    const double beta = d.betas[i], alpha = 1.0 - beta, abar = prev * alpha;
     const double x0_xt = std::sqrt(1.0 / abar), x0_eps = std::sqrt(1.0 / abar - 1.0);
     const double mu_x0 = beta * std::sqrt(prev) / (1.0 - abar);
     const double mu_xt = (1.0 - prev) * std::sqrt(alpha) / (1.0 - abar);
     const double var = beta * (1.0 - prev) / (1.0 - abar);
     const double sd = std::exp(0.5 * std::log(std::max(var, 1e-20)));
-    auto rel = [](double ref) { return 2e-7 * std::fabs(ref) + 1e-30; };
-    EXPECT_NEAR(c.x0_from_xt[i], x0_xt, rel(x0_xt)) << t;
-    EXPECT_NEAR(c.x0_from_eps[i], x0_eps, rel(x0_eps)) << t;
-    EXPECT_NEAR(c.mu_from_x0[i], mu_x0, rel(mu_x0)) << t;
-    EXPECT_NEAR(c.mu_from_xt[i], mu_xt, rel(mu_xt)) << t;
-    EXPECT_NEAR(c.std[i], sd, rel(sd)) << t;
-    EXPECT_NEAR(c.sqrt_abar[i], std::sqrt(abar), rel(std::sqrt(abar))) << t;
-    EXPECT_NEAR(c.sqrt_one_minus_abar[i], std::sqrt(1.0 - abar), rel(std::sqrt(1.0 - abar))) << t;
+    const double pairs[][2] = {{c.x0_from_xt[i], x0_xt},   {c.x0_from_eps[i], x0_eps},
+                               {c.mu_from_x0[i], mu_x0},   {c.mu_from_xt[i], mu_xt},
+                               {c.std[i], sd},             {c.sqrt_abar[i], std::sqrt(abar)},
+                               {c.sqrt_one_minus_abar[i], std::sqrt(1.0 - abar)}};
+    for (const auto& p : pairs) {
+      if (p[1] == 0.0) {
+        EXPECT_EQ(p[0], 0.0) << t;
+        continue;
+      }
+      const double rel = std::fabs(p[0] - p[1]) / std::fabs(p[1]);
+      worst = std::max(worst, rel);
+      EXPECT_LE(rel, 6.0e-8) << "t=" << t;  // one float rounding: <= 2^-24 = 5.96e-8
+    }
+    prev = abar;
   }
+  std::printf("K=%d: max relative error of the step coefficients vs double from the betas: %.3g\n",
+              K, worst);
   // At t = 0, abar_prev = 1: the posterior variance is 0, so std is the 1e-20 floor's
-  // sqrt (1e-10), and the mean is x0 (mu_from_x0 = beta_0 / (1 - abar_0) = 1, mu_from_xt =
-  // 0). With abar_0 stored in float, 1 - abar_0 carries an error up to one ulp of 1 (6e-8),
-  // relative to beta_0 that is ~6e-8 / beta_0.
+  // sqrt (1e-10), and the mean is x0 (mu_from_x0 = beta_0 / (1 - abar_0) = 1 in double,
+  // mu_from_xt = 0).
   EXPECT_NEAR(c.std[0], 1e-10, 1e-16);
-  EXPECT_NEAR(c.mu_from_x0[0], 1.0, 1.2e-7 / d.betas[0] + 1e-6);
+  EXPECT_NEAR(c.mu_from_x0[0], 1.0, 6e-8);
   EXPECT_EQ(c.mu_from_xt[0], 0.0f);
+}
+
+// The stored float alphas_cumprod are not what the coefficients come from: a checkpoint
+// whose abar arrays are off by a few ulps (a writer that rounded differently) gives the
+// same coefficients, bit for bit.
+TEST_P(CosineSchedule, StepCoefficientsIgnoreTheStoredAlphasCumprod) {
+  const int K = GetParam();
+  DdpmConstants d;
+  fill_cosine_schedule(K, d);
+  DdpmConstants e = d;
+  for (float& a : e.alphas_cumprod) a = std::nextafter(a, 0.0f);
+  for (size_t t = 1; t < e.alphas_cumprod_prev.size(); ++t)
+    e.alphas_cumprod_prev[t] = std::nextafter(e.alphas_cumprod_prev[t], 0.0f);
+  const StepCoefficients a = step_coefficients(d), b = step_coefficients(e);
+  EXPECT_EQ(a.x0_from_xt, b.x0_from_xt);
+  EXPECT_EQ(a.x0_from_eps, b.x0_from_eps);
+  EXPECT_EQ(a.mu_from_x0, b.mu_from_x0);
+  EXPECT_EQ(a.mu_from_xt, b.mu_from_xt);
+  EXPECT_EQ(a.std, b.std);
+  EXPECT_EQ(a.sqrt_abar, b.sqrt_abar);
+  EXPECT_EQ(a.sqrt_one_minus_abar, b.sqrt_one_minus_abar);
 }
 
 INSTANTIATE_TEST_SUITE_P(K, CosineSchedule, ::testing::Values(20, 100));

@@ -164,6 +164,34 @@ class PythonBinding(unittest.TestCase):
                 np.testing.assert_array_equal(bits(s.act(obs_of_call(call, 3)).reshape(-1)),
                                               bits(ref["actions"][call]))
 
+    def test_anytime_act_matches_cpp_bit_for_bit(self):
+        # K = 5 (tiny): budgets 1, 2 and 5 steps per act_step call, chain on odd calls.
+        ref = run_act_dump(self.tiny, 1234, 6, exploring=True, chain=True)
+        for budget in (1, 2, 5):
+            with dia.Session(self.policy, seed=1234, deterministic=False) as s:
+                for call in range(6):
+                    s.act_begin(obs_of_call(call, 3))
+                    steps = 0
+                    while not s.act_step(budget):
+                        steps += 1
+                    self.assertEqual(steps + 1, -(-5 // budget))
+                    if call % 2:
+                        a, chain = s.act_end(return_chain=True)
+                        np.testing.assert_array_equal(bits(chain.reshape(-1)), bits(ref["chain"][call]))
+                    else:
+                        a = s.act_end()
+                    np.testing.assert_array_equal(bits(a.reshape(-1)), bits(ref["actions"][call]),
+                                                  f"budget {budget} call {call}")
+        with dia.Session(self.policy) as s:
+            e = self.assertDiaError(dia.Status.CALL_ORDER, s.act_step, 1)
+            s.act_begin(np.zeros(3))
+            self.assertDiaError(dia.Status.CALL_ORDER, s.act_end)
+            self.assertDiaError(dia.Status.CALL_ORDER, s.act, np.zeros(3))
+            self.assertRaises(ValueError, s.act_step, -1)
+            s.act_cancel()
+            self.assertEqual(s.act(np.zeros(3)).shape, (2, 2))
+            del e
+
     def test_batch_equals_consecutive_calls(self):
         obs = np.stack([obs_of_call(c, 3) for c in range(5)])
         ref = run_act_dump(self.tiny, 5, 5, exploring=True)

@@ -102,6 +102,32 @@ TEST_F(NoAlloc, ActBatchAndReseed) {
   EXPECT_EQ(n, 0);
 }
 
+// The anytime act (issue 13 item 4): begin, steps of 1..3 at a time, end with and without
+// the chain, a cancel now and then, all without allocating.
+TEST_F(NoAlloc, AnytimeBeginStepEndCancel) {
+  int bad = 0, chains = 0;
+  const long n = allocations_over(3000, [&](int i) {
+    bad += dia_policy_act_begin(session_, obs_.data(), 4) != DIA_OK;
+    int32_t done = 0;
+    int steps = 0;
+    while (!done) {
+      bad += dia_policy_act_step(session_, 1 + (i + steps) % 3, &done) != DIA_OK;
+      ++steps;
+      if (i % 100 == 7 && steps == 2) break;
+    }
+    if (!done) {
+      bad += dia_policy_act_cancel(session_) != DIA_OK;
+      return;
+    }
+    bad += dia_policy_act_end(session_, act_.data(), 8, (i & 1) ? chain_.data() : nullptr, (i & 1) ? 88 : 0) !=
+           DIA_OK;
+    ++chains;
+  });
+  EXPECT_EQ(bad, 0);
+  EXPECT_GT(chains, 2900);
+  EXPECT_EQ(n, 0);
+}
+
 }  // namespace
 
 #if !defined(DIA_TEST_ASAN)

@@ -75,7 +75,7 @@ Vec ref_eps(const DiffusionMlpWeights& a, const Vec& x, int t, const Vec& obs) {
   return ref_linear(L.back(), cur);
 }
 
-// ---- Reference DDPM step (SPEC 3), coefficients from the stored arrays, in double -------
+// ---- Reference DDPM step (SPEC 3), coefficients in double from the stored betas --------
 struct RefStep {
   Vec mu, x_next;
   double s;
@@ -83,8 +83,11 @@ struct RefStep {
 RefStep ref_step(const PolicyModel& m, const DiffusionMlpWeights& actor, const Vec& x, int t, const Vec& obs,
                  const std::vector<float>& noise, bool exploring) {
   const auto& dd = m.ddpm;
-  const double beta = dd.betas[size_t(t)], alpha = 1 - beta, abar = dd.alphas_cumprod[size_t(t)],
-               abar_prev = dd.alphas_cumprod_prev[size_t(t)];
+  // abar_t = prod_{i<=t} (1 - beta_i) in double (runtime/ddpm.h: the stored float
+  // alphas_cumprod are not used).
+  double abar_prev = 1.0;
+  for (int i = 0; i < t; ++i) abar_prev *= 1.0 - double(dd.betas[size_t(i)]);
+  const double beta = dd.betas[size_t(t)], alpha = 1 - beta, abar = abar_prev * alpha;
   const double var = beta * (1 - abar_prev) / (1 - abar);
   const double std_t = std::exp(0.5 * std::log(std::max(var, 1e-20)));
   const double s = exploring ? std::max(std_t, double(dd.min_sampling_denoising_std))

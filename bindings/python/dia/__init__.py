@@ -177,6 +177,10 @@ def _declare(lib):
         "dia_policy_act_batch": (ctypes.c_int, [P, ctypes.c_size_t, _c_float_p, ctypes.c_size_t,
                                                 _c_float_p, ctypes.c_size_t, _c_float_p,
                                                 ctypes.c_size_t]),
+        "dia_policy_act_begin": (ctypes.c_int, [P, _c_float_p, ctypes.c_size_t]),
+        "dia_policy_act_step": (ctypes.c_int, [P, ctypes.c_int32, ctypes.POINTER(ctypes.c_int32)]),
+        "dia_policy_act_end": (ctypes.c_int, [P, _c_float_p, ctypes.c_size_t, _c_float_p, ctypes.c_size_t]),
+        "dia_policy_act_cancel": (ctypes.c_int, [P]),
     }
     for name, (restype, argtypes) in sigs.items():
         fn = getattr(lib, name)
@@ -444,6 +448,33 @@ class Session(_Owned):
         _check(self._lib.dia_policy_act_batch(self._live(), n, _ptr(o), o.size, _ptr(actions),
                                               actions.size, chain_ptr, chain_len))
         return (actions, chain) if return_chain else actions
+
+    # ---- anytime act (include/dia.h "Anytime act"): one act call in bounded pieces ----
+
+    def act_begin(self, obs) -> None:
+        """Starts a chain on a raw observation history (takes the next call index)."""
+        o = _floats(obs)
+        _check(self._lib.dia_policy_act_begin(self._live(), _ptr(o), o.size))
+
+    def act_step(self, max_steps: int) -> bool:
+        """Runs at most max_steps denoising steps of the chain; True when all K have run."""
+        done = ctypes.c_int32(0)
+        _check(self._lib.dia_policy_act_step(self._live(), _int_in("max_steps", max_steps, 0, _INT32_MAX),
+                                             ctypes.byref(done)))
+        return bool(done.value)
+
+    def act_end(self, return_chain: bool = False):
+        """Finishes a done chain: the actions (and chain) act / act_chain would have given."""
+        actions = np.empty(self.info.action_shape, dtype=np.float32)
+        chain = np.empty(self.info.chain_shape, dtype=np.float32) if return_chain else None
+        _check(self._lib.dia_policy_act_end(self._live(), _ptr(actions), actions.size,
+                                            _ptr(chain) if return_chain else None,
+                                            chain.size if return_chain else 0))
+        return (actions, chain) if return_chain else actions
+
+    def act_cancel(self) -> None:
+        """Drops the chain in progress, if any."""
+        _check(self._lib.dia_policy_act_cancel(self._live()))
 
 
 # ---- Trainer (include/dia_train.h, libdia_train.so) -----------------------------------------
