@@ -84,6 +84,8 @@ endif()
 if(DIA_BUILD_TESTS)
   add_subdirectory(tests)
 endif()
+# The anytime-act control loop (issue 13 item 5): built by default, run by ctest.
+add_subdirectory(examples/anytime_controller)
 if(DIA_BUILD_BENCH)
   add_subdirectory(bench)
 endif()

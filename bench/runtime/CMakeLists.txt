@@ -4,3 +4,8 @@
 add_executable(dia_bench_runtime bench_runtime.cpp)
 target_link_libraries(dia_bench_runtime PRIVATE dia_runtime dia_random_model benchmark::benchmark
                       Eigen3::Eigen dia_warnings)
+
+# The anytime act's pieces (begin, one step, end) per configuration: worst-case step time
+# for sizing a control loop's per-tick budget (issue 13 item 4; docs/RUNTIME.md).
+add_executable(dia_bench_anytime bench_anytime.cpp)
+target_link_libraries(dia_bench_anytime PRIVATE dia_runtime dia_random_model dia_warnings)

@@ -49,7 +49,8 @@ class Anytime : public ::testing::Test {
  protected:
   void load(const Case& c) {
     bytes_ = model_bytes(c);
-    ASSERT_EQ(dia_policy_load_buffer(bytes_.data(), bytes_.size(), &policy_), DIA_OK) << dia_last_error_message();
+    ASSERT_EQ(dia_policy_load_buffer(bytes_.data(), bytes_.size(), &policy_), DIA_OK)
+        << dia_last_error_message();
     dia_policy_info info;
     info.struct_size = sizeof info;
     ASSERT_EQ(dia_policy_get_info(policy_, &info), DIA_OK);
@@ -81,7 +82,9 @@ class Anytime : public ::testing::Test {
     }
     act->assign(A_, 0.0f);
     if (chain) chain->assign(C_, 0.0f);
-    ASSERT_EQ(dia_policy_act_end(s, act->data(), A_, chain ? chain->data() : nullptr, chain ? C_ : 0), DIA_OK)
+    ASSERT_EQ(
+        dia_policy_act_end(s, act->data(), A_, chain ? chain->data() : nullptr, chain ? C_ : 0),
+        DIA_OK)
         << dia_last_error_message();
     *calls = n;
   }
@@ -93,7 +96,8 @@ class Anytime : public ::testing::Test {
 };
 
 TEST_F(Anytime, BitIdenticalToActForEverySplit) {
-  const Case cases[] = {{"K20_Kft10", 20, 10, false}, {"K7_Kft0_clip", 7, 0, true}, {"K5_Kft5", 5, 5, false}};
+  const Case cases[] = {
+      {"K20_Kft10", 20, 10, false}, {"K7_Kft0_clip", 7, 0, true}, {"K5_Kft5", 5, 5, false}};
   for (const Case& c : cases) {
     load(c);
     for (bool deterministic : {true, false}) {
@@ -106,14 +110,16 @@ TEST_F(Anytime, BitIdenticalToActForEverySplit) {
           const bool with_chain = call != 1;
           std::vector<float> a_ref(A_), c_ref(C_), a_any, c_any;
           if (with_chain) {
-            ASSERT_EQ(dia_policy_act_chain(ref, obs.data(), 4, a_ref.data(), A_, c_ref.data(), C_), DIA_OK);
+            ASSERT_EQ(dia_policy_act_chain(ref, obs.data(), 4, a_ref.data(), A_, c_ref.data(), C_),
+                      DIA_OK);
           } else {
             ASSERT_EQ(dia_policy_act(ref, obs.data(), 4, a_ref.data(), A_), DIA_OK);
           }
           int calls = 0;
           anytime(any, obs, split, &a_any, with_chain ? &c_any : nullptr, &calls);
-          const std::string what = std::string(c.name) + (deterministic ? " det" : " expl") + " split " +
-                                   std::to_string(split[0]) + " call " + std::to_string(call);
+          const std::string what = std::string(c.name) + (deterministic ? " det" : " expl") +
+                                   " split " + std::to_string(split[0]) + " call " +
+                                   std::to_string(call);
           EXPECT_TRUE(same_bits(a_ref, a_any)) << what;
           if (with_chain) {
             EXPECT_TRUE(same_bits(c_ref, c_any)) << what;
@@ -187,7 +193,8 @@ TEST_F(Anytime, MisuseReturnsAStatusAndLeavesTheSessionUsable) {
   expect_status(dia_policy_act_begin(s, obs.data(), 4), DIA_OK);
   expect_status(dia_policy_act_begin(s, obs_of_call(5).data(), 4), DIA_ERR_CALL_ORDER);
   expect_status(dia_policy_act(s, obs.data(), 4, act.data(), A_), DIA_ERR_CALL_ORDER);
-  expect_status(dia_policy_act_batch(s, 1, obs.data(), 4, act.data(), A_, nullptr, 0), DIA_ERR_CALL_ORDER);
+  expect_status(dia_policy_act_batch(s, 1, obs.data(), 4, act.data(), A_, nullptr, 0),
+                DIA_ERR_CALL_ORDER);
   expect_status(dia_policy_act_step(s, 3, &done), DIA_OK);
   EXPECT_EQ(done, 0);
   expect_status(dia_policy_act_end(s, act.data(), A_, nullptr, 0), DIA_ERR_CALL_ORDER);
@@ -223,7 +230,8 @@ TEST_F(Anytime, MisuseReturnsAStatusAndLeavesTheSessionUsable) {
   expect_status(dia_policy_act_step(s, 2, &done), DIA_OK);
   expect_status(dia_policy_act_cancel(s), DIA_OK);
   expect_status(dia_policy_act_step(s, 1, &done), DIA_ERR_CALL_ORDER);
-  expect_status(dia_policy_act(fresh, obs.data(), 4, a2.data(), A_), DIA_OK);  // fresh: call 1 burnt
+  expect_status(dia_policy_act(fresh, obs.data(), 4, a2.data(), A_),
+                DIA_OK);  // fresh: call 1 burnt
   expect_status(dia_policy_act(s, obs.data(), 4, a1.data(), A_), DIA_OK);
   expect_status(dia_policy_act(fresh, obs.data(), 4, a2.data(), A_), DIA_OK);
   EXPECT_TRUE(same_bits(a1, a2));
