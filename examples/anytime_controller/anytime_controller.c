@@ -3,7 +3,7 @@
  * docs/RUNTIME.md "Anytime act").
  *
  *   anytime_controller POLICY.dia [--hz 500] [--seconds 2] [--steps-per-tick N] [--seed S]
- *                                 [--no-verify]
+ *                                 [--no-verify] [--rt-priority P]
  *
  * Every tick (absolute deadlines on CLOCK_MONOTONIC, clock_nanosleep with TIMER_ABSTIME) it
  * reads the plant's observation, emits ONE action of the current chunk to the plant, and
@@ -20,15 +20,20 @@
  * every chunk equals, bit for bit, dia_policy_act on the same observation with the same
  * seed. Exit status 0 only if everything ran and verified.
  *
- * Nothing is allocated inside the loop: every buffer is made before the first tick.
+ * Nothing is allocated inside the loop: every buffer is made before the first tick. On a
+ * real robot pass --rt-priority P (SCHED_FIFO priority P and mlockall; needs CAP_SYS_NICE /
+ * an rtprio limit); without it the loop is an ordinary process and a loaded machine delays
+ * it (the printed lateness and misses show by how much).
  */
 #define _POSIX_C_SOURCE 200809L
 #include <errno.h>
 #include <math.h>
+#include <sched.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/mman.h>
 #include <time.h>
 
 #include "dia.h"
@@ -94,7 +99,7 @@ static int usage(void) {
   fprintf(stderr,
           "usage: anytime_controller POLICY.dia [--hz HZ] [--seconds S] [--steps-per-tick N] "
           "[--seed S] "
-          "[--no-verify]\n");
+          "[--no-verify] [--rt-priority P]\n");
   return 2;
 }
 
@@ -110,6 +115,7 @@ int main(int argc, char** argv) {
   long steps_per_tick = 0; /* 0: ceil(K / act_steps) */
   unsigned long long seed = 0;
   int verify = 1;
+  long rt_priority = 0; /* 0: ordinary scheduling */
   for (int i = 1; i < argc; ++i) {
     const char* a = argv[i];
     char* end = NULL;
@@ -138,6 +144,14 @@ int main(int argc, char** argv) {
       seed = strtoull(argv[++i], &end, 10);
       if (*end) {
         fprintf(stderr, "anytime_controller: --seed must be an unsigned integer, got '%s'\n",
+                argv[i]);
+        return 2;
+      }
+    } else if (!strcmp(a, "--rt-priority") && i + 1 < argc) {
+      rt_priority = strtol(argv[++i], &end, 10);
+      if (*end || rt_priority < 1 || rt_priority > 99) {
+        fprintf(stderr,
+                "anytime_controller: --rt-priority must be an integer in [1, 99], got '%s'\n",
                 argv[i]);
         return 2;
       }
@@ -196,6 +210,24 @@ int main(int argc, char** argv) {
   for (int i = 0; i < info.obs_dim; ++i) plant.state[i] = 0.1f * (float)(i % 5) - 0.2f;
   for (int t = 0; t < info.cond_steps; ++t)
     memcpy(plant.history + t * info.obs_dim, plant.state, sizeof(float) * (size_t)info.obs_dim);
+
+  if (rt_priority > 0) {
+    /* Page everything in and keep it there, then take a real-time priority. */
+    struct sched_param sp;
+    memset(&sp, 0, sizeof sp);
+    sp.sched_priority = (int)rt_priority;
+    if (mlockall(MCL_CURRENT | MCL_FUTURE) != 0) {
+      fprintf(stderr, "anytime_controller: mlockall: %s\n", strerror(errno));
+      return 1;
+    }
+    if (sched_setscheduler(0, SCHED_FIFO, &sp) != 0) {
+      fprintf(stderr,
+              "anytime_controller: SCHED_FIFO priority %ld: %s (needs CAP_SYS_NICE or an rtprio "
+              "limit)\n",
+              rt_priority, strerror(errno));
+      return 1;
+    }
+  }
 
   /* The first chunk before the loop (a robot holds still until it has one). */
   size_t chunks = 0;

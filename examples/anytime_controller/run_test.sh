@@ -20,7 +20,16 @@ check '^tick cpu us: p50 [0-9.]+ p99 [0-9.]+ max [0-9.]+$'
 check '^wake-up lateness us: p50 [0-9.]+ p99 [0-9.]+ max [0-9.]+$'
 check '^deadline misses: [0-9]+ of 200 ticks; chunk underruns: 0$'
 check '^verify: 51 chunks bit-identical to dia_policy_act$'
-# Bad input is refused with a message, not a crash.
-if "$controller" "$ckpt" --hz 0 >/dev/null 2>&1; then echo "FAIL: --hz 0 accepted"; exit 1; fi
-if "$controller" /nonexistent.dia >/dev/null 2>&1; then echo "FAIL: missing file accepted"; exit 1; fi
+# Bad input is refused with exit status 2 (arguments) or 1 (file) and a message naming it.
+refused() {
+  want=$1; pattern=$2; shift 2
+  err=$("$controller" "$@" 2>&1 >/dev/null)
+  rc=$?
+  [ "$rc" -eq "$want" ] || { echo "FAIL: '$*' exited $rc, expected $want"; exit 1; }
+  echo "$err" | grep -q -e "$pattern" || { echo "FAIL: '$*' said '$err'"; exit 1; }
+}
+refused 2 '--hz must be' "$ckpt" --hz 0
+refused 2 '--rt-priority must be' "$ckpt" --rt-priority 0
+refused 2 '--steps-per-tick must be' "$ckpt" --steps-per-tick x
+refused 1 'nonexistent.dia' /nonexistent.dia
 echo "PASS"
