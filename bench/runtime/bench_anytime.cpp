@@ -8,11 +8,11 @@
 // paper's shapes with random weights; the timing depends on shapes only), or a checkpoint
 // file. For each it runs chains for S seconds (default 2) and prints, in microseconds, the
 // median, p99 and maximum of one denoising step (wall clock and thread CPU time), the
-// maximum of act_begin and act_end, and, as the reference measured in the same run, the
-// median of a whole dia::Session::act chain with the ratio (sum of the pieces' medians) /
-// act: near 1 means cutting a chain costs nothing. The wall-clock maximum includes any
-// preemption (the machine's load shows there); the thread CPU maximum does not. Timing
-// assertions live nowhere; this program only reports.
+// largest act_begin and act_end, and, against the reference measured in the same run (a
+// whole dia::Session::act chain), the median CPU time of a chain cut into K act_step(1)
+// calls: ratio = split / act, near 1 when cutting a chain costs nothing. The wall-clock
+// maximum includes any preemption (the machine's load shows there); the thread CPU maximum
+// does not. Timing assertions live nowhere; this program only reports.
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -76,13 +76,12 @@ int run(const std::string& name, dia::PolicyModel model, double seconds) {
   const int K = policy->denoising_steps();
   dia::Session s(*policy, {1, false, 1});  // exploring: every step draws noise (the worst case)
   std::vector<float> obs(size_t(policy->obs_size()), 0.25f), act(size_t(policy->action_size()));
-  Sample begin, step, end, chain;
+  Sample begin, step, end, chain, split;
   const size_t cap = 1 << 20;
-  begin.reserve(cap);
-  step.reserve(cap);
-  end.reserve(cap);
-  chain.reserve(cap);
-  // Alternate anytime chains and plain act chains so that both see the same machine state.
+  for (Sample* x : {&begin, &step, &end, &chain, &split}) x->reserve(cap);
+  // Each round: a chain with every piece timed (the per-step figures), a chain cut into K
+  // act_step(1) calls timed as a whole (what cutting costs, without the per-piece clock
+  // reads), and a plain act chain (the reference), so all three see the same machine state.
   for (int warm = 0; warm < 3; ++warm) s.act(obs.data(), act.data());
   const double t_end = wall() + seconds;
   int chains = 0;
@@ -92,6 +91,12 @@ int run(const std::string& name, dia::PolicyModel model, double seconds) {
     bool done = false;
     while (!done) timed(step, [&] { ok &= s.act_step(1, &done) == dia::Status::kOk; });
     timed(end, [&] { ok &= s.act_end(act.data(), nullptr) == dia::Status::kOk; });
+    timed(split, [&] {
+      ok &= s.act_begin(obs.data()) == dia::Status::kOk;
+      bool d = false;
+      while (!d) ok &= s.act_step(1, &d) == dia::Status::kOk;
+      ok &= s.act_end(act.data(), nullptr) == dia::Status::kOk;
+    });
     timed(chain, [&] { ok &= s.act(obs.data(), act.data()) == dia::Status::kOk; });
     ++chains;
   }
@@ -100,16 +105,12 @@ int run(const std::string& name, dia::PolicyModel model, double seconds) {
     return 1;
   }
   const double us = 1e6;
-  auto pieces = [&](const std::vector<double> Sample::*v) {
-    return pct(begin.*v, 0.5) + K * pct(step.*v, 0.5) + pct(end.*v, 0.5);
-  };
   std::printf(
-      "%-9s %4d %6d | %8.1f %8.1f %9.1f | %8.1f %8.1f %8.1f | %8.1f %8.1f | %9.1f %9.1f | %6.3f "
-      "%6.3f\n",
+      "%-9s %4d %6d | %8.1f %8.1f %9.1f | %8.1f %8.1f %8.1f | %8.1f %8.1f | %9.1f %9.1f | %6.3f\n",
       name.c_str(), K, chains, pct(step.wall, 0.5) * us, pct(step.wall, 0.99) * us,
       vmax(step.wall) * us, pct(step.cpu, 0.5) * us, pct(step.cpu, 0.99) * us, vmax(step.cpu) * us,
-      vmax(begin.cpu) * us, vmax(end.cpu) * us, pct(chain.wall, 0.5) * us, pct(chain.cpu, 0.5) * us,
-      pieces(&Sample::wall) / pct(chain.wall, 0.5), pieces(&Sample::cpu) / pct(chain.cpu, 0.5));
+      vmax(begin.cpu) * us, vmax(end.cpu) * us, pct(chain.cpu, 0.5) * us, pct(split.cpu, 0.5) * us,
+      pct(split.cpu, 0.5) / pct(chain.cpu, 0.5));
   std::fflush(stdout);
   return 0;
 }
@@ -141,9 +142,9 @@ int main(int argc, char** argv) {
   std::printf(
       "SIMD lanes per vector: %d; times in us; exploring sampling, batch 1, %.1f s per config\n",
       dia::kernels::simd_lanes(), seconds);
-  std::printf("%-9s %4s %6s | %8s %8s %9s | %8s %8s %8s | %8s %8s | %9s %9s | %6s %6s\n", "config",
-              "K", "chains", "step p50", "step p99", "step max", "cpu p50", "cpu p99", "cpu max",
-              "begin cm", "end cm", "act p50", "act cpu50", "ratio", "r cpu");
+  std::printf("%-9s %4s %6s | %8s %8s %9s | %8s %8s %8s | %8s %8s | %9s %9s | %6s\n", "config", "K",
+              "chains", "step p50", "step p99", "step max", "cpu p50", "cpu p99", "cpu max",
+              "begin cm", "end cm", "act cpu", "split cpu", "ratio");
   int rc = 0;
   if (!checkpoint.empty()) {
     dia::PolicyModel m;
@@ -160,12 +161,12 @@ int main(int argc, char** argv) {
     rc |= run(name, dia::checkpoint::make_random_model(*spec, 1), seconds);
   }
   std::printf(
-      "step = one act_step(1) (one network evaluation + the DDPM update), wall clock then thread "
+      "step = one act_step(1) (one network evaluation + the DDPM update): wall clock, then thread "
       "CPU "
       "time;\nbegin cm / end cm = the largest thread CPU time of act_begin (normalise, observation "
-      "terms, initial noise) / act_end (clip, un-normalise, finite check);\nratio = (begin p50 + K "
-      "* "
-      "step p50 + end p50) / act p50, the whole act chain measured in the same run (wall; r cpu: "
-      "thread CPU).\n");
+      "terms, initial noise) / act_end (clip, un-normalise, finite check);\nact cpu / split cpu = "
+      "median thread CPU time of a whole Session::act chain / of begin + K x act_step(1) + end "
+      "timed "
+      "as one, same run; ratio = split / act.\n");
   return rc;
 }
