@@ -214,8 +214,9 @@ def reference_chain(ck, obs_raw, seed, call, deterministic):
     o = np.where(rng_o > 0, 2 * (o - omin) / np.where(rng_o > 0, rng_o, 1) - 1, 0.0)
     o = np.clip(o, -10, 10).reshape(-1)
     betas = q.BetasAsNumpy().astype(np.float64)
-    abar = q.AlphasCumprodAsNumpy().astype(np.float64)
-    prev = q.AlphasCumprodPrevAsNumpy().astype(np.float64)
+    # docs/CHECKPOINT.md: the step coefficients come from the betas alone, in double.
+    abar = np.cumprod(1 - betas)
+    prev = np.r_[1.0, abar[:-1]]
     rc, dc = q.RandnClipValue(), q.DenoisedClipValue()
     x = np.clip(runtime_noise(seed, call, 0, A).astype(np.float64), -rc, rc)
     chain = []
