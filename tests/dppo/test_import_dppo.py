@@ -33,7 +33,11 @@ except ImportError as e:  # pragma: no cover
 HERE = os.path.dirname(os.path.abspath(__file__))
 DIA = os.environ.get("DIA_PROGRAM", "dia")
 DUMP = os.environ.get("DIA_DPPO_ACT_DUMP", "dppo_act_dump")
-TOL = 1e-5  # normalised units (issue 11)
+# Normalised units. 1e-5 in issue 11, when the runtime formed the step coefficients from the
+# stored float32 alphas_cumprod; since they come from the betas in double (issue 13 item 6)
+# and schedule() below does the same, the largest difference over these cases is 9.3e-7
+# (K = 100, default AVX2 build), and the old coefficients would be 2.5e-5 off at K = 100.
+TOL = 3e-6
 
 
 # ---- DPPO-layout state dicts ----------------------------------------------------------
@@ -127,17 +131,20 @@ def ref_eps(sd, prefix, c, x, t, obs):
 
 
 def schedule(K):
-    """SPEC 3's cosine schedule with DPPO's dtypes: betas from float64 numpy as float32
-    (cosine_beta_schedule), then 1 - betas and its cumulative product in float32 torch; the
-    step coefficients are then formed in float64 from these values."""
+    """SPEC 3's cosine schedule as DPPO stores it (cosine_beta_schedule: float64 numpy cast
+    to float32 betas), with DPPO's formulas then evaluated in float64 on those betas:
+    abar = cumprod(1 - betas), abar_prev = [1, abar[:-1]]. This is what dia computes
+    (runtime/ddpm.h, issue 13 item 6). DPPO itself forms abar and the coefficients in
+    float32 torch, which puts its own coefficients up to ~1.5e-5 relative off these values
+    at K = 100 (1 - abar is small at t = 0..2); that is float32 noise, not the schedule."""
     n = K + 1
     u = np.linspace(0, n, n)
     ab = np.cos(((u / n) + 0.008) / 1.008 * np.pi * 0.5) ** 2
     ab = ab / ab[0]
-    betas = torch.tensor(np.clip(1 - ab[1:] / ab[:-1], 0, 0.999), dtype=torch.float32)
-    abar = torch.cumprod(1 - betas, 0)
-    abar_prev = torch.cat([torch.ones(1), abar[:-1]])
-    return betas.double().numpy(), abar.double().numpy(), abar_prev.double().numpy()
+    betas = np.clip(1 - ab[1:] / ab[:-1], 0, 0.999).astype(np.float32).astype(np.float64)
+    abar = np.cumprod(1 - betas)
+    abar_prev = np.concatenate([[1.0], abar[:-1]])
+    return betas, abar, abar_prev
 
 
 def ref_sample(sds, c, obs_n, noise, deterministic):
