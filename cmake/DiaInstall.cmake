@@ -57,26 +57,23 @@ else()
   set(DIA_PC_INCLUDEDIR "\${prefix}/${CMAKE_INSTALL_INCLUDEDIR}")
 endif()
 set(DIA_INSTALL_PREFIX "@DIA_INSTALL_PREFIX@")  # kept for the install step below
-configure_file(${CMAKE_CURRENT_LIST_DIR}/dia.pc.in ${CMAKE_CURRENT_BINARY_DIR}/dia.pc.in.configured @ONLY)
-# The prefix is known only at install time (cmake --install --prefix P), so the file is
-# finished then.
-install(CODE "
-  file(READ \"${CMAKE_CURRENT_BINARY_DIR}/dia.pc.in.configured\" _pc)
-  string(REPLACE \"@DIA_INSTALL_PREFIX@\" \"\${CMAKE_INSTALL_PREFIX}\" _pc \"\${_pc}\")
-  file(WRITE \"${CMAKE_CURRENT_BINARY_DIR}/dia.pc\" \"\${_pc}\")
-" COMPONENT Development)
-install(FILES ${CMAKE_CURRENT_BINARY_DIR}/dia.pc DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig
-  COMPONENT Development)
+# The prefix is known only at install time (cmake --install --prefix P), so each .pc file is
+# configured now and finished then.
+function(dia_install_pc name)
+  set(_in ${CMAKE_CURRENT_BINARY_DIR}/${name}.pc.in.configured)
+  configure_file(${CMAKE_CURRENT_LIST_DIR}/${name}.pc.in ${_in} @ONLY)
+  install(CODE "
+    file(READ \"${_in}\" _pc)
+    string(REPLACE \"@DIA_INSTALL_PREFIX@\" \"\${CMAKE_INSTALL_PREFIX}\" _pc \"\${_pc}\")
+    file(WRITE \"${CMAKE_CURRENT_BINARY_DIR}/${name}.pc\" \"\${_pc}\")
+  " COMPONENT Development)
+  install(FILES ${CMAKE_CURRENT_BINARY_DIR}/${name}.pc DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig
+    COMPONENT Development)
+endfunction()
+dia_install_pc(dia)
 # dia_train.pc (with the trainer): -ldia_train, and dia through Requires.
 if(TARGET dia_train_shared)
-  configure_file(${CMAKE_CURRENT_LIST_DIR}/dia_train.pc.in ${CMAKE_CURRENT_BINARY_DIR}/dia_train.pc.in.configured @ONLY)
-  install(CODE "
-    file(READ \"${CMAKE_CURRENT_BINARY_DIR}/dia_train.pc.in.configured\" _pc)
-    string(REPLACE \"@DIA_INSTALL_PREFIX@\" \"\${CMAKE_INSTALL_PREFIX}\" _pc \"\${_pc}\")
-    file(WRITE \"${CMAKE_CURRENT_BINARY_DIR}/dia_train.pc\" \"\${_pc}\")
-  " COMPONENT Development)
-  install(FILES ${CMAKE_CURRENT_BINARY_DIR}/dia_train.pc DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig
-    COMPONENT Development)
+  dia_install_pc(dia_train)
 endif()
 
 if(TARGET dia)

@@ -40,20 +40,17 @@ if(NOT DIA_IMPORT_PYTHON)
   set(DIA_IMPORT_PYTHON python3)
 endif()
 target_compile_definitions(dia PRIVATE DIA_PYTHON="${DIA_IMPORT_PYTHON}")
-set(_import_py ${CMAKE_CURRENT_BINARY_DIR}/import_d3il_py.cpp)
-add_custom_command(OUTPUT ${_import_py}
-  COMMAND ${CMAKE_COMMAND} -DIN=${PROJECT_SOURCE_DIR}/scripts/import_d3il.py -DOUT=${_import_py}
-          -DSYMBOL=kImportD3ilPy -P ${CMAKE_CURRENT_SOURCE_DIR}/embed_script.cmake
-  DEPENDS ${PROJECT_SOURCE_DIR}/scripts/import_d3il.py ${CMAKE_CURRENT_SOURCE_DIR}/embed_script.cmake
-  COMMENT "Embedding scripts/import_d3il.py")
-target_sources(dia PRIVATE ${_import_py})
-
+# Compiles scripts/NAME.py into the program as the string dia::cli::embedded::SYMBOL.
+function(dia_embed_script name symbol)
+  set(_out ${CMAKE_CURRENT_BINARY_DIR}/${name}_py.cpp)
+  add_custom_command(OUTPUT ${_out}
+    COMMAND ${CMAKE_COMMAND} -DIN=${PROJECT_SOURCE_DIR}/scripts/${name}.py -DOUT=${_out}
+            -DSYMBOL=${symbol} -P ${CMAKE_CURRENT_SOURCE_DIR}/embed_script.cmake
+    DEPENDS ${PROJECT_SOURCE_DIR}/scripts/${name}.py ${CMAKE_CURRENT_SOURCE_DIR}/embed_script.cmake
+    COMMENT "Embedding scripts/${name}.py")
+  target_sources(dia PRIVATE ${_out})
+endfunction()
+dia_embed_script(import_d3il kImportD3ilPy)
 # `dia import-dppo` carries scripts/import_dppo.py the same way; it needs Debian's
 # python3-torch and python3-yaml at run time (docs/IMPORT_DPPO.md), never at build time.
-set(_import_dppo_py ${CMAKE_CURRENT_BINARY_DIR}/import_dppo_py.cpp)
-add_custom_command(OUTPUT ${_import_dppo_py}
-  COMMAND ${CMAKE_COMMAND} -DIN=${PROJECT_SOURCE_DIR}/scripts/import_dppo.py -DOUT=${_import_dppo_py}
-          -DSYMBOL=kImportDppoPy -P ${CMAKE_CURRENT_SOURCE_DIR}/embed_script.cmake
-  DEPENDS ${PROJECT_SOURCE_DIR}/scripts/import_dppo.py ${CMAKE_CURRENT_SOURCE_DIR}/embed_script.cmake
-  COMMENT "Embedding scripts/import_dppo.py")
-target_sources(dia PRIVATE ${_import_dppo_py})
+dia_embed_script(import_dppo kImportDppoPy)
