@@ -16,6 +16,13 @@
  *   dia_session_reseed) perform no heap allocation, take no lock, throw nothing, make no
  *   system call, and run a fixed amount of work for a given policy and batch size (for
  *   dia_policy_act_step: per denoising step run).
+ *   One exception, by request: a session made with threads > 1 (since 0.3) splits
+ *   dia_policy_act_batch calls with n > 1 over worker threads started by
+ *   dia_session_create. Such a call still allocates nothing and takes no lock; its only
+ *   synchronisation is the split's own: atomic hand-off words that each side spins on
+ *   briefly, then futex(2) FUTEX_WAIT / FUTEX_WAKE system calls when a side has to sleep
+ *   (the workers between calls, the caller waiting for a preempted worker). Its wall time
+ *   depends on the scheduling of those threads; the work done is still fixed.
  *
  * Errors
  *   Every call that can fail returns a dia_status. dia_last_error_message() returns a
@@ -59,9 +66,10 @@ extern "C" {
 
 /* Version of this header. Compare with dia_version() at run time: a library whose major
  * version differs from DIA_VERSION_MAJOR is not ABI compatible. A minor version adds
- * functions (existing signatures never change): 0.2 added the anytime act calls. */
+ * functions or appends struct fields (existing signatures never change): 0.2 added the
+ * anytime act calls, 0.3 dia_session_params.threads. */
 #define DIA_VERSION_MAJOR 0
-#define DIA_VERSION_MINOR 2
+#define DIA_VERSION_MINOR 3
 #define DIA_VERSION_PATCH 0
 #define DIA_VERSION_ENCODE(maj, min, pat) (((maj) << 16) | ((min) << 8) | (pat))
 #define DIA_VERSION DIA_VERSION_ENCODE(DIA_VERSION_MAJOR, DIA_VERSION_MINOR, DIA_VERSION_PATCH)
@@ -131,9 +139,12 @@ DIA_API dia_status dia_policy_get_info(const dia_policy* policy, dia_policy_info
 /* ---- Session ---------------------------------------------------------------------- */
 
 /* Extension rule: later versions only append fields, and a new field's zero value means
- * "this version's behaviour". dia_session_create accepts a larger struct_size (a program
- * built against a newer dia.h) when every byte beyond this struct is zero, and returns
- * DIA_ERR_UNSUPPORTED naming the byte otherwise; a smaller one is DIA_ERR_SIZE_MISMATCH. */
+ * "the behaviour before it existed". dia_session_create accepts a larger struct_size (a
+ * program built against a newer dia.h) when every byte beyond this struct is zero, and
+ * returns DIA_ERR_UNSUPPORTED naming the byte otherwise. It also accepts the size of every
+ * earlier version's struct (a program built against an older dia.h): 0.1 and 0.2 ended
+ * after max_batch (struct_size == offsetof(dia_session_params, threads)); the fields such
+ * a struct lacks take their defaults. Any other smaller size is DIA_ERR_SIZE_MISMATCH. */
 typedef struct dia_session_params {
   size_t struct_size;     /* sizeof(dia_session_params); set by dia_session_default_params */
   uint64_t seed;          /* Philox key; default 0 */
@@ -141,9 +152,24 @@ typedef struct dia_session_params {
                              zero: exploring sampling as in fine-tuning rollouts (SPEC 3) */
   int32_t max_batch;      /* largest n for dia_policy_act_batch; scratch is sized for it;
                              default 1 */
+  /* Since 0.3. Threads dia_policy_act_batch splits a batch's samples over, in
+   * [0, DIA_MAX_SESSION_THREADS]; 0 (a zero-filled struct, the extension rule) means 1;
+   * default 1; anything else is DIA_ERR_INVALID_ARGUMENT. dia_session_create starts
+   * min(threads, max_batch) - 1 worker threads (each with its own scratch for its share of
+   * max_batch samples) and dia_session_free joins them. A call with n > 1 splits its
+   * samples into contiguous ranges, one per thread, the calling thread running the first:
+   * the actions and chains are bit-identical to threads = 1 (a sample's noise is keyed by
+   * its call index, docs/RNG.md, and every sample is computed in the same order whatever
+   * the batch), and the stream advances by n as before. dia_policy_act, _chain (n = 1),
+   * the anytime calls, and n = 1 batches always run on the calling thread alone. See the
+   * real-time rules above for what a split call does; docs/RUNTIME.md has the speed-up. */
+  int32_t threads;
 } dia_session_params;
 
-/* Defaults: seed 0, deterministic 1, max_batch 1. */
+/* Largest dia_session_params.threads (a fixed cap, the same on every machine). */
+#define DIA_MAX_SESSION_THREADS 256
+
+/* Defaults: seed 0, deterministic 1, max_batch 1, threads 1. */
 DIA_API dia_session_params dia_session_default_params(void);
 
 /* Makes a session for a policy. All memory the act calls need is allocated here. */

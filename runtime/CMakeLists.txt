@@ -3,6 +3,7 @@
 add_subdirectory(checkpoint)
 
 add_library(dia_runtime STATIC
+  batch_split.cpp
   ddpm.cpp
   kernels.cpp
   policy.cpp
@@ -12,4 +13,5 @@ add_library(dia_runtime STATIC
 set_target_properties(dia_runtime PROPERTIES POSITION_INDEPENDENT_CODE ON
                       CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON)
 target_include_directories(dia_runtime PUBLIC ${PROJECT_SOURCE_DIR} ${PROJECT_SOURCE_DIR}/include)
-target_link_libraries(dia_runtime PUBLIC dia_checkpoint Eigen3::Eigen PRIVATE dia_warnings)
+find_package(Threads REQUIRED)  # the batch split's workers (batch_split.cpp)
+target_link_libraries(dia_runtime PUBLIC dia_checkpoint Eigen3::Eigen Threads::Threads PRIVATE dia_warnings)

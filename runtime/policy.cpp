@@ -7,6 +7,7 @@
 #include <stdexcept>
 #include <vector>
 
+#include "runtime/batch_split.h"
 #include "runtime/checkpoint/checkpoint.h"
 #include "runtime/kernels.h"
 #include "runtime/normalization.h"
@@ -153,6 +154,15 @@ struct SessionImpl {
   uint64_t any_call = 0;
   AlignedFloats any_chain;  // chain_size floats
 
+  // Batch split (issue 13 item 2): part 0 of a split batch runs on this session's buffers
+  // on the caller's thread, part p >= 1 on split's worker p with the buffers of lanes[p-1]
+  // (a threads = 1 session of the same policy and mode, sized for its share of max_batch):
+  // every part needs its own scratch, the noise z included. parts[p] is that part's
+  // SessionImpl. lanes is declared before split so that the workers are joined first.
+  std::vector<std::unique_ptr<Session>> lanes;
+  std::vector<SessionImpl*> parts;
+  std::unique_ptr<BatchSplit> split;
+
   // eps[j] = actor(x[j], t, obs) for j < n; obsc[a] must hold the obs contribution.
   void forward(int a, size_t n, int t) {
     const ActorPacked& ac = P->actor[a];
@@ -285,15 +295,11 @@ struct SessionImpl {
     for (int e = 0; e < P->A; ++e) out[e] = std::min(std::max(out[e], -rc), rc);
   }
 
-  // The sampler (SPEC 3) on obs_n[0..n), noise of calls counter .. counter+n-1, in three
+  // The sampler (SPEC 3) on obs_n[0..n), noise of calls call0 .. call0+n-1, in three
   // parts so that the anytime act runs exactly this code, split at any step boundary:
   // sample_begin (obs contributions, initial latent), sample_steps (steps k0 .. k1-1 of
-  // the K, k = K-1-t), sample_finish (final clip, the K_ft = 0 chain entry).
-  void sample(size_t n, float* actions_n, float* chain) {
-    sample_begin(n, seed, counter);
-    sample_steps(n, 0, P->K, seed, counter, chain);
-    sample_finish(n, actions_n, chain);
-  }
+  // the K, k = K-1-t), sample_finish (final clip, the K_ft = 0 chain entry). The whole
+  // chain of a batch, split over threads or not, is sample_batch / sample_range below.
 
   void sample_begin(size_t n, uint64_t key, uint64_t call0) {
     const int K = P->K, K_ft = P->K_ft;
@@ -342,6 +348,62 @@ struct SessionImpl {
       float* out = actions_n + j * static_cast<size_t>(A);
       for (int e = 0; e < A; ++e) out[e] = fc ? std::min(std::max(xj[e], -*fc), *fc) : xj[e];
     }
+  }
+
+  // One act_batch's arguments, shared by the parts of a split.
+  struct BatchJob {
+    SessionImpl* owner;
+    size_t n;
+    const float* obs;  // n * O, raw or (normalized) already normalised
+    bool normalized;
+    float* actions;    // n * A, raw or normalised as obs
+    float* chain;      // NULL or n * chain_size
+    uint64_t key, call0;
+  };
+
+  // Samples [b, e) of a batch on this session's buffers (rows 0 .. e-b): sample b draws the
+  // noise of call call0 + b whichever part runs it, and the kernels give a row the same
+  // bits whatever its position and the row count (policy.h), so the split is invisible.
+  void sample_range(const BatchJob& job, size_t b, size_t e) {
+    if (e <= b) return;
+    const size_t m = e - b, O = static_cast<size_t>(P->O), A = static_cast<size_t>(P->A);
+    const size_t Op = static_cast<size_t>(P->O_pad);
+    const size_t clen = static_cast<size_t>(P->K_ft + 1) * A;
+    for (size_t j = 0; j < m; ++j) {
+      const float* o = job.obs + (b + j) * O;
+      if (job.normalized) {
+        std::memcpy(obs_n.data() + j * Op, o, sizeof(float) * O);
+      } else {
+        policy->normalize_obs(1, o, obs_n.data() + j * Op);
+      }
+    }
+    float* ch = job.chain ? job.chain + b * clen : nullptr;
+    sample_begin(m, job.key, job.call0 + b);
+    sample_steps(m, 0, P->K, job.key, job.call0 + b, ch);
+    if (job.normalized) {
+      sample_finish(m, job.actions + b * A, ch);
+    } else {
+      sample_finish(m, act_n.data(), ch);
+      policy->unnormalize_action(m, act_n.data(), job.actions + b * A);
+    }
+  }
+
+  static void run_part(void* context, int part) {
+    const BatchJob& job = *static_cast<const BatchJob*>(context);
+    const size_t T = job.owner->parts.size(), p = static_cast<size_t>(part);
+    // Contiguous ranges whose sizes differ by at most one; at most ceil(n / T) samples,
+    // which is what each lane is sized for.
+    job.owner->parts[p]->sample_range(job, p * job.n / T, (p + 1) * job.n / T);
+  }
+
+  // The chains of calls counter .. counter+n-1 (the counter is advanced by the caller).
+  void sample_batch(size_t n, const float* obs_in, bool normalized, float* actions_out, float* chain) {
+    BatchJob job{this, n, obs_in, normalized, actions_out, chain, seed, counter};
+    if (!split || n < 2) {
+      sample_range(job, 0, n);
+      return;
+    }
+    split->run(&SessionImpl::run_part, &job);
   }
 };
 
@@ -464,6 +526,8 @@ Session::Session(const Policy& policy, const SessionOptions& options)
     : impl_(std::make_unique<detail::SessionImpl>()) {
   if (options.max_batch < 1 || options.max_batch > kMaxBatch)
     throw std::invalid_argument("max_batch must be in [1, 65536]");
+  if (options.threads < 1 || options.threads > kMaxSessionThreads)
+    throw std::invalid_argument("threads must be in [1, 256]");
   detail::SessionImpl& S = *impl_;
   const detail::PolicyImpl& P = policy.impl();
   S.policy = &policy;
@@ -484,6 +548,19 @@ Session::Session(const Policy& policy, const SessionOptions& options)
   S.z = AlignedFloats(round_up(static_cast<size_t>(P.A), 4));
   S.act_n = AlignedFloats(mb * static_cast<size_t>(P.A));
   S.any_chain = AlignedFloats(static_cast<size_t>(P.K_ft + 1) * static_cast<size_t>(P.A));
+  // Batch split: more threads than max_batch could never get a sample.
+  const size_t T = std::min(static_cast<size_t>(options.threads), mb);
+  S.parts.push_back(&S);
+  if (T > 1) {
+    SessionOptions lane = options;
+    lane.threads = 1;
+    lane.max_batch = static_cast<int>((mb + T - 1) / T);
+    for (size_t p = 1; p < T; ++p) {
+      S.lanes.push_back(std::make_unique<Session>(policy, lane));
+      S.parts.push_back(S.lanes.back()->impl_.get());
+    }
+    S.split = std::make_unique<BatchSplit>(static_cast<int>(T));
+  }
 }
 
 Session::~Session() = default;
@@ -526,11 +603,7 @@ Status Session::act_batch(size_t n, const float* obs_raw, float* actions_raw, fl
   const size_t O = static_cast<size_t>(S.P->O);
   if (!all_finite(obs_raw, n * O))
     return fail(Status::kNonFinite, "observation holds NaN or Inf", message);
-  for (size_t j = 0; j < n; ++j)
-    S.policy->normalize_obs(1, obs_raw + j * O, S.obs_n.data() + j * static_cast<size_t>(S.P->O_pad));
-  float* an = S.act_n.data();
-  S.sample(n, an, chain);
-  S.policy->unnormalize_action(n, an, actions_raw);
+  S.sample_batch(n, obs_raw, /*normalized=*/false, actions_raw, chain);
   S.counter += n;
   return check_outputs(n, actions_raw, chain, message);
 }
@@ -546,9 +619,7 @@ Status Session::act_batch_normalized(size_t n, const float* obs_normalized, floa
   const size_t O = static_cast<size_t>(S.P->O);
   if (!all_finite(obs_normalized, n * O))
     return fail(Status::kNonFinite, "observation holds NaN or Inf", message);
-  for (size_t j = 0; j < n; ++j)
-    std::memcpy(S.obs_n.data() + j * static_cast<size_t>(S.P->O_pad), obs_normalized + j * O, sizeof(float) * O);
-  S.sample(n, actions_normalized, chain);
+  S.sample_batch(n, obs_normalized, /*normalized=*/true, actions_normalized, chain);
   S.counter += n;
   return check_outputs(n, actions_normalized, chain, message);
 }

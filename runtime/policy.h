@@ -94,17 +94,29 @@ class Policy {
   std::unique_ptr<detail::PolicyImpl> impl_;
 };
 
+// Largest SessionOptions::threads (and dia_session_params.threads): a fixed cap rather than
+// one derived from the machine, so that a value valid on one machine is valid on all.
+constexpr int kMaxSessionThreads = 256;
+
 struct SessionOptions {
   uint64_t seed = 0;          // Philox key (docs/RNG.md)
   bool deterministic = true;  // true: evaluation sampling; false: exploring (SPEC 3)
   int max_batch = 1;          // largest n any method of the session accepts (>= 1)
+  // Threads act_batch / act_batch_normalized split a batch's samples over (1 ..
+  // kMaxSessionThreads; issue 13 item 2, docs/RUNTIME.md "Batch split"). The session starts
+  // min(threads, max_batch) - 1 worker threads in its constructor and joins them in its
+  // destructor; results are bit-identical to threads = 1. Single-sample calls (n = 1), the
+  // anytime act, predict_noise and denoise_step always run on the calling thread.
+  int threads = 1;
 };
 
 class Session {
  public:
-  // Allocates every buffer the methods below need (sized for options.max_batch). Throws
-  // std::bad_alloc if memory runs out and std::invalid_argument if max_batch < 1 or is
-  // absurdly large; the C ABI turns both into statuses. `policy` must outlive the session.
+  // Allocates every buffer the methods below need (sized for options.max_batch) and starts
+  // the batch split's worker threads (options.threads). Throws std::bad_alloc if memory
+  // runs out, std::system_error if the system refuses a thread, and std::invalid_argument
+  // if max_batch < 1 or is absurdly large or threads is outside [1, kMaxSessionThreads];
+  // the C ABI turns all three into statuses. `policy` must outlive the session.
   Session(const Policy& policy, const SessionOptions& options);
   ~Session();
   Session(const Session&) = delete;
@@ -122,7 +134,11 @@ class Session {
   // unchanged and the outputs untouched; *message (may be NULL) gets a static string.
   // kNonFinite is also returned when an output (action or chain) is NaN or Inf although
   // obs was finite (the network overflowed float32): then the counter HAS advanced by n
-  // and the outputs hold unspecified values.
+  // and the outputs hold unspecified values. With options().threads > 1 and n > 1 the
+  // samples are split into contiguous ranges run concurrently on the session's worker
+  // threads, each range on its own scratch; the call returns when all are done (the only
+  // synchronisation is the split's own: atomics, and futex sleep/wake system calls when a
+  // side has to wait; runtime/batch_split.h).
   Status act_batch(size_t n, const float* obs_raw, float* actions_raw, float* chain,
                    const char** message = nullptr);
   // n = 1 convenience.
@@ -132,7 +148,8 @@ class Session {
   }
   // As act_batch but in normalised units on both sides, for a trainer that already keeps
   // normalised observations: obs_normalized is used as given (not clipped), and
-  // actions_normalized is the final latent after final_action_clip_value.
+  // actions_normalized is the final latent after final_action_clip_value. Split over
+  // threads as act_batch.
   Status act_batch_normalized(size_t n, const float* obs_normalized, float* actions_normalized,
                               float* chain, const char** message = nullptr);
 

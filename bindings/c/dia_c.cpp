@@ -4,6 +4,7 @@
 // C), and reports failures through a status plus a thread-local message. The act entry
 // points only touch the message buffer on failure, so a successful act makes no call that
 // could allocate (a first thread-local access of a dlopen'ed library may allocate).
+#include <algorithm>
 #include <cerrno>
 #include <cstdarg>
 #include <cstddef>
@@ -12,6 +13,7 @@
 #include <memory>
 #include <new>
 #include <string>
+#include <system_error>
 #include <vector>
 
 #include "dia.h"
@@ -250,6 +252,7 @@ dia_session_params dia_session_default_params(void) {
   p.seed = 0;
   p.deterministic = 1;
   p.max_batch = 1;
+  p.threads = 1;
   return p;
 }
 
@@ -260,16 +263,19 @@ dia_status dia_session_create(const dia_policy* policy, const dia_session_params
   *out_session = nullptr;
   // A struct from a newer header (larger) is accepted when the fields this library does
   // not know are all zero, which dia.h defines as their defaults; a nonzero one asks for
-  // something this library cannot do. Smaller than this version's struct is refused (this
-  // is the first version: there is no older layout).
-  if (params->struct_size < sizeof(dia_session_params))
+  // something this library cannot do. A struct from an older header is read up to its
+  // size only (the caller's object may end there) and the fields it lacks get their
+  // defaults: 0.1 and 0.2 ended after max_batch.
+  constexpr size_t kSizeV02 = offsetof(dia_session_params, threads);
+  if (params->struct_size != kSizeV02 && params->struct_size < sizeof(dia_session_params))
     return set_error(DIA_ERR_SIZE_MISMATCH,
-                     "params->struct_size is %zu, expected at least %zu (use dia_session_default_params())",
-                     params->struct_size, sizeof(dia_session_params));
+                     "params->struct_size is %zu, expected %zu (or %zu, the 0.2 layout; use "
+                     "dia_session_default_params())",
+                     params->struct_size, sizeof(dia_session_params), kSizeV02);
   if (params->struct_size > (size_t{1} << 16))
     return set_error(DIA_ERR_SIZE_MISMATCH, "params->struct_size is %zu, implausibly large",
                      params->struct_size);
-  {
+  if (params->struct_size > sizeof(dia_session_params)) {
     const auto* extra = reinterpret_cast<const unsigned char*>(params) + sizeof(dia_session_params);
     for (size_t i = 0; i < params->struct_size - sizeof(dia_session_params); ++i)
       if (extra[i] != 0)
@@ -277,20 +283,31 @@ dia_status dia_session_create(const dia_policy* policy, const dia_session_params
                          "params byte %zu (a field newer than this library, %s) is nonzero",
                          sizeof(dia_session_params) + i, dia_version_string());
   }
-  if (params->max_batch < 1 || params->max_batch > 65536)
-    return set_error(DIA_ERR_INVALID_ARGUMENT, "max_batch is %d, must be in [1, 65536]", params->max_batch);
+  dia_session_params full = dia_session_default_params();
+  std::memcpy(&full, params, std::min(params->struct_size, sizeof full));
+  if (full.max_batch < 1 || full.max_batch > 65536)
+    return set_error(DIA_ERR_INVALID_ARGUMENT, "max_batch is %d, must be in [1, 65536]", full.max_batch);
+  if (full.threads == 0) full.threads = 1;  // a zero-filled (or 0.2-sized) struct: one thread
+  if (full.threads < 1 || full.threads > DIA_MAX_SESSION_THREADS)
+    return set_error(DIA_ERR_INVALID_ARGUMENT, "threads is %d, must be in [1, %d] (0 means 1)",
+                     int(full.threads), DIA_MAX_SESSION_THREADS);
   try {
     dia::SessionOptions o;
-    o.seed = params->seed;
-    o.deterministic = params->deterministic != 0;
-    o.max_batch = params->max_batch;
+    o.seed = full.seed;
+    o.deterministic = full.deterministic != 0;
+    o.max_batch = full.max_batch;
+    o.threads = full.threads;
     auto s = std::make_unique<dia_session>();
     s->session = std::make_unique<dia::Session>(*policy->policy, o);
     s->owner = policy;
     *out_session = s.release();
     return DIA_OK;
   } catch (const std::bad_alloc&) {
-    return set_error(DIA_ERR_OUT_OF_MEMORY, "out of memory creating a session (max_batch %d)", params->max_batch);
+    return set_error(DIA_ERR_OUT_OF_MEMORY, "out of memory creating a session (max_batch %d)", full.max_batch);
+  } catch (const std::system_error& e) {
+    // The system refused a worker thread (threads > 1): a resource, like memory.
+    return set_error(DIA_ERR_OUT_OF_MEMORY, "creating a session (threads %d): could not start a worker thread: %s",
+                     int(full.threads), e.what());
   } catch (const std::exception& e) {
     return set_error(DIA_ERR_INVALID_ARGUMENT, "creating a session: %s", e.what());
   } catch (...) {

@@ -40,6 +40,16 @@ target_link_libraries(dia_runtime_noalloc_tests PRIVATE dia_runtime dia_random_m
 target_include_directories(dia_runtime_noalloc_tests PRIVATE ${PROJECT_SOURCE_DIR}/include)
 add_test(NAME runtime.noalloc COMMAND dia_runtime_noalloc_tests)
 
+# The batch split (dia_session_params.threads, issue 13 item 2): bit-identical to one
+# thread, params layouts, workers started and joined. The ABI linked statically so the C++
+# Session is reachable from the same binary. TIMEOUT: a hung worker hand-off fails fast.
+add_executable(dia_runtime_batch_threads_tests test_runtime_batch_threads.cpp $<TARGET_OBJECTS:dia_c_abi>)
+target_link_libraries(dia_runtime_batch_threads_tests PRIVATE dia_runtime dia_random_model GTest::gtest_main
+                      dia_warnings)
+target_include_directories(dia_runtime_batch_threads_tests PRIVATE ${PROJECT_SOURCE_DIR}/include)
+gtest_discover_tests(dia_runtime_batch_threads_tests TEST_PREFIX "runtime.batch_threads." DISCOVERY_TIMEOUT 60
+                     PROPERTIES TIMEOUT 60)
+
 # include/dia.h as strict C99, used by a C program linked to libdia.so.
 add_executable(dia_test_c_api test_c_api.c)
 set_source_files_properties(test_c_api.c PROPERTIES COMPILE_OPTIONS "-std=c99;-Wall;-Wextra;-Werror;-pedantic")

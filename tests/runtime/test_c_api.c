@@ -82,6 +82,27 @@ int main(int argc, char** argv) {
   CHECK(dia_policy_act_batch(session, 3, obs, 3 * obs_len, batch_actions, 3 * act_len, NULL, 0) == DIA_OK);
   CHECK(memcmp(actions, batch_actions, 3 * act_len * sizeof(float)) == 0);
 
+  /* The same batch split over two threads (since 0.3): the same bits. */
+  {
+    dia_session* split = NULL;
+    dia_session_params sp = dia_session_default_params();
+    CHECK(sp.threads == 1);
+    sp.seed = 5;
+    sp.max_batch = 3;
+    sp.threads = 2;
+    CHECK(dia_session_create(policy, &sp, &split) == DIA_OK);
+    if (split) {
+      memset(batch_actions, 0, 3 * act_len * sizeof(float));
+      CHECK(dia_policy_act_batch(split, 3, obs, 3 * obs_len, batch_actions, 3 * act_len, NULL, 0) == DIA_OK);
+      CHECK(memcmp(actions, batch_actions, 3 * act_len * sizeof(float)) == 0);
+      dia_session_free(split);
+    }
+    sp.threads = -1;
+    split = NULL;
+    CHECK(dia_session_create(policy, &sp, &split) == DIA_ERR_INVALID_ARGUMENT);
+    CHECK(split == NULL);
+  }
+
   /* Bad input: statuses and messages, never a crash. */
   CHECK(dia_policy_act(session, NULL, obs_len, actions, act_len) == DIA_ERR_NULL_ARGUMENT);
   CHECK(dia_policy_act(session, obs, obs_len + 1, actions, act_len) == DIA_ERR_SIZE_MISMATCH);

@@ -200,6 +200,25 @@ class PythonBinding(unittest.TestCase):
         for i in range(5):
             np.testing.assert_array_equal(bits(acts[i].reshape(-1)), bits(ref["actions"][i]))
 
+    def test_batch_split_over_threads_is_bit_identical(self):
+        """issue 13 item 2: threads=2 and 3 give the bits of threads=1, call after call."""
+        obs = np.stack([obs_of_call(c, 3) for c in range(5)])
+        outs = {}
+        for threads in (1, 2, 3):
+            with dia.Session(self.policy, seed=5, deterministic=False, max_batch=5,
+                             threads=threads) as s:
+                self.assertEqual(s.threads, threads)
+                outs[threads] = [s.act_batch(obs[:n]) for n in (5, 1, 2, 3)]
+        for threads in (2, 3):
+            for a, b in zip(outs[threads], outs[1]):
+                np.testing.assert_array_equal(bits(a.reshape(-1)), bits(b.reshape(-1)))
+        with self.assertRaises(dia.DiaError) as e:
+            dia.Session(self.policy, max_batch=2, threads=100000)
+        self.assertEqual(e.exception.status, dia.Status.INVALID_ARGUMENT)
+        for bad in (0, -1, 2**31, 1.5):
+            with self.assertRaises((ValueError, TypeError), msg=str(bad)):
+                dia.Session(self.policy, threads=bad)
+
     def test_reseed_and_sessions_agree(self):
         obs = obs_of_call(0, 3)
         with dia.Session(self.policy, seed=8, deterministic=False) as s1, \

@@ -102,6 +102,28 @@ TEST_F(NoAlloc, ActBatchAndReseed) {
   EXPECT_EQ(n, 0);
 }
 
+// The batch split (issue 13 item 2): a threads = 2 session's act_batch hands samples to
+// its worker and waits for it without allocating, on either thread (the hooks count on
+// every thread). Batches of 1 .. 8 (1 runs on the caller alone, the rest are split),
+// chain on every other call.
+TEST_F(NoAlloc, ActBatchSplitOverTwoThreads) {
+  dia_session_params p = dia_session_default_params();
+  p.max_batch = 8;
+  p.deterministic = 0;
+  p.threads = 2;
+  dia_session* split = nullptr;
+  ASSERT_EQ(dia_session_create(policy_, &p, &split), DIA_OK) << dia_last_error_message();
+  int bad = 0;
+  const long n = allocations_over(3000, [&](int i) {
+    const size_t b = size_t(1 + i % 8);
+    bad += dia_policy_act_batch(split, b, obs_.data(), b * 4, act_.data(), b * 8,
+                                (i & 1) ? chain_.data() : nullptr, (i & 1) ? b * 88 : 0) != DIA_OK;
+  });
+  dia_session_free(split);
+  EXPECT_EQ(bad, 0);
+  EXPECT_EQ(n, 0);
+}
+
 // The anytime act (issue 13 item 4): begin, steps of 1..3 at a time, end with and without
 // the chain, a cancel now and then, all without allocating.
 TEST_F(NoAlloc, AnytimeBeginStepEndCancel) {

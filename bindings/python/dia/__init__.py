@@ -18,8 +18,8 @@ be any float array of the right total size; they are converted to contiguous flo
 Lifetime: a Session keeps its Policy's C handle alive. Policy.close() (or the end of its
 with-block) while sessions are open only marks the policy closed: no new Session may be
 made from it, and the C policy is freed when the last of its sessions closes. Integer
-arguments are range-checked here (seed in [0, 2**64), max_batch in [1, 2**31)) because
-ctypes would silently truncate them.
+arguments are range-checked here (seed in [0, 2**64), max_batch and threads in [1, 2**31))
+because ctypes would silently truncate them.
 """
 
 from __future__ import annotations
@@ -92,6 +92,7 @@ class _SessionParams(ctypes.Structure):
         ("seed", ctypes.c_uint64),
         ("deterministic", ctypes.c_int32),
         ("max_batch", ctypes.c_int32),
+        ("threads", ctypes.c_int32),  # since dia 0.3
     ]
 
 
@@ -364,16 +365,19 @@ class Session(_Owned):
     """Scratch and noise stream for one thread (dia_session).
 
     seed: Philox key; deterministic: evaluation sampling (True) or exploring sampling as in
-    fine-tuning rollouts (False); max_batch: the largest n for act_batch."""
+    fine-tuning rollouts (False); max_batch: the largest n for act_batch; threads: how
+    many threads act_batch splits a batch over (1 .. 256; the results are bit-identical to
+    threads=1, include/dia.h dia_session_params.threads)."""
 
     def __init__(self, policy: Policy, seed: int = 0, deterministic: bool = True,
-                 max_batch: int = 1):
+                 max_batch: int = 1, threads: int = 1):
         self._handle = None
         self._policy = None
         if not isinstance(policy, Policy):
             raise ValueError("dia.Session needs an open dia.Policy")
         seed = _int_in("seed", seed, 0, _UINT64_MAX)
         max_batch = _int_in("max_batch", max_batch, 1, _INT32_MAX)
+        threads = _int_in("threads", threads, 1, _INT32_MAX)  # the library checks the cap
         self._lib = policy._lib
         policy_handle = policy._acquire()
         try:
@@ -381,6 +385,7 @@ class Session(_Owned):
             params.seed = seed
             params.deterministic = 1 if deterministic else 0
             params.max_batch = max_batch
+            params.threads = threads
             handle = ctypes.c_void_p()
             _check(self._lib.dia_session_create(policy_handle, ctypes.byref(params),
                                                 ctypes.byref(handle)))
@@ -392,6 +397,7 @@ class Session(_Owned):
         self._policy = policy
         self._handle = handle
         self.max_batch = max_batch
+        self.threads = threads
         self.info = policy.info
 
     def close(self) -> None:
