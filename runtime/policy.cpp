@@ -391,9 +391,11 @@ struct SessionImpl {
   static void run_part(void* context, int part) {
     const BatchJob& job = *static_cast<const BatchJob*>(context);
     const size_t T = job.owner->parts.size(), p = static_cast<size_t>(part);
-    // Contiguous ranges whose sizes differ by at most one; at most ceil(n / T) samples,
-    // which is what each lane is sized for.
-    job.owner->parts[p]->sample_range(job, p * job.n / T, (p + 1) * job.n / T);
+    // Contiguous ranges [ceil(p n / T), ceil((p+1) n / T)): sizes differ by at most one,
+    // none exceeds ceil(n / T) (what each lane is sized for), and with n < T the caller's
+    // range 0 is never the empty one.
+    const size_t n = job.n;
+    job.owner->parts[p]->sample_range(job, (p * n + T - 1) / T, ((p + 1) * n + T - 1) / T);
   }
 
   // The chains of calls counter .. counter+n-1 (the counter is advanced by the caller).

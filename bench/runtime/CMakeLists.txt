@@ -9,3 +9,8 @@ target_link_libraries(dia_bench_runtime PRIVATE dia_runtime dia_random_model ben
 # for sizing a control loop's per-tick budget (issue 13 item 4; docs/RUNTIME.md).
 add_executable(dia_bench_anytime bench_anytime.cpp)
 target_link_libraries(dia_bench_anytime PRIVATE dia_runtime dia_random_model dia_warnings)
+
+# act_batch at batch 50 split over threads (SessionOptions::threads) against threads = 1 in
+# the same run, interleaved (issue 13 item 2; docs/RUNTIME.md "Batch split").
+add_executable(dia_bench_batch_threads bench_batch_threads.cpp)
+target_link_libraries(dia_bench_batch_threads PRIVATE dia_runtime dia_random_model dia_warnings)
