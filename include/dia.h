@@ -156,7 +156,8 @@ typedef struct dia_session_params {
    * [0, DIA_MAX_SESSION_THREADS]; 0 (a zero-filled struct, the extension rule) means 1;
    * default 1; anything else is DIA_ERR_INVALID_ARGUMENT. dia_session_create starts
    * min(threads, max_batch) - 1 worker threads (each with its own scratch for its share of
-   * max_batch samples) and dia_session_free joins them. A call with n > 1 splits its
+   * max_batch samples; they inherit the creating thread's scheduling policy, priority
+   * and affinity) and dia_session_free joins them. A call with n > 1 splits its
    * samples into contiguous ranges, one per thread, the calling thread running the first:
    * the actions and chains are bit-identical to threads = 1 (a sample's noise is keyed by
    * its call index, docs/RNG.md, and every sample is computed in the same order whatever
