@@ -2,6 +2,9 @@
 // the DDPM mean helper; initialisation bounds; checkpoint-weight round trips.
 #include <gtest/gtest.h>
 
+#include <cstring>
+#include <utility>
+
 #include "gradcheck.h"
 #include "runtime/ddpm.h"
 #include "trainer/nn/ddpm_mean.h"
@@ -70,6 +73,40 @@ TEST(NnActivation, MishAndReluGradients) {
     fwd();
     const MatD dx = act.backward(R);
     check_input_grad(x, fwd, dx, R);
+  }
+}
+
+// The fused functors of trainer/nn/mish_ops.h against the lazy expression trees Act<T>
+// used before them: the same bits in float, for shapes whose element count is not a
+// multiple of the SIMD width (Eigen evaluates the tail outside whole packets), and inputs
+// across Mish's range, past the exp cap at 20 and in its saturated negative tail.
+TEST(NnActivation, FusedMishMatchesTheExpressionFormBitForBit) {
+  PhiloxStream rng(11);
+  for (auto [rows, cols] : {std::pair{256, 63}, std::pair{7, 5}, std::pair{1, 1}, std::pair{512, 16}}) {
+    Mat<float> x(rows, cols), dy(rows, cols);
+    for (Eigen::Index i = 0; i < x.size(); ++i) {
+      x.data()[i] = static_cast<float>((rng.uniform() - 0.5) * 60.0);  // [-30, 30]
+      dy.data()[i] = static_cast<float>(rng.uniform() - 0.5);
+    }
+    const auto e = x.array().min(20.0f).exp();
+    const auto n = e * (e + 2.0f);
+    const Mat<float> y_expr = (x.array() * n / (n + 2.0f)).matrix();
+    const auto tsp = n / (n + 2.0f);
+    const auto sig = e / (e + 1.0f);
+    const Mat<float> dx_expr = (dy.array() * (tsp + x.array() * (1.0f - tsp * tsp) * sig)).matrix();
+
+    nn::Act<float> act(Activation::kMish);
+    const Mat<float> y = act.forward(x);
+    const Mat<float> dx = act.backward(dy);
+    ASSERT_EQ(y.size(), y_expr.size());
+    for (Eigen::Index i = 0; i < y.size(); ++i) {
+      ASSERT_EQ(std::memcmp(&y.data()[i], &y_expr.data()[i], sizeof(float)), 0)
+          << rows << "x" << cols << " element " << i << ": x " << x.data()[i] << " y " << y.data()[i]
+          << " expression " << y_expr.data()[i];
+      ASSERT_EQ(std::memcmp(&dx.data()[i], &dx_expr.data()[i], sizeof(float)), 0)
+          << rows << "x" << cols << " element " << i << ": x " << x.data()[i] << " dx " << dx.data()[i]
+          << " expression " << dx_expr.data()[i];
+    }
   }
 }
 

@@ -24,6 +24,7 @@
 
 #include "runtime/model.h"
 #include "runtime/rng.h"
+#include "trainer/nn/mish_ops.h"
 
 namespace dia::nn {
 
@@ -57,6 +58,20 @@ inline void zero_grad(const ParamList<T>& params) {
   for (const auto& p : params) std::fill(p.grad, p.grad + p.size, T(0));
 }
 
+// The input a layer's backward needs, as a pointer to the cached copy or to the caller's
+// matrix. A copied layer (Replicas copies whole networks) starts without one: its pointer
+// would refer to the original's storage.
+template <typename T>
+struct InputRef {
+  const Mat<T>* p = nullptr;
+  InputRef() = default;
+  InputRef(const InputRef&) {}
+  InputRef& operator=(const InputRef&) {
+    p = nullptr;
+    return *this;
+  }
+};
+
 // y = W x + b (PyTorch nn.Linear; W is [out x in]).
 template <typename T>
 class Linear {
@@ -78,17 +93,24 @@ class Linear {
     for (int o = 0; o < out(); ++o) b(o) = static_cast<T>((2.0 * rng.uniform() - 1.0) * bound);
   }
 
+  // Caches a copy of x for backward (x may be a temporary).
   const Mat<T>& forward(const Mat<T>& x) {
-    if (x.rows() != W.cols())
-      throw std::invalid_argument("Linear: input has " + std::to_string(x.rows()) +
-                                  " rows, layer expects " + std::to_string(W.cols()));
+    check_input(x);
     x_ = x;
-    y_.noalias() = W * x;
-    y_.colwise() += b;
-    return y_;
+    x_in_.p = &x_;
+    return affine(x);
+  }
+  // Caches only a reference: for an x that is another layer's workspace (the networks pass
+  // the previous layer's output, which nothing overwrites before this layer's backward).
+  // Saves a copy of the whole batch per layer (issue 10). x must outlive the backward.
+  const Mat<T>& forward_ref(const Mat<T>& x) {
+    check_input(x);
+    x_in_.p = &x;
+    return affine(x);
   }
   const Mat<T>& backward(const Mat<T>& dy) {
-    dW.noalias() += dy * x_.transpose();
+    if (!x_in_.p) throw std::logic_error("Linear::backward before forward");
+    dW.noalias() += dy * x_in_.p->transpose();
     db += dy.rowwise().sum();
     dx_.noalias() = W.transpose() * dy;
     return dx_;
@@ -131,7 +153,18 @@ class Linear {
   Vec<T> db;
 
  private:
+  void check_input(const Mat<T>& x) const {
+    if (x.rows() != W.cols())
+      throw std::invalid_argument("Linear: input has " + std::to_string(x.rows()) +
+                                  " rows, layer expects " + std::to_string(W.cols()));
+  }
+  const Mat<T>& affine(const Mat<T>& x) {
+    y_.noalias() = W * x;
+    y_.colwise() += b;
+    return y_;
+  }
   Mat<T> x_, y_, dx_;
+  InputRef<T> x_in_;  // what backward differentiates against: x_ or the caller's matrix
 };
 
 // Mish: x tanh(softplus(x)) (SPEC 2). softplus is evaluated as PyTorch does, linear above 20.
@@ -147,48 +180,58 @@ inline T mish_grad(T x) {
   return tsp + x * (T(1) - tsp * tsp) * sig;
 }
 
-// Elementwise activation layer (Mish or ReLU); caches its input.
+// Elementwise activation layer (Mish or ReLU).
 // Mish is evaluated from exp alone: with e = exp(x) and n = e (e + 2),
 // tanh(softplus(x)) = n / (n + 2) and sigmoid(x) = e / (1 + e). x is capped at 20 inside
 // the exp (float overflow); there tanh(softplus(x)) is 1 to working precision, as in
-// PyTorch's softplus threshold. Eigen vectorises the array expressions.
+// PyTorch's softplus threshold. The functors of mish_ops.h evaluate it with one
+// vectorised exp per element.
 template <typename T>
 class Act {
  public:
   explicit Act(Activation kind = Activation::kMish) : kind_(kind) {}
   Activation kind() const { return kind_; }
+  // Mish caches a copy of x for backward; ReLU needs only its output (x > 0 iff y > 0).
   const Mat<T>& forward(const Mat<T>& x) {
-    x_ = x;
     if (kind_ == Activation::kMish) {
-      // Lazy Eigen expressions: exp is re-evaluated at each use, vectorised and in
-      // registers; materialising e and n into arrays measured 2x slower for the whole Lift
-      // training step (bench/trainer).
-      const auto e = x.array().min(T(20)).exp();
-      const auto n = e * (e + T(2));
-      y_ = (x.array() * n / (n + T(2))).matrix();
-    } else {
-      y_ = x.cwiseMax(T(0));
+      x_ = x;
+      x_in_.p = &x_;
     }
-    return y_;
+    return apply(x);
+  }
+  // Caches only a reference to x (as Linear::forward_ref): x must outlive the backward.
+  const Mat<T>& forward_ref(const Mat<T>& x) {
+    x_in_.p = &x;
+    return apply(x);
   }
   const Mat<T>& backward(const Mat<T>& dy) {
     if (kind_ == Activation::kMish) {
-      // d/dx mish = tsp + x (1 - tsp^2) sigmoid(x), tsp = tanh(softplus(x)).
-      const auto e = x_.array().min(T(20)).exp();
-      const auto n = e * (e + T(2));
-      const auto tsp = n / (n + T(2));
-      const auto sig = e / (e + T(1));
-      dx_ = (dy.array() * (tsp + x_.array() * (T(1) - tsp * tsp) * sig)).matrix();
+      if (!x_in_.p) throw std::logic_error("Act::backward before forward");
+      // d/dx mish = tsp + x (1 - tsp^2) sigmoid(x), tsp = tanh(softplus(x)) (mish_ops.h).
+      dx_ = dy.binaryExpr(*x_in_.p, MishGradOp<T>());
     } else {
-      // ReLU: gradient 0 at x <= 0 (PyTorch's convention at exactly 0).
-      dx_ = (dy.array() * (x_.array() > T(0)).template cast<T>()).matrix();
+      // ReLU: gradient 0 at x <= 0 (PyTorch's convention at exactly 0); y = max(x, 0) is
+      // > 0 exactly where x is.
+      dx_ = (dy.array() * (y_.array() > T(0)).template cast<T>()).matrix();
     }
     return dx_;
   }
 
  private:
+  const Mat<T>& apply(const Mat<T>& x) {
+    if (kind_ == Activation::kMish) {
+      // One fused functor (trainer/nn/mish_ops.h): one exp per element, the same bits as
+      // the expression e = exp(min(x, 20)), n = e (e + 2), y = x n / (n + 2).
+      y_ = x.unaryExpr(MishOp<T>());
+    } else {
+      y_ = x.cwiseMax(T(0));
+    }
+    return y_;
+  }
+
   Activation kind_;
   Mat<T> x_, y_, dx_;
+  InputRef<T> x_in_;
 };
 
 // DPPO's SinusoidalPosEmb (SPEC 2): half = d/2, f_i = exp(-i ln(10000)/(half-1)),
@@ -226,7 +269,7 @@ class TimeMlp {
   void init_pytorch(PhiloxStream& rng) { fc1.init_pytorch(rng); fc2.init_pytorch(rng); }
   const Mat<T>& forward(const std::vector<int>& t) {
     sinusoidal_embedding_into(t, dim_, emb_);
-    return fc2.forward(act_.forward(fc1.forward(emb_)));
+    return fc2.forward_ref(act_.forward_ref(fc1.forward_ref(emb_)));
   }
   void backward(const Mat<T>& dy) { fc1.backward(act_.backward(fc2.backward(dy))); }
   void zero_grad() { fc1.zero_grad(); fc2.zero_grad(); }
@@ -250,12 +293,16 @@ class ResidualBlock {
   ResidualBlock(int hidden, Activation act) : l1(hidden, hidden), l2(hidden, hidden), a1_(act), a2_(act) {}
   void init_pytorch(PhiloxStream& rng) { l1.init_pytorch(rng); l2.init_pytorch(rng); }
   const Mat<T>& forward(const Mat<T>& x) {
-    y_ = x + l2.forward(a2_.forward(l1.forward(a1_.forward(x))));
+    y_ = x + l2.forward_ref(a2_.forward_ref(l1.forward_ref(a1_.forward(x))));
+    return y_;
+  }
+  // As forward, caching only a reference to x (Linear::forward_ref's rule).
+  const Mat<T>& forward_ref(const Mat<T>& x) {
+    y_ = x + l2.forward_ref(a2_.forward_ref(l1.forward_ref(a1_.forward_ref(x))));
     return y_;
   }
   const Mat<T>& backward(const Mat<T>& dy) {
-    dx_ = a1_.backward(l1.backward(a2_.backward(l2.backward(dy))));
-    dx_ += dy;
+    dx_ = a1_.backward(l1.backward(a2_.backward(l2.backward(dy)))) + dy;
     return dx_;
   }
   void zero_grad() { l1.zero_grad(); l2.zero_grad(); }

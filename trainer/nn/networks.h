@@ -65,13 +65,15 @@ class Mlp {
 
   const Mat<T>& forward(const Mat<T>& x) {
     if (residual_) {
+      // Past the first layer every input is the previous layer's output, which stays put
+      // until this network's next forward: the layers keep references, not copies.
       const Mat<T>* h = &hidden_[0].forward(x);
-      for (auto& blk : blocks_) h = &blk.forward(*h);
-      return out_.forward(*h);
+      for (auto& blk : blocks_) h = &blk.forward_ref(*h);
+      return out_.forward_ref(*h);
     }
-    const Mat<T>* h = &x;
-    for (size_t i = 0; i < hidden_.size(); ++i) h = &acts_[i].forward(hidden_[i].forward(*h));
-    return out_.forward(*h);
+    const Mat<T>* h = &acts_[0].forward_ref(hidden_[0].forward(x));
+    for (size_t i = 1; i < hidden_.size(); ++i) h = &acts_[i].forward_ref(hidden_[i].forward_ref(*h));
+    return out_.forward_ref(*h);
   }
   // dL/dx, a reference into the first layer's workspace (valid until the next backward).
   const Mat<T>& backward(const Mat<T>& dy) {
