@@ -10,9 +10,16 @@
 // actor of the paper's shape (runtime/checkpoint/random_model.h presets), which costs what a
 // trained one costs.
 //
-// Usage: dia_bench_finetune [--lift] [--threads N]
+// Each stage's time is the minimum over --repeat measured iterations of one run (Avoid:
+// iterations 1..R after the critic-only iteration 0; Lift: one), since on a shared machine
+// a single iteration's stage times move by 20% between identical runs. The last lines
+// compare DIA with DPPO twice: measured, and at the bound, which is the ratio DIA's
+// critics allow at best (their FLOPs are counted from the config's Q and V_k settings).
+//
+// Usage: dia_bench_finetune [--lift] [--threads N] [--repeat R]
 #include <stdlib.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <cstring>
@@ -98,14 +105,17 @@ double env_rate(const std::string& task, int steps) {
 }
 
 struct Run {
-  finetune::IterationMetrics m;
+  finetune::IterationMetrics m;  // the last iteration, its stage times the minima over the measured ones
+  int measured = 0;              // iterations the minima are over
   double bound[4] = {0, 0, 0, 0};  // rollout, advantages, update, critics (s)
+  double t_sum() const { return m.t_rollout + m.t_advantage + m.t_update + m.t_critics; }
+  double bound_sum() const { return bound[0] + bound[1] + bound[2] + bound[3]; }
 };
 
 constexpr int kCols = 1563;  // the Avoid update's chunk width: 625 decisions x K_ft 10 / 4 chunks
 
 Run run_one(const std::string& task, const std::string& config,
-            const std::vector<std::string>& extra, int itrs, double env1) {
+            const std::vector<std::string>& extra, int first_measured, int itrs, double env1) {
   // The SGEMM rate right before this run: the machine is shared and its load moves.
   const double rate2 = sgemm_rate(2, kCols);
   std::printf("SGEMM 512x512x%d before this run: %.1f GFLOP/s on 2 threads\n", kCols, rate2 / 1e9);
@@ -128,6 +138,15 @@ Run run_one(const std::string& task, const std::string& config,
   ft.run(o);
   Run r;
   r.m = ft.metrics().back();
+  for (int i = first_measured; i < itrs; ++i) {
+    const auto& mi = ft.metrics()[static_cast<size_t>(i)];
+    r.m.t_rollout = std::min(r.m.t_rollout, mi.t_rollout);
+    r.m.t_advantage = std::min(r.m.t_advantage, mi.t_advantage);
+    r.m.t_update = std::min(r.m.t_update, mi.t_update);
+    r.m.t_critics = std::min(r.m.t_critics, mi.t_critics);
+    r.m.t_total = std::min(r.m.t_total, mi.t_total);
+  }
+  r.measured = itrs - first_measured;
   std::filesystem::remove_all(dir);
 
   // FLOPs from the shapes.
@@ -170,7 +189,8 @@ Run run_one(const std::string& task, const std::string& config,
 void print(const char* name, const Run& r) {
   const double t[4] = {r.m.t_rollout, r.m.t_advantage, r.m.t_update, r.m.t_critics};
   const char* names[4] = {"rollout", "advantages", "update", "critics"};
-  std::printf("%s, iteration %d (load %.2f after):\n", name, r.m.itr, load1());
+  std::printf("%s, min over iterations %d..%d (load %.2f after):\n", name, r.m.itr - r.measured + 1,
+              r.m.itr, load1());
   std::printf("  %-11s %10s %10s %8s\n", "stage", "measured_s", "bound_s", "ratio");
   double tb = 0, tm = 0;
   for (int i = 0; i < 4; ++i) {
@@ -180,24 +200,32 @@ void print(const char* name, const Run& r) {
     tb += r.bound[i];
     tm += t[i];
   }
-  std::printf("  %-11s %10.3f %10.3f %8.2f   (t_total %.3f s)\n", "sum", tm, tb, tm / tb,
+  std::printf("  %-11s %10.3f %10.3f %8.2f   (min t_total %.3f s)\n", "sum", tm, tb, tm / tb,
               r.m.t_total);
+  if (r.bound[2] > 0 && r.m.t_update > 0)
+    std::printf("  update at %.0f%% of the 2-thread SGEMM rate\n", 100.0 * r.bound[2] / r.m.t_update);
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
   bool lift = false;
-  int threads = 2;
+  int threads = 2, repeat = 3;
   for (int i = 1; i < argc; ++i) {
     if (!std::strcmp(argv[i], "--lift")) {
       lift = true;
     } else if (!std::strcmp(argv[i], "--threads") && i + 1 < argc) {
       threads = std::atoi(argv[++i]);
+    } else if (!std::strcmp(argv[i], "--repeat") && i + 1 < argc) {
+      repeat = std::atoi(argv[++i]);
     } else {
-      std::fprintf(stderr, "usage: %s [--lift] [--threads N]\n", argv[0]);
+      std::fprintf(stderr, "usage: %s [--lift] [--threads N] [--repeat R]\n", argv[0]);
       return 2;
     }
+  }
+  if (threads < 1 || threads > 64 || repeat < 1 || repeat > 100) {
+    std::fprintf(stderr, "%s: --threads must be in [1, 64] and --repeat in [1, 100]\n", argv[0]);
+    return 2;
   }
   std::setvbuf(stdout, nullptr, _IOLBF, 0);  // each line as it is measured (Lift takes minutes)
   const std::string src = DIA_SOURCE_DIR;
@@ -217,14 +245,17 @@ int main(int argc, char** argv) {
     // workspaces are sized there). Lift: one iteration with the actor trained from it,
     // since a Lift iteration takes minutes.
     std::vector<std::string> ex = thr;
-    const int itrs = task == "avoid" ? 2 : 1;
+    const int first = task == "avoid" ? 1 : 0;
+    const int itrs = task == "avoid" ? 1 + repeat : 1;
     if (task == "lift") ex.push_back("train.n_critic_warmup_itr=0");
-    const Run dppo = run_one(task, dir + "/ft_dppo.yaml", ex, itrs, e1);
+    const Run dppo = run_one(task, dir + "/ft_dppo.yaml", ex, first, itrs, e1);
     print((task + " DPPO").c_str(), dppo);
-    const Run dia = run_one(task, dir + "/ft_dia.yaml", ex, itrs, e1);
+    const Run dia = run_one(task, dir + "/ft_dia.yaml", ex, first, itrs, e1);
     print((task + " DIA").c_str(), dia);
-    std::printf("%s DIA / DPPO iteration time: %.2f (t_total %.3f / %.3f s)\n\n", task.c_str(),
-                dia.m.t_total / dppo.m.t_total, dia.m.t_total, dppo.m.t_total);
+    std::printf("%s DIA / DPPO iteration time: %.2f measured (stage sums %.3f / %.3f s), "
+                "%.2f at the bound (%.3f / %.3f s)\n\n",
+                task.c_str(), dia.t_sum() / dppo.t_sum(), dia.t_sum(), dppo.t_sum(),
+                dia.bound_sum() / dppo.bound_sum(), dia.bound_sum(), dppo.bound_sum());
   }
   return 0;
 }

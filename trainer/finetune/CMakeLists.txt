@@ -24,6 +24,10 @@ if(TARGET dia_trainer AND TARGET dia_models)
     metrics.cpp
     trainer_state.cpp
     finetune.cpp
+    finetune_rollout.cpp
+    finetune_state.cpp
+    finetune_api.cpp
+    plots.cpp
     run_finetune.cpp
   )
   target_link_libraries(dia_finetune PUBLIC dia_finetune_math dia_trainer dia_models PRIVATE dia_warnings)

@@ -23,36 +23,9 @@
 #include "runtime/model.h"
 #include "trainer/finetune/evaluate.h"
 #include "trainer/finetune/finetune_config.h"
+#include "trainer/finetune/metrics.h"
 
 namespace dia::finetune {
-
-// One row of metrics.csv / metrics.jsonl. NaN where a value does not apply (e.g. the
-// inner-advantage figures of a DPPO run, eval figures of an iteration without eval).
-struct IterationMetrics {
-  int itr = 0;
-  long long env_steps = 0;          // cumulative env steps after this iteration's rollout
-  double train_return = 0;          // mean raw return of the episodes finished this iteration
-  double train_success = 0;         // their success rate (best chunk reward / act_steps >= threshold)
-  double train_time_to_success = 0; // mean env step of first success (successful episodes)
-  int train_episodes = 0;
-  double eval_return = 0, eval_success = 0;  // deterministic eval before this iteration's update
-  double approx_kl = 0, clipfrac = 0, ratio = 0;
-  double pg_loss = 0, v_loss = 0, explained_variance = 0;
-  double adv_out_std = 0, adv_in_std = 0, c_b = 0;
-  double adv_in_out_corr = 0;       // corr over decisions of sum_k A_in and A_out (diagnostic)
-  double q_return_corr = 0;         // SPEC 6.1 health: corr(Qhat(s_t, a_t), R_t), pre-update Qhat
-  double q_sd_ratio = 0;            // sd(Qhat) / sd(R_t)
-  double q_loss = 0, vk_loss = 0;
-  int minibatches = 0;              // PPO minibatch steps taken (target-KL stop shows here)
-  double actor_lr = 0, critic_lr = 0;
-  double t_rollout = 0, t_advantage = 0, t_update = 0, t_critics = 0, t_eval = 0, t_total = 0;
-
-  static std::string csv_header();
-  std::string csv_row() const;
-  std::string json() const;
-  // The same values with the wall times left out, for equality checks across runs.
-  std::string json_without_times() const;
-};
 
 // The stages of one iteration, in the order iterate() runs them.
 enum class Stage { kEval, kRollout, kAdvantages, kUpdate, kCritics };
