@@ -235,22 +235,27 @@ std::vector<float> Critics::vk_of(const MatF& obs, const MatF& x, const std::vec
   return out;
 }
 
-void Critics::update_q_targets(double tau) {
-  if (q_params_.size() != q.size()) {  // collected once: params() builds names (allocates)
-    q_params_.clear();
-    q_target_params_.clear();
-    for (size_t h = 0; h < q.size(); ++h) {
-      q_params_.push_back(q[h].params());
-      q_target_params_.push_back(q_target[h].params());
-    }
-  }
+void Critics::prepare_q_targets() {
+  if (q_params_.size() == q.size()) return;  // collected once: params() builds names (allocates)
+  q_params_.clear();
+  q_target_params_.clear();
   for (size_t h = 0; h < q.size(); ++h) {
-    const auto& src = q_params_[h];
-    const auto& dst = q_target_params_[h];
-    for (size_t p = 0; p < src.size(); ++p)
-      for (Eigen::Index i = 0; i < src[p].size; ++i)
-        dst[p].value[i] = static_cast<float>(tau * src[p].value[i] + (1.0 - tau) * dst[p].value[i]);
+    q_params_.push_back(q[h].params());
+    q_target_params_.push_back(q_target[h].params());
   }
+}
+
+void Critics::update_q_target(int h, double tau) {
+  const auto& src = q_params_.at(static_cast<size_t>(h));
+  const auto& dst = q_target_params_.at(static_cast<size_t>(h));
+  for (size_t p = 0; p < src.size(); ++p)
+    for (Eigen::Index i = 0; i < src[p].size; ++i)
+      dst[p].value[i] = static_cast<float>(tau * src[p].value[i] + (1.0 - tau) * dst[p].value[i]);
+}
+
+void Critics::update_q_targets(double tau) {
+  prepare_q_targets();
+  for (size_t h = 0; h < q.size(); ++h) update_q_target(static_cast<int>(h), tau);
 }
 
 }  // namespace dia::finetune

@@ -60,8 +60,12 @@ struct Critics {
   // V_k and its copies for the fixed column chunks (trainer/nn/replicas.h), made on first use.
   nn::Replicas<nn::DiffusionMlp<float>>& vk_replicas();
   ChunkPool* pool = nullptr;  // the trainer's threads (not owned); nullptr = this thread
-  // q_target := tau q + (1 - tau) q_target, parameter by parameter.
+  // q_target := tau q + (1 - tau) q_target, parameter by parameter: every head, or head h.
+  // update_q_target may run for distinct heads on different threads once
+  // prepare_q_targets() has run (it collects the parameter lists, which allocates).
   void update_q_targets(double tau);
+  void prepare_q_targets();
+  void update_q_target(int h, double tau);
 
  private:
   int width_v_ = 0, width_q_ = 0, vk_decisions_ = 0, vk_positions_ = 0;  // 0: not set

@@ -90,6 +90,15 @@ double update_q_ensemble(Critics& critics, const std::vector<TdData>& blocks, co
   w.dq.resize(static_cast<size_t>(H));
   w.loss.resize(static_cast<size_t>(H));
   for (auto& d : w.dq) d.resize(1, M);
+  // The step schedule's Polyak updates run per head inside the head's task (each head's
+  // target depends on that head alone). When nothing reads the targets during the update
+  // (gae_return, or td0 targets fixed for the iteration) and tau = 1, the per-step updates
+  // are one copy of the last online weights: tau x + (1 - tau) y is x exactly for finite y,
+  // and a non-finite y gives the same NaN either way. Then the copy is made once at the end,
+  // the same bits without ~950 (Avoid) to ~12k (Lift) passes over the heads' parameters.
+  const bool step_targets = opt.target_update == QTargetUpdate::kStep;
+  const bool copy_once = step_targets && !per_step_td0 && opt.tau == 1.0;
+  critics.prepare_q_targets();
   double loss_sum = 0;
   int n_losses = 0;
   for (int epoch = 0; epoch < opt.epochs; ++epoch) {
@@ -119,6 +128,7 @@ double update_q_ensemble(Critics& critics, const std::vector<TdData>& blocks, co
         critics.q[h].zero_grad();
         critics.q[h].backward(dq);
         critics.q_opt[h].step();
+        if (step_targets && !copy_once) critics.update_q_target(h, opt.tau);
       };
       if (critics.pool) {
         critics.pool->run(H, head);
@@ -131,10 +141,9 @@ double update_q_ensemble(Critics& critics, const std::vector<TdData>& blocks, co
         loss_sum += l;
         ++n_losses;
       }
-      if (opt.target_update == QTargetUpdate::kStep) critics.update_q_targets(opt.tau);
     }
   }
-  if (opt.target_update == QTargetUpdate::kIteration) critics.update_q_targets(opt.tau);
+  if (copy_once || opt.target_update == QTargetUpdate::kIteration) critics.update_q_targets(opt.tau);
   return loss_sum / n_losses;
 }
 
