@@ -108,8 +108,16 @@ struct Run {
   finetune::IterationMetrics m;  // the last iteration, its stage times the minima over the measured ones
   int measured = 0;              // iterations the minima are over
   double bound[4] = {0, 0, 0, 0};  // rollout, advantages, update, critics (s)
+  double flops[4] = {0, 0, 0, 0};  // what the bounds count, and the rollout's env time
+  double env_s = 0;
   double t_sum() const { return m.t_rollout + m.t_advantage + m.t_update + m.t_critics; }
   double bound_sum() const { return bound[0] + bound[1] + bound[2] + bound[3]; }
+  // The bound at a given SGEMM rate: two runs compared at one rate (their own rates were
+  // measured at different moments of a shared machine).
+  double bound_sum_at(double rate) const {
+    return (flops[0] + flops[1] + flops[2] + flops[3]) / rate + env_s;
+  }
+  double rate2 = 0;
 };
 
 constexpr int kCols = 1563;  // the Avoid update's chunk width: 625 decisions x K_ft 10 / 4 chunks
@@ -169,9 +177,11 @@ Run run_one(const std::string& task, const std::string& config,
   const double H = cfg.q_heads;
   const bool actor_on = r.m.itr >= cfg.n_critic_warmup_itr;
   const double env_steps = B * cfg.act_steps;
-  r.bound[0] = B * K * 2 * Wa / rate2 + env_steps / (2 * env1);
-  r.bound[1] = (B * Kf * 2 * Wa + B * 2 * Wv + (dia ? H * B * 2 * Wq + B * P * 2 * Wk : 0)) / rate2;
-  r.bound[2] = r.m.minibatches * (M * Kf * (actor_on ? 6 : 2) * Wa + M * 6 * Wv) / rate2;
+  r.rate2 = rate2;
+  r.env_s = env_steps / (2 * env1);
+  r.flops[0] = B * K * 2 * Wa;
+  r.flops[1] = B * Kf * 2 * Wa + B * 2 * Wv + (dia ? H * B * 2 * Wq + B * P * 2 * Wk : 0);
+  r.flops[2] = r.m.minibatches * (M * Kf * (actor_on ? 6 : 2) * Wa + M * 6 * Wv);
   if (dia) {
     const double qb = std::min<double>(cfg.q_batch_size, B);
     const double q_steps = cfg.q_update_epochs * std::max(1.0, std::floor(B / qb));
@@ -181,8 +191,9 @@ Run run_one(const std::string& task, const std::string& config,
         q_steps * H * qb * 6 * Wq + (per_step ? q_steps * H * qb * 2 * Wq : H * B * 2 * Wq);
     const double vk_flops =
         cfg.vk_update_epochs * std::max(1.0, std::floor(B / M)) * M * P * 6 * Wk;
-    r.bound[3] = (q_flops + vk_flops) / rate2;
+    r.flops[3] = q_flops + vk_flops;
   }
+  for (int i = 0; i < 4; ++i) r.bound[i] = r.flops[i] / rate2 + (i == 0 ? r.env_s : 0.0);
   return r;
 }
 
@@ -253,9 +264,10 @@ int main(int argc, char** argv) {
     const Run dia = run_one(task, dir + "/ft_dia.yaml", ex, first, itrs, e1);
     print((task + " DIA").c_str(), dia);
     std::printf("%s DIA / DPPO iteration time: %.2f measured (stage sums %.3f / %.3f s), "
-                "%.2f at the bound (%.3f / %.3f s)\n\n",
+                "%.2f at the bound (%.3f / %.3f s, both at DPPO's SGEMM rate)\n\n",
                 task.c_str(), dia.t_sum() / dppo.t_sum(), dia.t_sum(), dppo.t_sum(),
-                dia.bound_sum() / dppo.bound_sum(), dia.bound_sum(), dppo.bound_sum());
+                dia.bound_sum_at(dppo.rate2) / dppo.bound_sum(), dia.bound_sum_at(dppo.rate2),
+                dppo.bound_sum());
   }
   return 0;
 }
