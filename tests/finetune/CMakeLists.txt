@@ -12,7 +12,9 @@ if(TARGET dia_finetune)
   add_executable(test_finetune_loop test_finetune_loop.cpp test_metrics.cpp test_ppo_update.cpp test_q_update.cpp
                                     test_trainer_state.cpp)
   target_link_libraries(test_finetune_loop PRIVATE dia_finetune GTest::gtest_main dia_warnings)
-  target_compile_definitions(test_finetune_loop PRIVATE DIA_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  # The BC fixture cache (ft_test_util.h) lives in the build tree, never in the source tree.
+  target_compile_definitions(test_finetune_loop PRIVATE DIA_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+                             DIA_TEST_FIXTURE_DIR="${CMAKE_BINARY_DIR}/test-fixtures")
   gtest_discover_tests(test_finetune_loop TEST_PREFIX "finetune." DISCOVERY_TIMEOUT 60
                        PROPERTIES TIMEOUT 600)
 endif()
@@ -43,6 +45,7 @@ if(TARGET dia_finetune)
   # Its own binary: it replaces operator new and malloc (alloc_hooks.h).
   add_executable(test_finetune_alloc test_finetune_alloc.cpp)
   target_link_libraries(test_finetune_alloc PRIVATE dia_finetune GTest::gtest_main dia_warnings)
+  target_compile_definitions(test_finetune_alloc PRIVATE DIA_TEST_FIXTURE_DIR="${CMAKE_BINARY_DIR}/test-fixtures")
   gtest_discover_tests(test_finetune_alloc TEST_PREFIX "finetune." DISCOVERY_TIMEOUT 60
                        PROPERTIES TIMEOUT 300)
 endif()

@@ -1,9 +1,16 @@
 // Shared by the fine-tuning loop tests: a small BC policy for Avoid M1, trained once from
-// scripted demonstrations and cached as a .dia in the test's working directory.
+// scripted demonstrations and cached as a .dia under the build tree (DIA_TEST_FIXTURE_DIR,
+// build/test-fixtures), named by a hash of everything that makes it: the demonstrations'
+// settings, every BC setting and the version in dia.h. A changed setting trains a new
+// fixture instead of serving an old one; a fresh build tree (CI) always trains its own.
 #pragma once
 
+#include <cstdint>
+#include <cstdio>
 #include <filesystem>
 #include <string>
+
+#include "dia.h"
 
 #include "models/avoid/avoid_demos.h"
 #include "runtime/checkpoint/checkpoint.h"
@@ -13,14 +20,20 @@
 
 namespace dia::fttest {
 
+// 64-bit FNV-1a of a fixture's description, as 16 hex digits.
+inline std::string fixture_key(const std::string& description) {
+  uint64_t h = 1469598103934665603ull;
+  for (const unsigned char c : description) h = (h ^ c) * 1099511628211ull;
+  char buf[17];
+  std::snprintf(buf, sizeof buf, "%016llx", static_cast<unsigned long long>(h));
+  return buf;
+}
+
 // Tiny actor ([64]^3 ReLU residual, time_dim 16, K 10): BC on 40 M1 demonstrations.
 inline PolicyModel small_avoid_bc(int denoising_steps = 10, int n_epochs = 30) {
-  const std::string path = "ft_test_bc_k" + std::to_string(denoising_steps) + "_e" +
-                           std::to_string(n_epochs) + ".dia";
-  PolicyModel m;
-  std::string err;
-  if (std::filesystem::exists(path) && checkpoint::read_file(path, &m, &err)) return m;
-  const auto set = data::demo_set_from("avoid", "", models::avoid::make_demos("m1", 40, 7));
+  const char* demo_variant = "m1";
+  const int demo_count = 40, demo_seed = 7;
+  const auto set = data::demo_set_from("avoid", "", models::avoid::make_demos(demo_variant, demo_count, demo_seed));
   const std::vector<std::string> keys = {"state"};
   const Normalization norm = data::compute_normalization(set, keys);
   data::ChunkDataset ds(set, keys, 4, 1, norm);
@@ -47,10 +60,25 @@ inline PolicyModel small_avoid_bc(int denoising_steps = 10, int n_epochs = 30) {
   c.ema_decay = 0.9;
   c.seed = 3;
   c.env = "avoid";
+  std::string d = std::string("avoid demos ") + demo_variant + " " + std::to_string(demo_count) + " seed " +
+                  std::to_string(demo_seed) + "; K " + std::to_string(c.denoising_steps) + " mlp";
+  for (int w : c.network.mlp_dims) d += " " + std::to_string(w);
+  d += " time " + std::to_string(c.network.time_dim) + " act " + std::to_string(static_cast<int>(c.network.activation_type)) +
+       " residual " + std::to_string(c.network.residual_style) + " epochs " + std::to_string(c.n_epochs) + " batch " +
+       std::to_string(c.batch_size) + " lr " + std::to_string(c.learning_rate) + " wd " + std::to_string(c.weight_decay) +
+       " cycle " + std::to_string(c.first_cycle_steps) + " warmup " + std::to_string(c.warmup_steps) + " min_lr " +
+       std::to_string(c.min_lr) + " ema " + std::to_string(c.epoch_start_ema) + "/" + std::to_string(c.update_ema_freq) +
+       "/" + std::to_string(c.ema_decay) + " seed " + std::to_string(c.seed) + " dia " + std::to_string(DIA_VERSION);
+  const std::filesystem::path dir = DIA_TEST_FIXTURE_DIR;
+  const std::string path = (dir / ("ft_test_bc_" + fixture_key(d) + ".dia")).string();
+  PolicyModel m;
+  std::string err;
+  if (std::filesystem::exists(path) && checkpoint::read_file(path, &m, &err)) return m;
   bc::BcOptions o;
   o.progress = false;
   m = bc::train_bc(c, ds, norm, o).model;
-  checkpoint::write_file_atomic(path, m);
+  std::filesystem::create_directories(dir);
+  checkpoint::write_file_atomic(path, m);  // two test processes may race here: the last rename wins
   return m;
 }
 
