@@ -22,17 +22,41 @@ namespace {
 // The loop tests' small Avoid configuration (10 envs x 25 decisions, K_ft 5) with the
 // actor trained from the first iteration, so every stage runs its full path at itr 1, 2.
 std::string yaml(const std::string& method, const std::string& logdir) {
-  return "method: " + method + "\nseed: 5\nname: t\nlogdir: " + logdir +
-         "\nbase_policy_path: unused\nenv_name: avoid\ndenoising_steps: 10\nft_denoising_steps: 5\n"
-         "horizon_steps: 4\nact_steps: 4\nobs_dim: 4\naction_dim: 2\n"
-         "env:\n  n_envs: 10\n  n_threads: 2\n  reset_at_iteration: true\n"
-         "train:\n  n_train_itr: 3\n  n_critic_warmup_itr: 0\n  n_steps: 25\n  n_threads: 2\n"
-         "  actor_lr: 1e-4\n  critic_lr: 1e-3\n  save_model_freq: 100\n  val_freq: 0\n"
-         "  batch_size: 125\n  update_epochs: 3\n  target_kl: 1\n  max_grad_norm: 1.0\n"
-         "model:\n  critic: {mlp_dims: [32, 32, 32], activation_type: Mish, residual_style: true}\n"
-         "dia:\n  alpha: 0.5\n  q_heads: 2\n  q_update_epochs: 3\n  vk_update_epochs: 3\n"
-         "  q_network: {mlp_dims: [32, 32, 32]}\n  vk_network: {mlp_dims: [32, 32, 32], time_dim: "
-         "32}\n";
+  return "method: " + method + "\nseed: 5\nname: t\nlogdir: " + logdir + "\n" + R"(base_policy_path: unused
+env_name: avoid
+denoising_steps: 10
+ft_denoising_steps: 5
+horizon_steps: 4
+act_steps: 4
+obs_dim: 4
+action_dim: 2
+env:
+  n_envs: 10
+  n_threads: 2
+  reset_at_iteration: true
+train:
+  n_train_itr: 3
+  n_critic_warmup_itr: 0
+  n_steps: 25
+  n_threads: 2
+  actor_lr: 1e-4
+  critic_lr: 1e-3
+  save_model_freq: 100
+  val_freq: 0
+  batch_size: 125
+  update_epochs: 3
+  target_kl: 1
+  max_grad_norm: 1.0
+model:
+  critic: {mlp_dims: [32, 32, 32], activation_type: Mish, residual_style: true}
+dia:
+  alpha: 0.5
+  q_heads: 2
+  q_update_epochs: 3
+  vk_update_epochs: 3
+  q_network: {mlp_dims: [32, 32, 32]}
+  vk_network: {mlp_dims: [32, 32, 32], time_dim: 32}
+)";
 }
 
 constexpr int kStages = 5;
