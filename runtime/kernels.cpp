@@ -1,26 +1,20 @@
 #include "runtime/kernels.h"
 
 #include <algorithm>
-#include <array>
 #include <cmath>
 #include <cstring>
 #include <new>
-#include <utility>
 
-#if defined(__AVX2__) || defined(__AVX512F__)
-#include <immintrin.h>
-#endif
-#if defined(__AVX512F__) && defined(__GNUC__) && !defined(__clang__)
-// GCC 12's AVX-512 intrinsics pass _mm512_undefined_ps() as the unused merge source of
-// unmasked operations, which -Wmaybe-uninitialized reports once they are inlined (a known
-// false positive); nothing in this file reads an uninitialised value.
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
-#pragma GCC diagnostic ignored "-Wuninitialized"
-#endif
+#include "runtime/isa.h"
+
+// The SIMD code lives in kernels_avx512.cpp, kernels_avx2.cpp and kernels_generic.cpp
+// (one body, runtime/kernels_simd.inc); this file packs weights, dispatches through the
+// KernelSet a layer was packed for and holds the scalar kernels every path shares
+// (DPPO's rarer activations, layer norm), which are the same code whatever the path.
 
 namespace dia::kernels {
 
-int simd_lanes() { return kLanes; }
+int simd_lanes() { return kernel_set(best_isa()).lanes; }
 
 AlignedFloats::AlignedFloats(size_t n) : size_(n) {
   const size_t bytes = round_up(std::max<size_t>(n, 1) * sizeof(float), kAlignment);
@@ -33,21 +27,24 @@ void AlignedFloats::Free::operator()(float* p) const {
   ::operator delete(p, std::align_val_t(kAlignment));
 }
 
-PackedLinear pack_linear(const LinearWeights& w, int col_begin, int cols, bool with_bias) {
+PackedLinear pack_linear(const KernelSet& ks, const LinearWeights& w, int col_begin, int cols,
+                         bool with_bias) {
+  const size_t P = static_cast<size_t>(ks.panel);
   PackedLinear p;
   p.in = cols;
   p.out = w.out;
-  p.out_pad = static_cast<int>(round_up(static_cast<size_t>(w.out), kPanel));
-  const size_t npanel = static_cast<size_t>(p.out_pad) / kPanel;
-  p.panels = AlignedFloats(npanel * static_cast<size_t>(std::max(cols, 1)) * kPanel);
+  p.out_pad = static_cast<int>(round_up(static_cast<size_t>(w.out), P));
+  p.kernels = &ks;
+  const size_t npanel = static_cast<size_t>(p.out_pad) / P;
+  p.panels = AlignedFloats(npanel * static_cast<size_t>(std::max(cols, 1)) * P);
   p.bias = AlignedFloats(static_cast<size_t>(p.out_pad));
   for (size_t pi = 0; pi < npanel; ++pi) {
-    float* panel = p.panels.data() + pi * static_cast<size_t>(cols) * kPanel;
-    for (int r = 0; r < kPanel; ++r) {
-      const size_t row = pi * kPanel + r;
+    float* panel = p.panels.data() + pi * static_cast<size_t>(cols) * P;
+    for (size_t r = 0; r < P; ++r) {
+      const size_t row = pi * P + r;
       if (row >= static_cast<size_t>(w.out)) continue;
       const float* src = w.weight.data() + row * static_cast<size_t>(w.in) + col_begin;
-      for (int k = 0; k < cols; ++k) panel[static_cast<size_t>(k) * kPanel + r] = src[k];
+      for (int k = 0; k < cols; ++k) panel[static_cast<size_t>(k) * P + r] = src[k];
     }
   }
   if (with_bias)
@@ -55,223 +52,10 @@ PackedLinear pack_linear(const LinearWeights& w, int col_begin, int cols, bool w
   return p;
 }
 
-// ---- SIMD abstraction: the same operation sequence for every width --------------------
-namespace {
-
-#if defined(__AVX512F__)
-using V = __m512;
-using VI = __m512i;
-inline V vload(const float* p) { return _mm512_load_ps(p); }
-inline void vstore(float* p, V v) { _mm512_store_ps(p, v); }
-inline V vset1(float x) { return _mm512_set1_ps(x); }
-inline V vadd(V a, V b) { return _mm512_add_ps(a, b); }
-inline V vsub(V a, V b) { return _mm512_sub_ps(a, b); }
-inline V vmul(V a, V b) { return _mm512_mul_ps(a, b); }
-inline V vdiv(V a, V b) { return _mm512_div_ps(a, b); }
-inline V vfma(V a, V b, V c) { return _mm512_fmadd_ps(a, b, c); }
-inline V vmin(V a, V b) { return _mm512_min_ps(a, b); }
-inline V vmax(V a, V b) { return _mm512_max_ps(a, b); }
-inline V vround(V a) { return _mm512_roundscale_ps(a, _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC); }
-inline V vpow2i(V n) {  // 2^n for integral n in [-126, 127]
-  VI i = _mm512_cvtps_epi32(n);
-  i = _mm512_slli_epi32(_mm512_add_epi32(i, _mm512_set1_epi32(127)), 23);
-  return _mm512_castsi512_ps(i);
-}
-#elif defined(__AVX2__) && defined(__FMA__)
-using V = __m256;
-using VI = __m256i;
-inline V vload(const float* p) { return _mm256_load_ps(p); }
-inline void vstore(float* p, V v) { _mm256_store_ps(p, v); }
-inline V vset1(float x) { return _mm256_set1_ps(x); }
-inline V vadd(V a, V b) { return _mm256_add_ps(a, b); }
-inline V vsub(V a, V b) { return _mm256_sub_ps(a, b); }
-inline V vmul(V a, V b) { return _mm256_mul_ps(a, b); }
-inline V vdiv(V a, V b) { return _mm256_div_ps(a, b); }
-inline V vfma(V a, V b, V c) { return _mm256_fmadd_ps(a, b, c); }
-inline V vmin(V a, V b) { return _mm256_min_ps(a, b); }
-inline V vmax(V a, V b) { return _mm256_max_ps(a, b); }
-inline V vround(V a) { return _mm256_round_ps(a, _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC); }
-inline V vpow2i(V n) {
-  VI i = _mm256_cvtps_epi32(n);
-  i = _mm256_slli_epi32(_mm256_add_epi32(i, _mm256_set1_epi32(127)), 23);
-  return _mm256_castsi256_ps(i);
-}
-#else
-using V = float;
-inline V vload(const float* p) { return *p; }
-inline void vstore(float* p, V v) { *p = v; }
-inline V vset1(float x) { return x; }
-inline V vadd(V a, V b) { return a + b; }
-inline V vsub(V a, V b) { return a - b; }
-inline V vmul(V a, V b) { return a * b; }
-inline V vdiv(V a, V b) { return a / b; }
-inline V vfma(V a, V b, V c) { return __builtin_fmaf(a, b, c); }
-inline V vmin(V a, V b) { return a < b ? a : b; }
-inline V vmax(V a, V b) { return a > b ? a : b; }
-inline V vround(V a) { return __builtin_nearbyintf(a); }
-inline V vpow2i(V n) {
-  const int32_t i = (static_cast<int32_t>(n) + 127) << 23;
-  float f;
-  std::memcpy(&f, &i, sizeof f);
-  return f;
-}
-#endif
-
-// Cephes-style expf: x = n ln2 + r, |r| <= ln2/2, exp(r) by a degree-5 polynomial, then
-// scaled by 2^n. Inputs are clamped to [-87.3, 88.3] (the float range).
-inline V vexp(V x) {
-  x = vmin(vmax(x, vset1(-87.3f)), vset1(88.3f));
-  const V n = vround(vmul(x, vset1(1.44269504088896341f)));
-  V r = vfma(n, vset1(-0.693359375f), x);
-  r = vfma(n, vset1(2.12194440e-4f), r);
-  V p = vset1(1.9875691500e-4f);
-  p = vfma(p, r, vset1(1.3981999507e-3f));
-  p = vfma(p, r, vset1(8.3334519073e-3f));
-  p = vfma(p, r, vset1(4.1665795894e-2f));
-  p = vfma(p, r, vset1(1.6666665459e-1f));
-  p = vfma(p, r, vset1(5.0000001201e-1f));
-  p = vfma(p, vmul(r, r), vadd(r, vset1(1.0f)));
-  return vmul(p, vpow2i(n));
-}
-
-inline V vmish(V x) {
-  const V e = vexp(vmin(x, vset1(20.0f)));
-  const V num = vmul(e, vadd(e, vset1(2.0f)));
-  return vmul(x, vdiv(num, vadd(num, vset1(2.0f))));
-}
-
-inline V vrelu(V x) { return vmax(x, vset1(0.0f)); }
-
-// One panel (kPanel rows = 2 vectors) x C columns.
-template <int C>
-inline void tile(const float* panel, int in, const float* const* xs, float* const* ys,
-                 const float* init_shared, const float* const* inits) {
-  V a0[C], a1[C];
-  for (int c = 0; c < C; ++c) {
-    V i0 = vset1(0.0f), i1 = vset1(0.0f);
-    if (inits[c]) {
-      i0 = vload(inits[c]);
-      i1 = vload(inits[c] + kLanes);
-    }
-    if (init_shared) {
-      i0 = vadd(i0, vload(init_shared));
-      i1 = vadd(i1, vload(init_shared + kLanes));
-    }
-    a0[c] = i0;
-    a1[c] = i1;
-  }
-  for (int k = 0; k < in; ++k) {
-    const V w0 = vload(panel + static_cast<size_t>(k) * kPanel);
-    const V w1 = vload(panel + static_cast<size_t>(k) * kPanel + kLanes);
-    for (int c = 0; c < C; ++c) {
-      const V xb = vset1(xs[c][k]);
-      a0[c] = vfma(w0, xb, a0[c]);
-      a1[c] = vfma(w1, xb, a1[c]);
-    }
-  }
-  for (int c = 0; c < C; ++c) {
-    vstore(ys[c], a0[c]);
-    vstore(ys[c] + kLanes, a1[c]);
-  }
-}
-
-// NP panels x 1 column: the batch-1 (matrix-vector) case, with 2*NP independent
-// accumulator chains so the FMA latency does not bound the weight stream.
-template <int NP>
-inline void multipanel(const float* panel0, size_t panel_stride, int in, const float* x, float* y,
-                       const float* init_shared, const float* init) {
-  V a[NP][2];
-  for (int p = 0; p < NP; ++p) {
-    V i0 = vset1(0.0f), i1 = vset1(0.0f);
-    if (init) {
-      i0 = vload(init + p * kPanel);
-      i1 = vload(init + p * kPanel + kLanes);
-    }
-    if (init_shared) {
-      i0 = vadd(i0, vload(init_shared + p * kPanel));
-      i1 = vadd(i1, vload(init_shared + p * kPanel + kLanes));
-    }
-    a[p][0] = i0;
-    a[p][1] = i1;
-  }
-  for (int k = 0; k < in; ++k) {
-    const V xb = vset1(x[k]);
-    for (int p = 0; p < NP; ++p) {
-      const float* w = panel0 + p * panel_stride + static_cast<size_t>(k) * kPanel;
-      a[p][0] = vfma(vload(w), xb, a[p][0]);
-      a[p][1] = vfma(vload(w + kLanes), xb, a[p][1]);
-    }
-  }
-  for (int p = 0; p < NP; ++p) {
-    vstore(y + p * kPanel, a[p][0]);
-    vstore(y + p * kPanel + kLanes, a[p][1]);
-  }
-}
-
-#if defined(__AVX512F__)
-constexpr int kTileCols = 12;  // 24 accumulators of 32 registers
-#else
-constexpr int kTileCols = 6;  // 12 accumulators of 16 registers
-#endif
-constexpr int kMultiPanels = 4;
-
-template <int C>
-void run_tile(const float* panel, int in, size_t j0, size_t row0, const float* x, size_t ldx,
-              float* y, size_t ldy, const float* init_shared, const float* init_sample,
-              size_t ldi) {
-  const float* xs[C];
-  float* ys[C];
-  const float* inits[C];
-  for (int c = 0; c < C; ++c) {
-    xs[c] = x + (j0 + c) * ldx;
-    ys[c] = y + (j0 + c) * ldy + row0;
-    inits[c] = init_sample ? init_sample + (j0 + c) * ldi + row0 : nullptr;
-  }
-  tile<C>(panel, in, xs, ys, init_shared ? init_shared + row0 : nullptr, inits);
-}
-
-using TileFn = void (*)(const float*, int, size_t, size_t, const float*, size_t, float*, size_t,
-                        const float*, const float*, size_t);
-
-template <int... Cs>
-constexpr auto make_tile_table(std::integer_sequence<int, Cs...>) {
-  return std::array<TileFn, sizeof...(Cs)>{&run_tile<Cs + 1>...};
-}
-
-}  // namespace
-
 void linear(const PackedLinear& w, size_t n, const float* x, size_t ldx, float* y, size_t ldy,
             const float* init_shared, const float* init_sample, size_t ldi) {
-  const size_t npanel = static_cast<size_t>(w.out_pad) / kPanel;
-  const size_t panel_stride = static_cast<size_t>(w.in) * kPanel;
-  const float* panels = w.panels.data();
-  if (n == 1) {
-    size_t p = 0;
-    for (; p + kMultiPanels <= npanel; p += kMultiPanels) {
-      const size_t row0 = p * kPanel;
-      multipanel<kMultiPanels>(panels + p * panel_stride, panel_stride, w.in, x, y + row0,
-                               init_shared ? init_shared + row0 : nullptr,
-                               init_sample ? init_sample + row0 : nullptr);
-    }
-    for (; p < npanel; ++p) {
-      const size_t row0 = p * kPanel;
-      multipanel<1>(panels + p * panel_stride, panel_stride, w.in, x, y + row0,
-                    init_shared ? init_shared + row0 : nullptr,
-                    init_sample ? init_sample + row0 : nullptr);
-    }
-    return;
-  }
-  static constexpr auto kTiles = make_tile_table(std::make_integer_sequence<int, kTileCols>{});
-  // Panel-outer: a panel (in x kPanel floats) stays in L1/L2 while every column block
-  // of the batch passes over it.
-  for (size_t p = 0; p < npanel; ++p) {
-    const float* panel = panels + p * panel_stride;
-    const size_t row0 = p * kPanel;
-    size_t j = 0;
-    for (; j + kTileCols <= n; j += kTileCols)
-      run_tile<kTileCols>(panel, w.in, j, row0, x, ldx, y, ldy, init_shared, init_sample, ldi);
-    if (j < n) kTiles[n - j - 1](panel, w.in, j, row0, x, ldx, y, ldy, init_shared, init_sample, ldi);
-  }
+  w.kernels->linear(w.panels.data(), w.in, w.out_pad, n, x, ldx, y, ldy, init_shared, init_sample,
+                    ldi);
 }
 
 namespace {
@@ -296,15 +80,18 @@ inline float scalar_act(Activation act, float x) {
 
 }  // namespace
 
-void activate(Activation act, float* data, size_t count) { activate_copy(act, data, data, count); }
+void activate(const KernelSet& ks, Activation act, float* data, size_t count) {
+  activate_copy(ks, act, data, data, count);
+}
 
-void activate_copy(Activation act, const float* src, float* dst, size_t count) {
+void activate_copy(const KernelSet& ks, Activation act, const float* src, float* dst,
+                   size_t count) {
   switch (act) {
     case Activation::kMish:
-      for (size_t i = 0; i < count; i += kLanes) vstore(dst + i, vmish(vload(src + i)));
+      ks.mish(src, dst, count);
       return;
     case Activation::kReLU:
-      for (size_t i = 0; i < count; i += kLanes) vstore(dst + i, vrelu(vload(src + i)));
+      ks.relu(src, dst, count);
       return;
     default:
       for (size_t i = 0; i < count; ++i) dst[i] = scalar_act(act, src[i]);
@@ -332,11 +119,13 @@ void layer_norm(const float* weight, const float* bias, float eps, int width, si
   }
 }
 
-float mish_kernel_scalar(float x) {
-  alignas(kAlignment) float buf[kLanes];
-  for (int i = 0; i < kLanes; ++i) buf[i] = x;
-  activate(Activation::kMish, buf, kLanes);
+float mish_kernel_scalar(const KernelSet& ks, float x) {
+  alignas(kAlignment) float buf[kMaxLanes];
+  for (int i = 0; i < kMaxLanes; ++i) buf[i] = x;
+  ks.mish(buf, buf, static_cast<size_t>(ks.lanes));
   return buf[0];
 }
+
+float mish_kernel_scalar(float x) { return mish_kernel_scalar(kernel_set(best_isa()), x); }
 
 }  // namespace dia::kernels

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "runtime/checkpoint/checkpoint.h"
+#include "runtime/isa.h"
 #include "runtime/kernels.h"
 #include "runtime/normalization.h"
 #include "runtime/rng.h"
@@ -58,6 +59,7 @@ struct ActorPacked {
 
 struct PolicyImpl {
   PolicyModel model;
+  const kernels::KernelSet* ks = nullptr;  // the kernel path (runtime/isa.h), chosen at load
   StepCoefficients coef;
   ActorPacked actor[2];
   int A = 0, O = 0;            // Ta*Da, To*Do
@@ -96,7 +98,8 @@ std::vector<double> time_embedding(const DiffusionMlpWeights& a, int t) {
   return lin(a.time_fc2, h);
 }
 
-void pack_actor(const DiffusionMlpWeights& a, int A, int O, int K, ActorPacked& out) {
+void pack_actor(const kernels::KernelSet& ks, const DiffusionMlpWeights& a, int A, int O, int K,
+                ActorPacked& out) {
   const auto& L = a.mlp.layers;
   out.activation = a.mlp.activation;
   out.residual = a.mlp.residual_style;
@@ -107,16 +110,16 @@ void pack_actor(const DiffusionMlpWeights& a, int A, int O, int K, ActorPacked& 
   int cond_width = O;
   if (a.cond_mlp) {
     for (const LinearWeights& l : a.cond_mlp->layers)
-      out.cond.push_back(kernels::pack_linear(l, 0, l.in, true));
+      out.cond.push_back(kernels::pack_linear(ks, l, 0, l.in, true));
     if (!a.cond_mlp->layer_norms.empty()) out.cond_norms = &a.cond_mlp->layer_norms;
     out.cond_activation = a.cond_mlp->activation;
     cond_width = a.cond_mlp->layers.back().out;
   }
   const int d = a.time_dim;
-  out.first_x = kernels::pack_linear(L[0], 0, A, /*with_bias=*/false);
-  out.first_obs = kernels::pack_linear(L[0], A + d, cond_width, /*with_bias=*/false);
+  out.first_x = kernels::pack_linear(ks, L[0], 0, A, /*with_bias=*/false);
+  out.first_obs = kernels::pack_linear(ks, L[0], A + d, cond_width, /*with_bias=*/false);
   out.rest.clear();
-  for (size_t i = 1; i < L.size(); ++i) out.rest.push_back(kernels::pack_linear(L[i], 0, L[i].in, true));
+  for (size_t i = 1; i < L.size(); ++i) out.rest.push_back(kernels::pack_linear(ks, L[i], 0, L[i].in, true));
   out.h1_pad = out.first_x.out_pad;
   out.tb = AlignedFloats(static_cast<size_t>(K) * out.h1_pad);
   const LinearWeights& w = L[0];
@@ -173,9 +176,9 @@ struct SessionImpl {
       // SPEC 2 / DPPO ResidualMLP: no activation after the first Linear; each block is
       // y = x + L2(act(L1(act(x)))); the output Linear reads the last block's sum.
       for (size_t b = 0; b + 1 < L; b += 2) {
-        kernels::activate_copy(ac.activation, h.data(), u.data(), nb);
+        kernels::activate_copy(*P->ks, ac.activation, h.data(), u.data(), nb);
         kernels::linear(ac.rest[b], n, u.data(), H, v.data(), H, ac.rest[b].bias.data(), nullptr, 0);
-        kernels::activate(ac.activation, v.data(), nb);
+        kernels::activate(*P->ks, ac.activation, v.data(), nb);
         kernels::linear(ac.rest[b + 1], n, v.data(), H, h.data(), H, ac.rest[b + 1].bias.data(), h.data(), H);
       }
       kernels::linear(ac.rest[L - 1], n, h.data(), H, eps.data(), Ap, ac.rest[L - 1].bias.data(), nullptr, 0);
@@ -183,10 +186,10 @@ struct SessionImpl {
       // DPPO MLP: Linear + act per hidden width, then the output Linear (identity).
       float* cur = h.data();
       float* nxt = u.data();
-      kernels::activate(ac.activation, cur, nb);
+      kernels::activate(*P->ks, ac.activation, cur, nb);
       for (size_t i = 0; i + 1 < L; ++i) {
         kernels::linear(ac.rest[i], n, cur, H, nxt, H, ac.rest[i].bias.data(), nullptr, 0);
-        kernels::activate(ac.activation, nxt, nb);
+        kernels::activate(*P->ks, ac.activation, nxt, nb);
         std::swap(cur, nxt);
       }
       kernels::linear(ac.rest[L - 1], n, cur, H, eps.data(), Ap, ac.rest[L - 1].bias.data(), nullptr, 0);
@@ -207,11 +210,11 @@ struct SessionImpl {
       // Block b: y = x + L2(act(norm2(L1(act(norm1(x)))))), norms 2b and 2b+1.
       for (size_t b = 0; b + 1 < L; b += 2) {
         norm(N[b], ac.rest[b].in, h.data(), u.data());
-        kernels::activate(ac.activation, u.data(), nb);
+        kernels::activate(*P->ks, ac.activation, u.data(), nb);
         kernels::linear(ac.rest[b], n, u.data(), H, v.data(), H, ac.rest[b].bias.data(), nullptr,
                         0);
         norm(N[b + 1], ac.rest[b].out, v.data(), v.data());
-        kernels::activate(ac.activation, v.data(), nb);
+        kernels::activate(*P->ks, ac.activation, v.data(), nb);
         kernels::linear(ac.rest[b + 1], n, v.data(), H, h.data(), H, ac.rest[b + 1].bias.data(),
                         h.data(), H);
       }
@@ -222,11 +225,11 @@ struct SessionImpl {
       float* cur = h.data();
       float* nxt = u.data();
       norm(N[0], ac.first_x.out, cur, cur);
-      kernels::activate(ac.activation, cur, nb);
+      kernels::activate(*P->ks, ac.activation, cur, nb);
       for (size_t i = 0; i + 1 < L; ++i) {
         kernels::linear(ac.rest[i], n, cur, H, nxt, H, ac.rest[i].bias.data(), nullptr, 0);
         norm(N[i + 1], ac.rest[i].out, nxt, nxt);
-        kernels::activate(ac.activation, nxt, nb);
+        kernels::activate(*P->ks, ac.activation, nxt, nb);
         std::swap(cur, nxt);
       }
       kernels::linear(ac.rest[L - 1], n, cur, H, eps.data(), Ap, ac.rest[L - 1].bias.data(),
@@ -253,7 +256,7 @@ struct SessionImpl {
             kernels::layer_norm(ln.weight.data(), ln.bias.data(), ln.eps, ac.cond[i].out, n, outp,
                                 outp, H);
           }
-          kernels::activate(ac.cond_activation, outp, n * H);
+          kernels::activate(*P->ks, ac.cond_activation, outp, n * H);
         }
         in = outp;
         ld = H;
@@ -357,12 +360,35 @@ std::unique_ptr<Policy> Policy::create(PolicyModel model, std::string* error) {
 }
 
 std::unique_ptr<Policy> Policy::create(PolicyModel model, std::string* error, Status* status) {
+  // The kernel path: DIA_ISA if set, else the best this CPU runs (runtime/isa.h).
+  kernels::Isa isa = kernels::Isa::kGeneric;
+  std::string why;
+  switch (kernels::isa_from_environment(&isa, &why)) {
+    case kernels::IsaChoice::kOk:
+      break;
+    case kernels::IsaChoice::kUnknownName:
+      if (status) *status = Status::kInvalidArgument;
+      if (error) *error = why;
+      return nullptr;
+    case kernels::IsaChoice::kUnsupported:
+      if (status) *status = Status::kUnsupported;
+      if (error) *error = why;
+      return nullptr;
+  }
+  return create(std::move(model), error, status, isa);
+}
+
+std::unique_ptr<Policy> Policy::create(PolicyModel model, std::string* error, Status* status,
+                                       kernels::Isa isa) {
   auto fail = [&](Status s, const std::string& m) -> std::unique_ptr<Policy> {
     if (status) *status = s;
     if (error) *error = m;
     return nullptr;
   };
   try {
+    if (!kernels::isa_supported(isa))
+      return fail(Status::kUnsupported, std::string("kernel path ") + kernels::isa_name(isa) +
+                                            " is not supported by this CPU");
     std::string msg;
     if (!checkpoint::validate(model, &msg)) return fail(Status::kBadCheckpoint, msg);
     // checkpoint::validate is the one semantic check (shapes, residual structure, schedule
@@ -376,15 +402,16 @@ std::unique_ptr<Policy> Policy::create(PolicyModel model, std::string* error, St
     p->impl_ = std::make_unique<detail::PolicyImpl>();
     detail::PolicyImpl& I = *p->impl_;
     I.model = std::move(model);
+    I.ks = &kernels::kernel_set(isa);
     I.A = A;
     I.O = O;
     I.K = K;
     I.K_ft = I.model.ddpm.ft_denoising_steps;
-    I.A_pad = static_cast<int>(round_up(static_cast<size_t>(A), kernels::kPanel));
-    I.O_pad = static_cast<int>(round_up(static_cast<size_t>(O), kernels::kLanes));
+    I.A_pad = static_cast<int>(round_up(static_cast<size_t>(A), static_cast<size_t>(I.ks->panel)));
+    I.O_pad = static_cast<int>(round_up(static_cast<size_t>(O), static_cast<size_t>(I.ks->lanes)));
     I.coef = step_coefficients(I.model.ddpm);
-    detail::pack_actor(I.model.actor_pretrained, A, O, K, I.actor[0]);
-    detail::pack_actor(I.model.actor_finetuned, A, O, K, I.actor[1]);
+    detail::pack_actor(*I.ks, I.model.actor_pretrained, A, O, K, I.actor[0]);
+    detail::pack_actor(*I.ks, I.model.actor_finetuned, A, O, K, I.actor[1]);
     int H = 0;
     for (const auto& ac : I.actor) {
       H = std::max(H, ac.h1_pad);
@@ -411,6 +438,7 @@ std::unique_ptr<Policy> Policy::create(PolicyModel model, std::string* error, St
 }
 
 const PolicyModel& Policy::model() const { return impl_->model; }
+kernels::Isa Policy::isa() const { return impl_->ks->isa; }
 const StepCoefficients& Policy::coefficients() const { return impl_->coef; }
 int Policy::obs_dim() const { return impl_->model.dims.obs_dim; }
 int Policy::action_dim() const { return impl_->model.dims.action_dim; }

@@ -20,6 +20,7 @@
 #include <string>
 
 #include "runtime/ddpm.h"
+#include "runtime/kernel_set.h"
 #include "runtime/model.h"
 
 namespace dia {
@@ -55,12 +56,20 @@ class Policy {
   // throws (std::bad_alloc is reported as an error too, see create_status).
   static std::unique_ptr<Policy> create(PolicyModel model, std::string* error);
   // As create(), also giving the status (kBadCheckpoint, kUnsupported, kOutOfMemory).
+  // The kernel path is the one runtime/isa.h's isa_from_environment() picks (DIA_ISA, else
+  // the best this CPU runs); a DIA_ISA value that names no path is kInvalidArgument, one
+  // this CPU cannot run kUnsupported, both with a message.
   static std::unique_ptr<Policy> create(PolicyModel model, std::string* error, Status* status);
+  // As create() on a given kernel path (DIA_ISA is not read); kUnsupported if this CPU
+  // cannot run it. Every path gives the same bits; this is for tests and benchmarks.
+  static std::unique_ptr<Policy> create(PolicyModel model, std::string* error, Status* status,
+                                        kernels::Isa isa);
   ~Policy();
   Policy(const Policy&) = delete;
   Policy& operator=(const Policy&) = delete;
 
   const PolicyModel& model() const;
+  kernels::Isa isa() const;  // the kernel path its sessions run (runtime/isa.h)
   const StepCoefficients& coefficients() const;
 
   int obs_dim() const;             // Do

@@ -9,3 +9,9 @@ target_link_libraries(dia_bench_runtime PRIVATE dia_runtime dia_random_model ben
 # for sizing a control loop's per-tick budget (issue 13 item 4; docs/RUNTIME.md).
 add_executable(dia_bench_anytime bench_anytime.cpp)
 target_link_libraries(dia_bench_anytime PRIVATE dia_runtime dia_random_model dia_warnings)
+
+# Every kernel path this CPU runs (AVX-512, AVX2, generic), forced in one process, at batch
+# 1 and 50 on the Avoid and Lift shapes, as ratios to the AVX2 path; --save / --against
+# compare two builds (default vs -DDIA_NATIVE=ON; issue 13 item 1, docs/RUNTIME.md).
+add_executable(dia_bench_isa bench_isa.cpp)
+target_link_libraries(dia_bench_isa PRIVATE dia_runtime dia_random_model dia_warnings)

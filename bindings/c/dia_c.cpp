@@ -16,6 +16,7 @@
 
 #include "dia.h"
 #include "runtime/checkpoint/checkpoint.h"
+#include "runtime/isa.h"
 #include "runtime/policy.h"
 
 struct dia_policy {
@@ -241,6 +242,10 @@ dia_status dia_policy_get_info(const dia_policy* policy, dia_policy_info* info) 
   full.creator = m.metadata.creator.c_str();
   std::memcpy(info, &full, info->struct_size);
   return DIA_OK;
+}
+
+const char* dia_policy_isa(const dia_policy* policy) {
+  return policy ? dia::kernels::isa_name(policy->policy->isa()) : nullptr;
 }
 
 dia_session_params dia_session_default_params(void) {

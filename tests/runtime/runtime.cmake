@@ -17,9 +17,24 @@ target_link_libraries(dia_runtime_tests PRIVATE dia_runtime dia_random_model GTe
                       Threads::Threads dia_warnings)
 gtest_discover_tests(dia_runtime_tests TEST_PREFIX "runtime." DISCOVERY_TIMEOUT 60)
 
+# Run-time ISA dispatch (issue 13 item 1): every kernel path this CPU runs equals the
+# generic path bit for bit; DIA_ISA forces a path or fails the load cleanly.
+add_executable(dia_runtime_isa_tests test_runtime_isa.cpp)
+target_link_libraries(dia_runtime_isa_tests PRIVATE dia_runtime dia_random_model GTest::gtest_main
+                      dia_warnings)
+gtest_discover_tests(dia_runtime_isa_tests TEST_PREFIX "runtime." DISCOVERY_TIMEOUT 60)
+# The per-ISA kernel objects define no weak (mergeable) symbol: an inline function compiled
+# there with AVX-512 flags could otherwise be the copy the linker keeps for every caller
+# (runtime/kernel_set.h).
+add_test(NAME runtime.isa_objects_have_no_weak_symbols
+  COMMAND sh -c "out=$(nm -A --defined-only \"$1\" 2>&1) || { echo \"$out\"; exit 1; }; echo \"$out\" | grep -q 'kernels_avx512.cpp.o:.*kAvx512Kernels' || { echo 'kAvx512Kernels not found'; exit 1; }; weak=$(echo \"$out\" | grep -E 'kernels_(avx512|avx2|generic)\\.cpp\\.o:' | awk '$2 ~ /^[WVuiw]$/'); [ -z \"$weak\" ] || { echo \"$weak\"; exit 1; }"
+          sh $<TARGET_FILE:dia_runtime>)
+
 # The C ABI through the real libdia.so: bad input, info, versions, load from file/buffer.
-# The anytime act (begin/step/end) is tested through the same library (issue 13 item 4).
-add_executable(dia_runtime_c_abi_tests test_runtime_c_abi.cpp test_runtime_anytime.cpp)
+# The anytime act (begin/step/end) is tested through the same library (issue 13 item 4), and
+# DIA_ISA / dia_policy_isa (item 1).
+add_executable(dia_runtime_c_abi_tests test_runtime_c_abi.cpp test_runtime_anytime.cpp
+                                       test_runtime_isa_c_abi.cpp)
 target_link_libraries(dia_runtime_c_abi_tests PRIVATE dia_shared dia_random_model GTest::gtest_main
                       dia_warnings)
 target_include_directories(dia_runtime_c_abi_tests PRIVATE ${PROJECT_SOURCE_DIR}/include)
