@@ -149,8 +149,7 @@ int main(int argc, char** argv) {
       for (PathRun& r : runs)
         for (int batch : {1, kBatch}) {
           const double end = wall() + slice;
-          int calls = 0;
-          do {  // at least two calls per slice (the generic path at batch 50 is slow)
+          do {  // at least one call per slice (the generic path at batch 50 takes ~1 s)
             const double c0 = thread_cpu(), w0 = wall();
             const dia::Status st = batch == 1 ? r.s1->act(obs.data(), act.data())
                                               : r.s50->act_batch(kBatch, obs.data(), act.data(), nullptr);
@@ -161,8 +160,7 @@ int main(int argc, char** argv) {
             }
             (batch == 1 ? r.b1_cpu : r.b50_cpu).push_back(dc);
             (batch == 1 ? r.b1_wall : r.b50_wall).push_back(dw);
-            ++calls;
-          } while (wall() < end || calls < 2);
+          } while (wall() < end);
         }
     for (PathRun& r : runs) {
       Row row;

@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "runtime/checkpoint/random_model.h"
+#include "runtime/isa.h"
 #include "runtime/kernels.h"
 #include "runtime/policy.h"
 #include "runtime/rng.h"
@@ -181,9 +182,10 @@ TEST(Determinism, ErrorsLeaveTheStreamUnchanged) {
 
 namespace {
 
-// A digest of 64 exploring chains of a Mish model, printed so that two builds (AVX2 and
-// -DDIA_NATIVE=ON AVX-512) can be compared: the kernels use the same operation sequence
-// for every SIMD width, so the digests must match (docs/RUNTIME.md records the check).
+// A digest of 64 exploring chains of a Mish model, printed so that two builds (default and
+// -DDIA_NATIVE=ON) or two kernel paths (DIA_ISA=avx2|avx512|generic) can be compared: the
+// kernels use the same operation sequence for every SIMD width, so the digests must match
+// (docs/RUNTIME.md records the check; test_runtime_isa.cpp asserts it within one build).
 TEST(Determinism, ChainDigestIsStable) {
   auto spec = small_avoid();
   spec.activation = dia::Activation::kMish;
@@ -208,8 +210,8 @@ TEST(Determinism, ChainDigestIsStable) {
   };
   const uint64_t a = digest(), b = digest();
   EXPECT_EQ(a, b);
-  std::printf("chain digest (SIMD lanes %d): %016llx\n", dia::kernels::simd_lanes(),
-              static_cast<unsigned long long>(a));
+  std::printf("chain digest (kernel path %s, %d lanes): %016llx\n", dia::kernels::isa_name(p->isa()),
+              dia::kernels::kernel_set(p->isa()).lanes, static_cast<unsigned long long>(a));
 }
 
 }  // namespace
