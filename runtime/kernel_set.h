@@ -12,7 +12,7 @@
 // a CPU without AVX-512. The per-ISA units therefore include only this header and
 // <immintrin.h> (whose intrinsics are always inlined, never emitted), and keep all their
 // code in anonymous namespaces; the ctest runtime.isa_objects_have_no_weak_symbols checks
-// that their objects define no weak (mergeable) symbol.
+// that their objects define no weak (mergeable) function.
 #pragma once
 
 #include <cstddef>

@@ -21,7 +21,6 @@ inline V vload(const float* p) { return _mm256_load_ps(p); }
 inline void vstore(float* p, V v) { _mm256_store_ps(p, v); }
 inline V vset1(float x) { return _mm256_set1_ps(x); }
 inline V vadd(V a, V b) { return _mm256_add_ps(a, b); }
-inline V vsub(V a, V b) { return _mm256_sub_ps(a, b); }
 inline V vmul(V a, V b) { return _mm256_mul_ps(a, b); }
 inline V vdiv(V a, V b) { return _mm256_div_ps(a, b); }
 inline V vfma(V a, V b, V c) { return _mm256_fmadd_ps(a, b, c); }

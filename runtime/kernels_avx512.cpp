@@ -28,7 +28,6 @@ inline V vload(const float* p) { return _mm512_load_ps(p); }
 inline void vstore(float* p, V v) { _mm512_store_ps(p, v); }
 inline V vset1(float x) { return _mm512_set1_ps(x); }
 inline V vadd(V a, V b) { return _mm512_add_ps(a, b); }
-inline V vsub(V a, V b) { return _mm512_sub_ps(a, b); }
 inline V vmul(V a, V b) { return _mm512_mul_ps(a, b); }
 inline V vdiv(V a, V b) { return _mm512_div_ps(a, b); }
 inline V vfma(V a, V b, V c) { return _mm512_fmadd_ps(a, b, c); }

@@ -22,7 +22,6 @@ inline V vload(const float* p) { return *p; }
 inline void vstore(float* p, V v) { *p = v; }
 inline V vset1(float x) { return x; }
 inline V vadd(V a, V b) { return a + b; }
-inline V vsub(V a, V b) { return a - b; }
 inline V vmul(V a, V b) { return a * b; }
 inline V vdiv(V a, V b) { return a / b; }
 inline V vfma(V a, V b, V c) { return __builtin_fmaf(a, b, c); }

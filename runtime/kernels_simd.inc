@@ -3,7 +3,7 @@
 // namespace after each defines
 //   V                       the vector type (__m512, __m256, float)
 //   kLanes, kTileCols       floats per V; batch columns per tile (register budget)
-//   vload vstore vset1 vadd vsub vmul vdiv vfma vmin vmax vround vpow2i
+//   vload vstore vset1 vadd vmul vdiv vfma vmin vmax vround vpow2i
 // with the same IEEE semantics on every width: vfma is one fused multiply-add, vmin(a, b)
 // / vmax(a, b) return b when either is NaN or both are zero (as minps/maxps do), vround
 // rounds to nearest even, vpow2i(n) = 2^n for integral n in [-126, 127]. Nothing here may

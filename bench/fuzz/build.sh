@@ -17,13 +17,24 @@ flags=(-std=c++17 -O1 -g -fno-omit-frame-pointer -fsanitize=fuzzer-no-link,addre
        -I"$root" -I"$root/include" -I"$out/generated" -I/usr/include/eigen3 -I/usr/include/hdf5/serial
        -Wall -Wextra)
 link=(-fsanitize=fuzzer,address,undefined)
+# The kernel paths get their own instruction sets, as in runtime/CMakeLists.txt (issue 13
+# item 1: run-time ISA dispatch).
+isa_flags() {
+  case $1 in
+    runtime/kernels_avx512.cpp) echo "-mavx512f -mfma" ;;
+    runtime/kernels_avx2.cpp) echo "-mavx2 -mfma -mno-avx512f" ;;
+    runtime/kernels_generic.cpp) echo "-mno-avx" ;;
+  esac
+}
 compile() {  # compile SRC -> obj/NAME.o (skipped when newer than SRC)
   local src=$1 obj="$out/obj/$(echo "$1" | tr / _).o"
-  if [ ! "$obj" -nt "$root/$src" ]; then "$CXX" "${flags[@]}" -c "$root/$src" -o "$obj"; fi
+  # shellcheck disable=SC2046  # isa_flags is zero or more words
+  if [ ! "$obj" -nt "$root/$src" ]; then "$CXX" "${flags[@]}" $(isa_flags "$src") -c "$root/$src" -o "$obj"; fi
   echo "$obj"
 }
-runtime_srcs=(runtime/checkpoint/checkpoint.cpp runtime/ddpm.cpp runtime/kernels.cpp runtime/policy.cpp
-              bindings/c/dia_c.cpp)
+runtime_srcs=(runtime/checkpoint/checkpoint.cpp runtime/ddpm.cpp runtime/isa.cpp runtime/kernels.cpp
+              runtime/kernels_avx512.cpp runtime/kernels_avx2.cpp runtime/kernels_generic.cpp
+              runtime/policy.cpp bindings/c/dia_c.cpp)
 pids=()
 declare -A objs
 for s in "${runtime_srcs[@]}" trainer/dataset/robomimic_hdf5.cpp trainer/config/config.cpp \

@@ -23,11 +23,12 @@ add_executable(dia_runtime_isa_tests test_runtime_isa.cpp)
 target_link_libraries(dia_runtime_isa_tests PRIVATE dia_runtime dia_random_model GTest::gtest_main
                       dia_warnings)
 gtest_discover_tests(dia_runtime_isa_tests TEST_PREFIX "runtime." DISCOVERY_TIMEOUT 60)
-# The per-ISA kernel objects define no weak (mergeable) symbol: an inline function compiled
-# there with AVX-512 flags could otherwise be the copy the linker keeps for every caller
-# (runtime/kernel_set.h).
+# The per-ISA kernel objects define no weak function (nm type W, or an ifunc): an inline
+# function compiled there with AVX-512 flags could otherwise be the copy the linker keeps
+# for every caller (runtime/kernel_set.h). Weak data (V: e.g. the type_info UBSan emits) is
+# no code and is allowed.
 add_test(NAME runtime.isa_objects_have_no_weak_symbols
-  COMMAND sh -c "out=$(nm -A --defined-only \"$1\" 2>&1) || { echo \"$out\"; exit 1; }; echo \"$out\" | grep -q 'kernels_avx512.cpp.o:.*kAvx512Kernels' || { echo 'kAvx512Kernels not found'; exit 1; }; weak=$(echo \"$out\" | grep -E 'kernels_(avx512|avx2|generic)\\.cpp\\.o:' | awk '$2 ~ /^[WVuiw]$/'); [ -z \"$weak\" ] || { echo \"$weak\"; exit 1; }"
+  COMMAND sh -c "out=$(nm -A --defined-only \"$1\" 2>&1) || { echo \"$out\"; exit 1; }; echo \"$out\" | grep -q 'kernels_avx512.cpp.o:.*kAvx512Kernels' || { echo 'kAvx512Kernels not found'; exit 1; }; weak=$(echo \"$out\" | grep -E 'kernels_(avx512|avx2|generic)\\.cpp\\.o:' | awk '$2 ~ /^[Wi]$/'); [ -z \"$weak\" ] || { echo \"$weak\"; exit 1; }"
           sh $<TARGET_FILE:dia_runtime>)
 
 # The C ABI through the real libdia.so: bad input, info, versions, load from file/buffer.
