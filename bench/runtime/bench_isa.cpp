@@ -4,11 +4,13 @@
 // 1 and batch 50, with the ratio against the AVX2 path measured in the same run.
 //
 //   dia_bench_isa [--seconds S] [--config avoid|lift|square|one-leg]... [--label NAME]
-//                 [--save FILE] [--against FILE]
+//                 [--isa avx512|avx2|generic]... [--save FILE] [--against FILE]
 //
 // Paths are interleaved in rounds (a slice of each in turn) so that a change of machine
 // load hits them alike; reported figures are medians over every call of a path. "cpu" is
 // the thread's CPU time (preemption excluded; the issue's measure), "wall" the elapsed time.
+// --isa limits the run to the named paths (default: every path this CPU runs; the "vs
+// avx2" column needs avx2 among them).
 // --save writes "config isa b1_cpu_us b50_cpu_us_per_chain" lines, and --against reads
 // such a file from another build (e.g. -DDIA_NATIVE=ON) and prints this run's paths over
 // its figures: e.g. the default build's avx512 path against the native build's. The
@@ -86,6 +88,7 @@ int main(int argc, char** argv) {
   double seconds = 1.0;
   std::vector<std::string> names;
   std::string label = "this build", save, against;
+  std::vector<std::string> only;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     auto next = [&]() -> std::string {
@@ -100,6 +103,7 @@ int main(int argc, char** argv) {
     else if (a == "--label") label = next();
     else if (a == "--save") save = next();
     else if (a == "--against") against = next();
+    else if (a == "--isa") only.push_back(next());
     else {
       std::fprintf(stderr, "unknown argument %s (see the header of bench/runtime/bench_isa.cpp)\n", a.c_str());
       return 2;
@@ -113,7 +117,17 @@ int main(int argc, char** argv) {
 
   std::vector<Isa> isas;
   for (Isa i : {Isa::kAvx2, Isa::kAvx512, Isa::kGeneric})
-    if (dia::kernels::isa_supported(i)) isas.push_back(i);
+    if (dia::kernels::isa_supported(i) &&
+        (only.empty() || std::find(only.begin(), only.end(), dia::kernels::isa_name(i)) != only.end()))
+      isas.push_back(i);
+  for (const std::string& o : only) {
+    Isa parsed;
+    std::string err;
+    if (dia::kernels::parse_isa(o.c_str(), &parsed, &err) != dia::kernels::IsaChoice::kOk) {
+      std::fprintf(stderr, "--isa: %s\n", err.c_str());
+      return 2;
+    }
+  }
   std::printf("kernel paths (%s): best on this CPU = %s; %.2f s per path and batch size, %d rounds\n",
               label.c_str(), dia::kernels::isa_name(dia::kernels::best_isa()), seconds, kRounds);
 
