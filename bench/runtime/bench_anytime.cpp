@@ -25,6 +25,7 @@
 
 #include "runtime/checkpoint/checkpoint.h"
 #include "runtime/checkpoint/random_model.h"
+#include "runtime/isa.h"
 #include "runtime/kernels.h"
 #include "runtime/policy.h"
 
@@ -139,9 +140,11 @@ int main(int argc, char** argv) {
       return 2;
     }
   }
+  dia::kernels::Isa isa = dia::kernels::best_isa();
+  dia::kernels::isa_from_environment(&isa, nullptr);  // the path Policy::create picks
   std::printf(
-      "SIMD lanes per vector: %d; times in us; exploring sampling, batch 1, %.1f s per config\n",
-      dia::kernels::simd_lanes(), seconds);
+      "kernel path %s (%d SIMD lanes per vector); times in us; exploring sampling, batch 1, %.1f s per config\n",
+      dia::kernels::isa_name(isa), dia::kernels::kernel_set(isa).lanes, seconds);
   std::printf("%-9s %4s %6s | %8s %8s %9s | %8s %8s %8s | %8s %8s | %9s %9s | %6s\n", "config", "K",
               "chains", "step p50", "step p99", "step max", "cpu p50", "cpu p99", "cpu max",
               "begin cm", "end cm", "act cpu", "split cpu", "ratio");

@@ -26,6 +26,7 @@
 #include <vector>
 
 #include "runtime/checkpoint/random_model.h"
+#include "runtime/isa.h"
 #include "runtime/kernels.h"
 #include "runtime/policy.h"
 
@@ -281,8 +282,12 @@ int main(int argc, char** argv) {
   if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
   register_all();
   benchmark::RunSpecifiedBenchmarks();
-  std::printf("\nSIMD lanes per vector: %d (%s build)\n", dia::kernels::simd_lanes(),
-              dia::kernels::simd_lanes() == 16 ? "AVX-512" : dia::kernels::simd_lanes() == 8 ? "AVX2" : "scalar");
+  {  // the path the policies above were built with (run-time dispatch, runtime/isa.h)
+    dia::kernels::Isa isa = dia::kernels::best_isa();
+    dia::kernels::isa_from_environment(&isa, nullptr);
+    std::printf("\nKernel path: %s, %d SIMD lanes per vector (DIA_ISA=avx512|avx2|generic forces one)\n",
+                dia::kernels::isa_name(isa), dia::kernels::kernel_set(isa).lanes);
+  }
   std::printf("%-8s %10s %10s %10s %9s %9s %10s %9s | %11s %11s %9s %9s\n", "config", "b1 p50 us",
               "b1 p99 us", "GEMV us", "ratio", "ratio cpu", "read us", "vs read", "b50 us/ch", "SGEMM us/ch", "frac", "frac cpu");
   for (const auto& [idx, r] : results()) {
