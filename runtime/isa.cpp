@@ -52,8 +52,8 @@ IsaChoice parse_isa(const char* value, Isa* isa, std::string* error) {
     if (!isa_supported(c)) {
       if (error)
         *error = std::string("DIA_ISA=") + value + ": this CPU does not support " +
-                 (c == Isa::kAvx512 ? "AVX-512F" : "AVX2 and FMA") + " (best available: " +
-                 isa_name(best_isa()) + ")";
+                 (c == Isa::kAvx512 ? "AVX-512F" : "AVX2 and FMA") +
+                 " (best available: " + isa_name(best_isa()) + ")";
       return IsaChoice::kUnsupported;
     }
     *isa = c;

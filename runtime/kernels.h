@@ -83,8 +83,7 @@ void linear(const PackedLinear& w, size_t n, const float* x, size_t ldx, float* 
 // they are rarer and not on the fast path.
 void activate(const KernelSet& ks, Activation act, float* data, size_t count);
 // dst = act(src), same rules.
-void activate_copy(const KernelSet& ks, Activation act, const float* src, float* dst,
-                   size_t count);
+void activate_copy(const KernelSet& ks, Activation act, const float* src, float* dst, size_t count);
 
 // nn.LayerNorm over each of n rows of `width` floats: row j is src + j*ld, written to
 // dst + j*ld (dst may equal src). Mean and biased variance are accumulated in double in

@@ -37,7 +37,7 @@ inline V vpow2i(V n) {
 
 }  // namespace
 
-extern const KernelSet kAvx2Kernels = {Isa::kAvx2, "avx2", kLanes, kPanel, &linear_impl,
-                                       &mish_impl, &relu_impl};
+extern const KernelSet kAvx2Kernels = {Isa::kAvx2,   "avx2",     kLanes,    kPanel,
+                                       &linear_impl, &mish_impl, &relu_impl};
 
 }  // namespace dia::kernels

@@ -46,7 +46,7 @@ inline V vpow2i(V n) {
 
 }  // namespace
 
-extern const KernelSet kAvx512Kernels = {Isa::kAvx512, "avx512", kLanes, kPanel, &linear_impl,
-                                         &mish_impl, &relu_impl};
+extern const KernelSet kAvx512Kernels = {Isa::kAvx512, "avx512",   kLanes,    kPanel,
+                                         &linear_impl, &mish_impl, &relu_impl};
 
 }  // namespace dia::kernels

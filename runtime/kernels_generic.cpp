@@ -40,7 +40,7 @@ inline V vpow2i(V n) {
 
 }  // namespace
 
-extern const KernelSet kGenericKernels = {Isa::kGeneric, "generic", kLanes, kPanel, &linear_impl,
-                                          &mish_impl, &relu_impl};
+extern const KernelSet kGenericKernels = {Isa::kGeneric, "generic",  kLanes,    kPanel,
+                                          &linear_impl,  &mish_impl, &relu_impl};
 
 }  // namespace dia::kernels

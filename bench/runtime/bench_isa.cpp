@@ -98,14 +98,21 @@ int main(int argc, char** argv) {
       }
       return argv[++i];
     };
-    if (a == "--seconds") seconds = std::atof(next().c_str());
-    else if (a == "--config") names.push_back(next());
-    else if (a == "--label") label = next();
-    else if (a == "--save") save = next();
-    else if (a == "--against") against = next();
-    else if (a == "--isa") only.push_back(next());
+    if (a == "--seconds")
+      seconds = std::atof(next().c_str());
+    else if (a == "--config")
+      names.push_back(next());
+    else if (a == "--label")
+      label = next();
+    else if (a == "--save")
+      save = next();
+    else if (a == "--against")
+      against = next();
+    else if (a == "--isa")
+      only.push_back(next());
     else {
-      std::fprintf(stderr, "unknown argument %s (see the header of bench/runtime/bench_isa.cpp)\n", a.c_str());
+      std::fprintf(stderr, "unknown argument %s (see the header of bench/runtime/bench_isa.cpp)\n",
+                   a.c_str());
       return 2;
     }
   }
@@ -118,7 +125,8 @@ int main(int argc, char** argv) {
   std::vector<Isa> isas;
   for (Isa i : {Isa::kAvx2, Isa::kAvx512, Isa::kGeneric})
     if (dia::kernels::isa_supported(i) &&
-        (only.empty() || std::find(only.begin(), only.end(), dia::kernels::isa_name(i)) != only.end()))
+        (only.empty() ||
+         std::find(only.begin(), only.end(), dia::kernels::isa_name(i)) != only.end()))
       isas.push_back(i);
   for (const std::string& o : only) {
     Isa parsed;
@@ -128,8 +136,9 @@ int main(int argc, char** argv) {
       return 2;
     }
   }
-  std::printf("kernel paths (%s): best on this CPU = %s; %.2f s per path and batch size, %d rounds\n",
-              label.c_str(), dia::kernels::isa_name(dia::kernels::best_isa()), seconds, kRounds);
+  std::printf(
+      "kernel paths (%s): best on this CPU = %s; %.2f s per path and batch size, %d rounds\n",
+      label.c_str(), dia::kernels::isa_name(dia::kernels::best_isa()), seconds, kRounds);
 
   std::map<std::string, Row> results;
   std::vector<std::string> order;
@@ -148,7 +157,8 @@ int main(int argc, char** argv) {
       dia::Status st;
       r.policy = dia::Policy::create(model, &err, &st, isa);
       if (!r.policy) {
-        std::fprintf(stderr, "%s on %s: %s\n", name.c_str(), dia::kernels::isa_name(isa), err.c_str());
+        std::fprintf(stderr, "%s on %s: %s\n", name.c_str(), dia::kernels::isa_name(isa),
+                     err.c_str());
         return 1;
       }
       r.s1 = std::make_unique<dia::Session>(*r.policy, dia::SessionOptions{1, false, 1});
@@ -165,8 +175,9 @@ int main(int argc, char** argv) {
           const double end = wall() + slice;
           do {  // at least one call per slice (the generic path at batch 50 takes ~1 s)
             const double c0 = thread_cpu(), w0 = wall();
-            const dia::Status st = batch == 1 ? r.s1->act(obs.data(), act.data())
-                                              : r.s50->act_batch(kBatch, obs.data(), act.data(), nullptr);
+            const dia::Status st = batch == 1
+                                       ? r.s1->act(obs.data(), act.data())
+                                       : r.s50->act_batch(kBatch, obs.data(), act.data(), nullptr);
             const double dc = thread_cpu() - c0, dw = wall() - w0;
             if (st != dia::Status::kOk) {
               std::fprintf(stderr, "act failed\n");
@@ -194,10 +205,13 @@ int main(int argc, char** argv) {
     const Row& r = results[key];
     const Row& ref = results[key.substr(0, key.find(' ')) + " avx2"];
     auto ratio = [](double a, double b) { return b > 0 ? a / b : 0.0; };
-    std::printf("%-14s %11.1f %11.1f %9.3f | %13.2f %13.2f %9.3f\n", key.c_str(), r.b1_cpu, r.b1_wall,
-                ratio(r.b1_cpu, ref.b1_cpu), r.b50_cpu, r.b50_wall, ratio(r.b50_cpu, ref.b50_cpu));
+    std::printf("%-14s %11.1f %11.1f %9.3f | %13.2f %13.2f %9.3f\n", key.c_str(), r.b1_cpu,
+                r.b1_wall, ratio(r.b1_cpu, ref.b1_cpu), r.b50_cpu, r.b50_wall,
+                ratio(r.b50_cpu, ref.b50_cpu));
   }
-  std::printf("vs avx2: the path's median thread-CPU time over the avx2 path's, same run (< 1 = faster).\n");
+  std::printf(
+      "vs avx2: the path's median thread-CPU time over the avx2 path's, same run (< 1 = "
+      "faster).\n");
 
   if (!save.empty()) {
     std::ofstream out(save);
@@ -210,9 +224,10 @@ int main(int argc, char** argv) {
   }
   if (!against.empty()) {
     const auto other = load_rows(against);
-    std::printf("\nagainst %s (thread-CPU medians; ratio = %s / file):\n", against.c_str(), label.c_str());
-    std::printf("%-14s %11s %11s %9s | %13s %13s %9s\n", "config path", "b1 us", "file b1 us", "ratio",
-                "b50 us/ch", "file b50", "ratio");
+    std::printf("\nagainst %s (thread-CPU medians; ratio = %s / file):\n", against.c_str(),
+                label.c_str());
+    std::printf("%-14s %11s %11s %9s | %13s %13s %9s\n", "config path", "b1 us", "file b1 us",
+                "ratio", "b50 us/ch", "file b50", "ratio");
     for (const std::string& key : order) {
       auto it = other.find(key);
       if (it == other.end()) continue;

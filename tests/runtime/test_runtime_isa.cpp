@@ -98,7 +98,8 @@ TEST(Isa, ParseAcceptsTheThreeNamesAndRejectsOthers) {
   for (const char* bad : {"avx1024", "AVX2", "sse", " avx2", "avx2 "}) {
     Isa got = Isa::kAvx2;
     std::string err;
-    EXPECT_EQ(dia::kernels::parse_isa(bad, &got, &err), dia::kernels::IsaChoice::kUnknownName) << bad;
+    EXPECT_EQ(dia::kernels::parse_isa(bad, &got, &err), dia::kernels::IsaChoice::kUnknownName)
+        << bad;
     EXPECT_EQ(got, Isa::kAvx2);  // untouched
     EXPECT_NE(err.find(bad), std::string::npos) << err;
     EXPECT_NE(err.find("avx512, avx2 or generic"), std::string::npos) << err;
@@ -113,12 +114,13 @@ TEST(Isa, ParseAcceptsTheThreeNamesAndRejectsOthers) {
 // Mish (polynomial exp) and ReLU over a dense sweep and the edge values: same bits.
 TEST(Isa, ActivationsBitIdenticalToGeneric) {
   std::vector<float> in;
-  for (int i = -300000; i <= 300000; ++i) in.push_back(static_cast<float>(i) * 3.3e-4f);  // [-99, 99]
+  for (int i = -300000; i <= 300000; ++i)
+    in.push_back(static_cast<float>(i) * 3.3e-4f);  // [-99, 99]
   const float inf = std::numeric_limits<float>::infinity();
-  for (float v : {0.0f, -0.0f, 1e-40f, -1e-40f, 20.0f, 20.000002f, 19.999998f, 87.3f, -87.3f, 88.3f,
-                  -88.4f, 1e30f, -1e30f, std::numeric_limits<float>::max(),
-                  -std::numeric_limits<float>::max(), inf, -inf,
-                  std::numeric_limits<float>::quiet_NaN()})
+  for (float v :
+       {0.0f, -0.0f, 1e-40f, -1e-40f, 20.0f, 20.000002f, 19.999998f, 87.3f, -87.3f, 88.3f, -88.4f,
+        1e30f, -1e30f, std::numeric_limits<float>::max(), -std::numeric_limits<float>::max(), inf,
+        -inf, std::numeric_limits<float>::quiet_NaN()})
     in.push_back(v);
   std::mt19937 g(7);
   std::normal_distribution<float> n(0.0f, 4.0f);
@@ -127,10 +129,11 @@ TEST(Isa, ActivationsBitIdenticalToGeneric) {
   dia::kernels::AlignedFloats src(in.size()), ref(in.size()), out(in.size());
   std::memcpy(src.data(), in.data(), in.size() * sizeof(float));
   for (dia::Activation act : {dia::Activation::kMish, dia::Activation::kReLU}) {
-    dia::kernels::activate_copy(dia::kernels::kernel_set(Isa::kGeneric), act, src.data(), ref.data(),
-                                in.size());
+    dia::kernels::activate_copy(dia::kernels::kernel_set(Isa::kGeneric), act, src.data(),
+                                ref.data(), in.size());
     for (Isa isa : simd_paths()) {
-      dia::kernels::activate_copy(dia::kernels::kernel_set(isa), act, src.data(), out.data(), in.size());
+      dia::kernels::activate_copy(dia::kernels::kernel_set(isa), act, src.data(), out.data(),
+                                  in.size());
       size_t diff = 0;
       for (size_t i = 0; i < in.size(); ++i)
         if (!same(out[i], ref[i]) && diff++ < 5)
@@ -168,7 +171,8 @@ TEST(Isa, LinearBitIdenticalToGeneric) {
       x[i] = u(g);
       init[i] = u(g);
     }
-    const auto ref_pack = dia::kernels::pack_linear(dia::kernels::kernel_set(Isa::kGeneric), w, 0, in, true);
+    const auto ref_pack =
+        dia::kernels::pack_linear(dia::kernels::kernel_set(Isa::kGeneric), w, 0, in, true);
     for (Isa isa : simd_paths()) {
       const auto pk = dia::kernels::pack_linear(dia::kernels::kernel_set(isa), w, 0, in, true);
       ASSERT_EQ(pk.kernels, &dia::kernels::kernel_set(isa));
@@ -250,9 +254,9 @@ std::vector<Case> cases() {
     s.final_action_clip_value = 0.9f;
     v.push_back({"avoid-relu-clip", dia::checkpoint::make_random_model(s, 4)});
   }
-  for (dia::Activation act : {dia::Activation::kMish, dia::Activation::kReLU, dia::Activation::kELU,
-                              dia::Activation::kGELU, dia::Activation::kTanh,
-                              dia::Activation::kSoftplus}) {
+  for (dia::Activation act :
+       {dia::Activation::kMish, dia::Activation::kReLU, dia::Activation::kELU,
+        dia::Activation::kGELU, dia::Activation::kTanh, dia::Activation::kSoftplus}) {
     for (bool residual : {true, false}) {
       dia::checkpoint::RandomModelSpec s;
       s.obs_dim = 7, s.action_dim = 3, s.horizon_steps = 4, s.act_steps = 2, s.cond_steps = 2;
@@ -264,8 +268,8 @@ std::vector<Case> cases() {
       schema2_actor(m.actor_finetuned, 12, 14, 41, act, residual, g);
       m.normalization.obs_scaling = dia::ObsScaling::kDppoEpsilon;
       m.schema_version = dia::checkpoint::kSchemaVersion;
-      v.push_back({"schema2-act" + std::to_string(int(act)) + (residual ? "-res" : "-mlp"),
-                   std::move(m)});
+      v.push_back(
+          {"schema2-act" + std::to_string(int(act)) + (residual ? "-res" : "-mlp"), std::move(m)});
     }
   }
   return v;

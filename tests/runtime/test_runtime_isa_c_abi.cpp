@@ -40,7 +40,8 @@ TEST(IsaCAbi, PolicyIsaNamesTheForcedPathAndActsAgree) {
   EXPECT_EQ(dia_policy_isa(nullptr), nullptr);
   unsetenv("DIA_ISA");
   dia_policy* automatic = nullptr;
-  ASSERT_EQ(dia_policy_load_buffer(bytes.data(), bytes.size(), &automatic), DIA_OK) << dia_last_error_message();
+  ASSERT_EQ(dia_policy_load_buffer(bytes.data(), bytes.size(), &automatic), DIA_OK)
+      << dia_last_error_message();
   const std::string best = dia_policy_isa(automatic);
   EXPECT_TRUE(best == "avx512" || best == "avx2" || best == "generic") << best;
   dia_policy_free(automatic);
@@ -51,7 +52,8 @@ TEST(IsaCAbi, PolicyIsaNamesTheForcedPathAndActsAgree) {
     dia_policy* p = nullptr;
     const dia_status st = dia_policy_load_buffer(bytes.data(), bytes.size(), &p);
     if (st == DIA_ERR_UNSUPPORTED) {  // a path this CPU lacks: refused with a message
-      EXPECT_NE(std::strstr(dia_last_error_message(), "does not support"), nullptr) << dia_last_error_message();
+      EXPECT_NE(std::strstr(dia_last_error_message(), "does not support"), nullptr)
+          << dia_last_error_message();
       continue;
     }
     ASSERT_EQ(st, DIA_OK) << dia_last_error_message();
@@ -80,7 +82,8 @@ TEST(IsaCAbi, UnknownDiaIsaFailsTheLoad) {
   dia_policy* p = nullptr;
   EXPECT_EQ(dia_policy_load_buffer(bytes.data(), bytes.size(), &p), DIA_ERR_INVALID_ARGUMENT);
   EXPECT_EQ(p, nullptr);
-  EXPECT_NE(std::strstr(dia_last_error_message(), "DIA_ISA='neon'"), nullptr) << dia_last_error_message();
+  EXPECT_NE(std::strstr(dia_last_error_message(), "DIA_ISA='neon'"), nullptr)
+      << dia_last_error_message();
 }
 
 }  // namespace
