@@ -8,8 +8,11 @@ namespace dia::kernels {
 const char* isa_name(Isa isa) { return kernel_set(isa).name; }
 
 bool isa_supported(Isa isa) {
-  // GCC's and Clang's __builtin_cpu_supports read CPUID once (libgcc's constructor) and
-  // report AVX / AVX-512 features only when XGETBV shows the OS saves their registers.
+  // GCC's and Clang's __builtin_cpu_supports read CPUID once and report AVX / AVX-512
+  // features only when XGETBV shows the OS saves their registers. __builtin_cpu_init runs
+  // that read (idempotent); libgcc's constructor does it too, but a policy loaded from
+  // another library's static initialiser could come first.
+  __builtin_cpu_init();
   switch (isa) {
     case Isa::kGeneric:
       return true;
