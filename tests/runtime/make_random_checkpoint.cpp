@@ -26,6 +26,8 @@ int usage() {
 int main(int argc, char** argv) {
   if (argc < 2) return usage();
   const std::string out = argv[1];
+  // An option in OUT's place (`--help`, a forgotten path) is a usage error, not a file name.
+  if (out.empty() || out[0] == '-') return usage();
   std::string preset = "avoid";
   uint64_t seed = 0;
   bool critics = false;
