@@ -20,43 +20,13 @@ using namespace dia::finetune;
 namespace {
 
 // The loop tests' small Avoid configuration (10 envs x 25 decisions, K_ft 5) with the
-// actor trained from the first iteration, so every stage runs its full path at itr 1, 2.
+// actor trained from the first iteration, so every stage runs its full path at itr 1, 2,
+// and gradient clipping on (its pass must not allocate either).
+const std::vector<std::string> kOverrides = {"train.n_critic_warmup_itr=0", "train.n_threads=2",
+                                             "train.save_model_freq=100", "train.max_grad_norm=1.0",
+                                             "dia.alpha=0.5"};
 std::string yaml(const std::string& method, const std::string& logdir) {
-  return "method: " + method + "\nseed: 5\nname: t\nlogdir: " + logdir + "\n" + R"(base_policy_path: unused
-env_name: avoid
-denoising_steps: 10
-ft_denoising_steps: 5
-horizon_steps: 4
-act_steps: 4
-obs_dim: 4
-action_dim: 2
-env:
-  n_envs: 10
-  n_threads: 2
-  reset_at_iteration: true
-train:
-  n_train_itr: 3
-  n_critic_warmup_itr: 0
-  n_steps: 25
-  n_threads: 2
-  actor_lr: 1e-4
-  critic_lr: 1e-3
-  save_model_freq: 100
-  val_freq: 0
-  batch_size: 125
-  update_epochs: 3
-  target_kl: 1
-  max_grad_norm: 1.0
-model:
-  critic: {mlp_dims: [32, 32, 32], activation_type: Mish, residual_style: true}
-dia:
-  alpha: 0.5
-  q_heads: 2
-  q_update_epochs: 3
-  vk_update_epochs: 3
-  q_network: {mlp_dims: [32, 32, 32]}
-  vk_network: {mlp_dims: [32, 32, 32], time_dim: 32}
-)";
+  return fttest::small_avoid_yaml(method, logdir);
 }
 
 constexpr int kStages = 5;
@@ -68,7 +38,7 @@ std::vector<Counts> stage_allocations(const std::string& method) {
       (std::filesystem::temp_directory_path() / ("dia_ft_alloc_" + method)).string();
   std::filesystem::remove_all(dir);
   const std::string text = yaml(method, dir);
-  auto c = config::Config::from_string(text, {});
+  auto c = config::Config::from_string(text, kOverrides);
   const FinetuneConfig cfg = load_finetune_config(c);
   Finetuner ft(cfg, fttest::small_avoid_bc(), text);
   std::vector<Counts> out(1, Counts{});
@@ -177,7 +147,7 @@ TEST(FinetuneAlloc, ExternalActObserveAllocateOnlyAtRolloutStart) {
 #if defined(DIA_TEST_ASAN)
   GTEST_SKIP() << "ASan owns malloc; the count would be partial";
 #endif
-  auto c = config::Config::from_string(yaml("dia", ""), {});
+  auto c = config::Config::from_string(yaml("dia", ""), kOverrides);
   FinetuneConfig cfg = load_finetune_config(c);
   cfg.logdir.clear();  // no run directory
   Finetuner ft(cfg, fttest::small_avoid_bc(), "", EnvSource::kExternal);

@@ -23,47 +23,8 @@ using namespace dia::finetune;
 
 namespace {
 
-// A small, fast configuration: 10 envs x 25 decisions, K 10, K_ft 5, small critics.
 std::string small_yaml(const std::string& method, const std::string& logdir, const std::string& extra = "") {
-  return "method: " + method + "\nseed: 5\nname: t\nlogdir: " + logdir + "\n" + R"(base_policy_path: unused
-env_name: avoid
-denoising_steps: 10
-ft_denoising_steps: 5
-horizon_steps: 4
-act_steps: 4
-obs_dim: 4
-action_dim: 2
-env:
-  n_envs: 10
-  n_threads: 2
-  reset_at_iteration: true
-train:
-  n_train_itr: 3
-  n_critic_warmup_itr: 1
-  n_steps: 25
-  gamma: 0.99
-  actor_lr: 1e-4
-  critic_lr: 1e-3
-  actor_lr_scheduler: {first_cycle_steps: 100, warmup_steps: 2, min_lr: 1e-5}
-  critic_lr_scheduler: {first_cycle_steps: 100, warmup_steps: 2, min_lr: 1e-3}
-  save_model_freq: 1
-  val_freq: 0
-  batch_size: 125
-  update_epochs: 3
-  target_kl: 1
-model:
-  gamma_denoising: 0.95
-  clip_ploss_coef: 0.1
-  clip_ploss_coef_base: 0.1
-  clip_ploss_coef_rate: 1
-  critic: {mlp_dims: [32, 32, 32], activation_type: Mish, residual_style: true}
-dia:
-  q_heads: 2
-  q_update_epochs: 3
-  vk_update_epochs: 3
-  q_network: {mlp_dims: [32, 32, 32]}
-  vk_network: {mlp_dims: [32, 32, 32], time_dim: 32}
-)" + extra;
+  return fttest::small_avoid_yaml(method, logdir, extra);
 }
 
 FinetuneConfig load(const std::string& yaml, const std::vector<std::string>& ov = {}) {
