@@ -1,5 +1,6 @@
 #include "trainer/finetune/evaluate.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -36,6 +37,7 @@ EvalResult evaluate_policy(const PolicyModel& model, const EvalOptions& opt) {
   so.seed = opt.seed;
   so.deterministic = opt.deterministic;
   so.max_batch = n_envs;
+  so.threads = std::max(1, std::min(opt.n_threads, n_envs));  // the batch split: same bits
   Session sess(*policy, so);
   const int act_steps = policy->act_steps(), A = policy->action_size(), Da = policy->action_dim();
   const int max_decisions = (venv.max_episode_steps() + act_steps - 1) / act_steps;

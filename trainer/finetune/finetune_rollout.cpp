@@ -47,6 +47,10 @@ void Finetuner::Impl::begin_rollout() {
   so.seed = session_seed(cfg.seed);
   so.deterministic = false;  // exploring sampling (SPEC 3)
   so.max_batch = N;
+  // The envs' chunks are sampled on train.n_threads threads (issue 13's batch split): the
+  // same bits as one thread, and the sampling no longer leaves the second core idle while
+  // the VecEnv waits for actions.
+  so.threads = std::max(1, std::min(cfg.train_n_threads, N));
   ro.sess = std::make_unique<Session>(*ro.policy, so);
   ro.sess->set_counter(session_counter);
 
