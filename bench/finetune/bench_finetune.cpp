@@ -4,11 +4,12 @@
 //
 // Bounds (2 cores): the FLOPs a stage must do, counted from the config and the network
 // shapes (every Linear: 2 in out per column forward, 4 in out backward; the time MLPs
-// included, elementwise work not), divided by the 2-thread SGEMM rate measured just before that run
-// (the load of the shared machine moves) on the update's chunk shape; the rollout adds its env
-// steps divided by twice the one-thread MuJoCo step rate measured here. The base policy is a random
-// actor of the paper's shape (runtime/checkpoint/random_model.h presets), which costs what a
-// trained one costs.
+// included, elementwise work not), divided by the 2-thread SGEMM rate on the update's chunk
+// shape, measured right before and right after that run (the better of the two: the load
+// of the shared machine moves); the rollout adds its env steps divided by twice the
+// one-thread MuJoCo step rate measured here. The base policy is a random actor of the
+// paper's shape (runtime/checkpoint/random_model.h presets), which costs what a trained one
+// costs.
 //
 // Each stage's time is the minimum over --repeat measured iterations of one run (Avoid:
 // iterations 1..R after the critic-only iteration 0; Lift: one), since on a shared machine
@@ -125,8 +126,7 @@ constexpr int kCols = 1563;  // the Avoid update's chunk width: 625 decisions x 
 Run run_one(const std::string& task, const std::string& config,
             const std::vector<std::string>& extra, int first_measured, int itrs, double env1) {
   // The SGEMM rate right before this run: the machine is shared and its load moves.
-  const double rate2 = sgemm_rate(2, kCols);
-  std::printf("SGEMM 512x512x%d before this run: %.1f GFLOP/s on 2 threads\n", kCols, rate2 / 1e9);
+  const double rate_before = sgemm_rate(2, kCols);
   const std::string dir =
       (std::filesystem::temp_directory_path() / ("dia_bench_ft_" + task)).string();
   std::filesystem::remove_all(dir);
@@ -177,6 +177,12 @@ Run run_one(const std::string& task, const std::string& config,
   const double H = cfg.q_heads;
   const bool actor_on = r.m.itr >= cfg.n_critic_warmup_itr;
   const double env_steps = B * cfg.act_steps;
+  // The better of the rates measured right before and right after the run: a momentary dip
+  // of the shared machine must not make the bound look slack.
+  const double rate_after = sgemm_rate(2, kCols);
+  const double rate2 = std::max(rate_before, rate_after);
+  std::printf("SGEMM 512x512x%d before / after this run: %.1f / %.1f GFLOP/s on 2 threads\n", kCols,
+              rate_before / 1e9, rate_after / 1e9);
   r.rate2 = rate2;
   r.env_s = env_steps / (2 * env1);
   r.flops[0] = B * K * 2 * Wa;
