@@ -1,5 +1,6 @@
-# The runtime: checkpoint I/O (checkpoint/), DDPM math, RNG, inference kernels, Policy and
-# Session. Depends on Eigen and FlatBuffers only.
+# The runtime: file I/O (io/), checkpoint I/O (checkpoint/), DDPM math, RNG, inference
+# kernels, Policy and Session. Depends on Eigen and FlatBuffers only.
+add_subdirectory(io)
 add_subdirectory(checkpoint)
 
 add_library(dia_runtime STATIC

@@ -11,6 +11,7 @@
 #include "runtime/kernels.h"
 #include "runtime/normalization.h"
 #include "runtime/rng.h"
+#include "runtime/time_embedding.h"
 
 namespace dia {
 
@@ -21,7 +22,6 @@ using kernels::round_up;
 namespace {
 // docs/RNG.md: the runtime's Philox stream words are s0 = draw index, s1 = kNoiseTag | group.
 constexpr uint32_t kNoiseTag = 0x52540000u;  // "RT" in the high half: the runtime's stream
-constexpr int kMaxBatch = 1 << 16;
 constexpr float kDeterministicStdFloor = 1e-3f;  // SPEC 3
 }  // namespace
 
@@ -71,16 +71,11 @@ namespace {
 
 double mish_d(double x) { return x * std::tanh(std::log1p(std::exp(x))); }
 
-// SPEC 2: emb(t) = [sin(t f), cos(t f)], f_i = exp(-i ln(10000)/(half-1)), then
+// SPEC 2: the sinusoid (runtime/time_embedding.h, shared with the trainer), then
 // Linear(d,2d) -> Mish -> Linear(2d,d). In double, once per t at load.
 std::vector<double> time_embedding(const DiffusionMlpWeights& a, int t) {
-  const int d = a.time_dim, half = d / 2;
-  std::vector<double> e(static_cast<size_t>(d));
-  for (int i = 0; i < half; ++i) {
-    const double f = std::exp(-static_cast<double>(i) * std::log(10000.0) / (half - 1));
-    e[static_cast<size_t>(i)] = std::sin(t * f);
-    e[static_cast<size_t>(i + half)] = std::cos(t * f);
-  }
+  std::vector<double> e(static_cast<size_t>(a.time_dim));
+  sinusoidal_embedding(t, a.time_dim, [&](int k, double v) { e[static_cast<size_t>(k)] = v; });
   auto lin = [](const LinearWeights& w, const std::vector<double>& x) {
     std::vector<double> y(static_cast<size_t>(w.out));
     for (int r = 0; r < w.out; ++r) {
@@ -463,7 +458,7 @@ void Policy::unnormalize_action(size_t n, const float* xn, float* raw) const {
 Session::Session(const Policy& policy, const SessionOptions& options)
     : impl_(std::make_unique<detail::SessionImpl>()) {
   if (options.max_batch < 1 || options.max_batch > kMaxBatch)
-    throw std::invalid_argument("max_batch must be in [1, 65536]");
+    throw std::invalid_argument("max_batch must be in [1, " + std::to_string(kMaxBatch) + "]");
   detail::SessionImpl& S = *impl_;
   const detail::PolicyImpl& P = policy.impl();
   S.policy = &policy;

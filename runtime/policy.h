@@ -21,22 +21,13 @@
 
 #include "runtime/ddpm.h"
 #include "runtime/model.h"
+#include "runtime/status.h"
 
 namespace dia {
 
-// Mirrors dia_status (include/dia.h) value for value.
-enum class Status : int {
-  kOk = 0,
-  kNullArgument = 1,
-  kSizeMismatch = 2,
-  kNonFinite = 3,
-  kIo = 4,
-  kBadCheckpoint = 5,
-  kUnsupported = 6,
-  kOutOfMemory = 7,
-  kInvalidArgument = 8,
-  kCallOrder = 9,  // an anytime act call out of order (act_step before act_begin, ...)
-};
+// Status (runtime/status.h) is dia_status as a C++ enum. kMaxBatch bounds
+// SessionOptions::max_batch, here and in the C ABI (dia_session_params.max_batch).
+constexpr int kMaxBatch = 65536;
 
 // Which copy of the actor evaluates a step: SPEC 3, steps with t < K_ft use the fine-tuned
 // actor, the others the pre-trained one.

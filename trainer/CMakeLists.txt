@@ -17,7 +17,7 @@ add_library(dia_trainer STATIC
 )
 target_include_directories(dia_trainer PUBLIC ${PROJECT_SOURCE_DIR})
 target_include_directories(dia_trainer SYSTEM PUBLIC ${HDF5_INCLUDE_DIRS})
-target_link_libraries(dia_trainer PUBLIC dia_runtime yaml-cpp ${HDF5_C_LIBRARIES} PRIVATE dia_warnings)
+target_link_libraries(dia_trainer PUBLIC dia_runtime dia_io yaml-cpp ${HDF5_C_LIBRARIES} PRIVATE dia_warnings)
 target_compile_definitions(dia_trainer PRIVATE DIA_VERSION_STRING="${PROJECT_VERSION}")
 # Eigen's GEMM packs both operands into blocks of up to ~1 MB for the trainer's layer sizes
 # (kc x mc and kc x nc, from the cache sizes) and heap-allocates them on every product above

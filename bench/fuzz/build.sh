@@ -22,7 +22,14 @@ compile() {  # compile SRC -> obj/NAME.o (skipped when newer than SRC)
   if [ ! "$obj" -nt "$root/$src" ]; then "$CXX" "${flags[@]}" -c "$root/$src" -o "$obj"; fi
   echo "$obj"
 }
-runtime_srcs=(runtime/checkpoint/checkpoint.cpp runtime/ddpm.cpp runtime/kernels.cpp runtime/policy.cpp
+# The checkpoint library, one file per job (runtime/checkpoint/CMakeLists.txt), and the
+# file I/O it and the trainer's writers share.
+io_srcs=(runtime/io/file_io.cpp)
+checkpoint_srcs=(runtime/checkpoint/checkpoint_validate.cpp runtime/checkpoint/checkpoint_encode.cpp
+                 runtime/checkpoint/checkpoint_decode.cpp runtime/checkpoint/checkpoint_seal.cpp
+                 runtime/checkpoint/checkpoint_file.cpp runtime/checkpoint/checkpoint_equal.cpp
+                 runtime/checkpoint/crc32.cpp "${io_srcs[@]}")
+runtime_srcs=("${checkpoint_srcs[@]}" runtime/ddpm.cpp runtime/kernels.cpp runtime/policy.cpp
               bindings/c/dia_c.cpp)
 pids=()
 declare -A objs
@@ -40,17 +47,20 @@ done
 for p in "${pids[@]}"; do wait "$p"; done
 rt=()
 for s in "${runtime_srcs[@]}"; do rt+=("${objs[$s]}"); done
+ck=()
+for s in "${checkpoint_srcs[@]}"; do ck+=("${objs[$s]}"); done
 "$CXX" "${link[@]}" "${objs[bench/fuzz/fuzz_checkpoint.cpp]}" "${rt[@]}" -o "$out/fuzz_checkpoint"
 "$CXX" "${link[@]}" "${objs[bench/fuzz/fuzz_hdf5.cpp]}" "${objs[trainer/dataset/robomimic_hdf5.cpp]}" \
+  "${objs[runtime/io/file_io.cpp]}" \
   -L/usr/lib/x86_64-linux-gnu/hdf5/serial -lhdf5 -o "$out/fuzz_hdf5"
 "$CXX" "${link[@]}" "${objs[bench/fuzz/fuzz_config.cpp]}" "${objs[trainer/config/config.cpp]}" -lyaml-cpp \
   -o "$out/fuzz_config"
 state=("${objs[trainer/finetune/run_state.cpp]}" "${objs[trainer/finetune/trainer_state.cpp]}"
        "${objs[trainer/finetune/metrics.cpp]}")
 "$CXX" "${link[@]}" "${objs[bench/fuzz/fuzz_state.cpp]}" "${state[@]}" \
-  "${objs[runtime/checkpoint/checkpoint.cpp]}" -o "$out/fuzz_state"
+  "${objs[runtime/checkpoint/crc32.cpp]}" "${objs[runtime/io/file_io.cpp]}" -o "$out/fuzz_state"
 # The seed generator (not a fuzzer; its output is committed in bench/fuzz/corpus/).
 "$CXX" -fsanitize=address,undefined "${objs[bench/fuzz/make_seeds.cpp]}" "${objs[runtime/checkpoint/random_model.cpp]}" \
-  "${objs[runtime/checkpoint/checkpoint.cpp]}" "${objs[runtime/ddpm.cpp]}" "${state[@]}" \
+  "${ck[@]}" "${objs[runtime/ddpm.cpp]}" "${state[@]}" \
   -o "$out/make_seeds"
 echo "fuzz: harnesses in $out"

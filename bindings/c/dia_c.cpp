@@ -41,7 +41,37 @@ dia_status set_error(dia_status status, const char* fmt, ...) {
   return status;
 }
 
-dia_status to_c(dia::Status s) { return static_cast<dia_status>(static_cast<int>(s)); }
+// dia::Status is defined from the DIA_* constants (runtime/status.h), so this cast is
+// exact; the asserts keep it so if either side is edited by hand. dia_status_string's
+// switch below has no default, so -Wswitch (an error) names a dia_status missing there.
+constexpr dia_status to_c(dia::Status s) { return static_cast<dia_status>(static_cast<int>(s)); }
+static_assert(to_c(dia::Status::kOk) == DIA_OK);
+static_assert(to_c(dia::Status::kNullArgument) == DIA_ERR_NULL_ARGUMENT);
+static_assert(to_c(dia::Status::kSizeMismatch) == DIA_ERR_SIZE_MISMATCH);
+static_assert(to_c(dia::Status::kNonFinite) == DIA_ERR_NON_FINITE);
+static_assert(to_c(dia::Status::kIoError) == DIA_ERR_IO);
+static_assert(to_c(dia::Status::kBadCheckpoint) == DIA_ERR_BAD_CHECKPOINT);
+static_assert(to_c(dia::Status::kUnsupported) == DIA_ERR_UNSUPPORTED);
+static_assert(to_c(dia::Status::kOutOfMemory) == DIA_ERR_OUT_OF_MEMORY);
+static_assert(to_c(dia::Status::kInvalidArgument) == DIA_ERR_INVALID_ARGUMENT);
+static_assert(to_c(dia::Status::kCallOrder) == DIA_ERR_CALL_ORDER);
+static_assert(to_c(dia::Status::kTrainerFailed) == DIA_ERR_TRAINER_FAILED);
+
+// A failed checkpoint load (file or buffer) as the C ABI reports it. The loader tells a
+// damaged file from one a newer dia wrote and from a failed allocation; a controller can
+// react differently to each, so the status passes through and the message says which.
+dia_status load_error(dia::checkpoint::LoadStatus st, const std::string& error) {
+  switch (st) {
+    case dia::Status::kIoError:
+      return set_error(DIA_ERR_IO, "%s", error.c_str());
+    case dia::Status::kUnsupported:
+      return set_error(DIA_ERR_UNSUPPORTED, "unsupported checkpoint: %s", error.c_str());
+    case dia::Status::kOutOfMemory:
+      return set_error(DIA_ERR_OUT_OF_MEMORY, "checkpoint too large for memory: %s", error.c_str());
+    default:
+      return set_error(DIA_ERR_BAD_CHECKPOINT, "invalid checkpoint: %s", error.c_str());
+  }
+}
 
 dia_status finish_load(dia::PolicyModel&& model, dia_policy** out_policy) {
   std::string error;
@@ -57,18 +87,8 @@ dia_status finish_load(dia::PolicyModel&& model, dia_policy** out_policy) {
 dia_status load_bytes(const void* data, size_t size, dia_policy** out_policy) {
   dia::PolicyModel model;
   std::string error;
-  // The loader tells a damaged file from one a newer dia wrote and from a failed
-  // allocation; a controller can react differently to each, so keep them apart.
-  switch (dia::checkpoint::parse_with_status(data, size, &model, &error)) {
-    case dia::checkpoint::LoadStatus::kOk:
-      break;
-    case dia::checkpoint::LoadStatus::kUnsupported:
-      return set_error(DIA_ERR_UNSUPPORTED, "unsupported checkpoint: %s", error.c_str());
-    case dia::checkpoint::LoadStatus::kOutOfMemory:
-      return set_error(DIA_ERR_OUT_OF_MEMORY, "checkpoint too large for memory: %s", error.c_str());
-    default:
-      return set_error(DIA_ERR_BAD_CHECKPOINT, "invalid checkpoint: %s", error.c_str());
-  }
+  const dia::Status st = dia::checkpoint::parse_with_status(data, size, &model, &error);
+  if (st != dia::Status::kOk) return load_error(st, error);
   return finish_load(std::move(model), out_policy);
 }
 
@@ -154,18 +174,8 @@ dia_status dia_policy_load_file(const char* path, dia_policy** out_policy) {
     // larger than any valid checkpoint before reading them, and names the path.
     dia::PolicyModel model;
     std::string error;
-    switch (dia::checkpoint::read_file_with_status(path, &model, &error)) {
-      case dia::checkpoint::LoadStatus::kOk:
-        break;
-      case dia::checkpoint::LoadStatus::kIoError:
-        return set_error(DIA_ERR_IO, "%s", error.c_str());
-      case dia::checkpoint::LoadStatus::kUnsupported:
-        return set_error(DIA_ERR_UNSUPPORTED, "unsupported checkpoint: %s", error.c_str());
-      case dia::checkpoint::LoadStatus::kOutOfMemory:
-        return set_error(DIA_ERR_OUT_OF_MEMORY, "checkpoint too large for memory: %s", error.c_str());
-      default:
-        return set_error(DIA_ERR_BAD_CHECKPOINT, "invalid checkpoint: %s", error.c_str());
-    }
+    const dia::Status ls = dia::checkpoint::read_file_with_status(path, &model, &error);
+    if (ls != dia::Status::kOk) return load_error(ls, error);
     const dia_status st = finish_load(std::move(model), out_policy);
     if (st != DIA_OK) {
       std::string m = t_message;
@@ -277,8 +287,9 @@ dia_status dia_session_create(const dia_policy* policy, const dia_session_params
                          "params byte %zu (a field newer than this library, %s) is nonzero",
                          sizeof(dia_session_params) + i, dia_version_string());
   }
-  if (params->max_batch < 1 || params->max_batch > 65536)
-    return set_error(DIA_ERR_INVALID_ARGUMENT, "max_batch is %d, must be in [1, 65536]", params->max_batch);
+  if (params->max_batch < 1 || params->max_batch > dia::kMaxBatch)
+    return set_error(DIA_ERR_INVALID_ARGUMENT, "max_batch is %d, must be in [1, %d]", params->max_batch,
+                     dia::kMaxBatch);
   try {
     dia::SessionOptions o;
     o.seed = params->seed;

@@ -12,7 +12,9 @@
 #include <string>
 #include <vector>
 
+#include "runtime/checkpoint/crc32.h"
 #include "runtime/model.h"
+#include "runtime/status.h"
 
 namespace dia::checkpoint {
 
@@ -73,10 +75,12 @@ std::vector<uint8_t> serialize(const PolicyModel& model);
 // (a misaligned buffer is copied). On failure *out is unspecified but valid.
 bool parse(const void* data, size_t size, PolicyModel* out, std::string* error) noexcept;
 
-// The same as parse(), with the kind of failure, so the C ABI can map it to a dia_status:
-// kUnsupported for a valid file of a newer schema_version or with an enum value this
-// library does not know, kOutOfMemory when allocation fails, kIoError from read_file only.
-enum class LoadStatus : int { kOk = 0, kIoError, kBadCheckpoint, kUnsupported, kOutOfMemory };
+// The same as parse(), with the kind of failure as the runtime's one status enum
+// (runtime/status.h, value for value dia_status), so the C ABI returns it as it is:
+// kBadCheckpoint for a damaged or invalid file, kUnsupported for a valid file of a newer
+// schema_version or with an enum value this library does not know, kOutOfMemory when
+// allocation fails, kIoError from read_file only. No other value is returned.
+using LoadStatus = ::dia::Status;
 LoadStatus parse_with_status(const void* data, size_t size, PolicyModel* out,
                              std::string* error) noexcept;
 LoadStatus read_file_with_status(const std::string& path, PolicyModel* out,
@@ -84,13 +88,15 @@ LoadStatus read_file_with_status(const std::string& path, PolicyModel* out,
 
 // Reads the whole file and parse()s it. The message names the path on I/O failure.
 // Only a regular file is read (a FIFO, device or directory is refused without blocking),
-// and one larger than Limits::kMaxFileBytes is refused before reading.
+// and one larger than Limits::kMaxFileBytes is refused before reading (kBadCheckpoint:
+// no valid checkpoint is that large). File access is dia::io::read_file.
 bool read_file(const std::string& path, PolicyModel* out, std::string* error) noexcept;
 
-// Writes serialize(model) to `path` atomically: a temporary file in the same directory,
-// fsync, rename over `path`, fsync of the directory. Either the old file or the complete
-// new one is at `path` afterwards, even after a crash. Throws std::invalid_argument (bad
-// model) or std::runtime_error naming the path (I/O failure; the temporary is removed).
+// Writes serialize(model) to `path` atomically (dia::io::write_file_atomic): a uniquely
+// named temporary file in the same directory, fsync, rename over `path`, fsync of the
+// directory. Either the old file or the complete new one is at `path` afterwards, even
+// after a crash. Throws std::invalid_argument (bad model) or std::runtime_error naming the
+// path (I/O failure; the temporary is removed).
 void write_file_atomic(const std::string& path, const PolicyModel& model);
 
 // The semantic checks (shapes agree, values finite, sizes within Limits) on an in-memory
@@ -112,8 +118,7 @@ std::vector<uint8_t> serialize_unchecked(const PolicyModel& model);
 // test mutated it, so the mutation reaches the decoder and the semantic checks). Returns
 // false, changing nothing, if the buffer does not verify.
 bool reseal(uint8_t* data, size_t size);
-// CRC-32 (IEEE, reflected, as zlib.crc32); `crc` continues a previous call's result.
-uint32_t crc32(const void* data, size_t size, uint32_t crc = 0);
+// crc32(data, size, crc): CRC-32 (IEEE, as zlib.crc32), declared in crc32.h.
 }  // namespace detail
 
 }  // namespace dia::checkpoint

@@ -12,6 +12,12 @@ foreach(t test_checkpoint test_checkpoint_fuzz)
   gtest_discover_tests(${t} DISCOVERY_TIMEOUT 120 PROPERTIES LABELS checkpoint)
 endforeach()
 
+find_package(Threads REQUIRED)
+# runtime/io: size cap, non-regular files, atomic writes under failures and concurrency.
+add_executable(test_file_io ${CMAKE_CURRENT_LIST_DIR}/test_file_io.cpp)
+target_link_libraries(test_file_io PRIVATE dia_io GTest::gtest_main Threads::Threads dia_warnings)
+gtest_discover_tests(test_file_io DISCOVERY_TIMEOUT 60 PROPERTIES LABELS checkpoint)
+
 add_executable(make_random_checkpoint ${CMAKE_CURRENT_LIST_DIR}/make_random_checkpoint.cpp)
 target_link_libraries(make_random_checkpoint PRIVATE dia_random_model dia_warnings)
 

@@ -6,6 +6,7 @@ The C++ == Python determinism check compares bit for bit with act_dump, a C++ pr
 that drives include/dia.h directly."""
 
 import os
+import re
 import shutil
 import struct
 import subprocess
@@ -306,6 +307,46 @@ class PythonBinding(unittest.TestCase):
         stored = struct.unpack_from("<I", b, off)[0]
         b[off:off + 4] = b"\0\0\0\0"
         self.assertEqual(stored, zlib.crc32(bytes(b)))
+
+
+class HeaderFacts(unittest.TestCase):
+    """dia.Status and the ABI major the module loads are copies of include/dia.h's facts
+    (Python cannot include a C header): each is compared with the header here, and the
+    status names with libdia's dia_status_string, so a status added to dia.h without the
+    Python twin fails this test."""
+
+    HEADER = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "include", "dia.h")
+
+    def header(self):
+        with open(self.HEADER) as f:
+            return f.read()
+
+    def header_statuses(self):
+        m = re.search(r"typedef enum dia_status \{(.*?)\} dia_status;", self.header(), re.S)
+        self.assertIsNotNone(m, "no 'typedef enum dia_status { ... } dia_status;' in dia.h")
+        body = re.sub(r"/\*.*?\*/", "", m.group(1), flags=re.S)
+        return {name: int(value) for name, value in re.findall(r"\b(DIA_\w+)\s*=\s*(\d+)", body)}
+
+    def test_status_matches_header(self):
+        header = self.header_statuses()
+        self.assertGreaterEqual(len(header), 11)
+        python = {("DIA_OK" if s.name == "OK" else "DIA_ERR_" + s.name): int(s) for s in dia.Status}
+        self.assertEqual(python, header)
+
+    def test_status_names_match_library(self):
+        lib = dia._load_library()
+        for name, value in self.header_statuses().items():
+            self.assertEqual(lib.dia_status_string(value).decode(), name)
+        self.assertEqual(lib.dia_status_string(max(self.header_statuses().values()) + 1).decode(),
+                         "DIA_ERR_UNKNOWN_STATUS")
+
+    def test_abi_major_matches_header(self):
+        major = re.search(r"^#define DIA_VERSION_MAJOR +(\d+)", self.header(), re.M)
+        self.assertIsNotNone(major)
+        with open(dia.__file__) as f:
+            src = f.read()
+        self.assertIn(f'soname = "libdia.so.{major.group(1)}"', src)
+        self.assertTrue(dia.version().startswith(major.group(1) + "."), dia.version())
 
 
 if __name__ == "__main__":

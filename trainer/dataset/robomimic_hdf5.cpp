@@ -1,18 +1,18 @@
 // robomimic HDF5 reader and writer over the HDF5 C API (serial libhdf5, Debian).
 #include "trainer/dataset/robomimic_hdf5.h"
 
-#include <fcntl.h>
 #include <hdf5.h>
 #include <unistd.h>
 
 #include <algorithm>
-#include <cerrno>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
 #include <stdexcept>
 #include <vector>
+
+#include "runtime/io/file_io.h"
 
 namespace dia::data {
 namespace {
@@ -81,18 +81,11 @@ void write_dataset(hid_t loc, const char* name, hid_t file_type, hid_t mem_type,
     throw std::runtime_error(ctx + "/" + name + ": cannot write dataset");
 }
 
-void fsync_path(const std::string& path, bool directory) {
-  const int fd = ::open(path.c_str(), directory ? O_RDONLY | O_DIRECTORY : O_RDONLY);
-  if (fd < 0) return;
-  ::fsync(fd);
-  ::close(fd);
-}
-
 void write_contents_to(hid_t file, const DemoSet& set);
 
 // Builds the whole file in memory (HDF5's core driver, no backing store) and returns its
 // image. libhdf5 then never touches the disk: on a full disk, its own close path used to
-// fail half-way and crash at exit in H5F__close_cb (issue 12); plain POSIX writes below
+// fail half-way and crash at exit in H5F__close_cb (issue 12); plain POSIX writes (runtime/io)
 // fail cleanly instead. Demonstration sets are a few MB to tens of MB.
 std::vector<unsigned char> build_image(const DemoSet& set) {
   Handle fapl(H5Pcreate(H5P_FILE_ACCESS), H5Pclose);
@@ -108,31 +101,6 @@ std::vector<unsigned char> build_image(const DemoSet& set) {
   if (H5Fget_file_image(file.get(), image.data(), image.size()) != n)
     throw std::runtime_error("cannot copy the HDF5 file image");
   return image;
-}
-
-// Writes the image to `tmp` (created exclusively) and fsyncs it; throws with errno's text
-// (e.g. "No space left on device") after removing the partial file.
-void write_image(const std::string& tmp, const std::vector<unsigned char>& image) {
-  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0644);
-  if (fd < 0) throw std::runtime_error("cannot create " + tmp + ": " + std::strerror(errno));
-  size_t off = 0;
-  int err = 0;
-  while (off < image.size()) {
-    const ssize_t w = ::write(fd, image.data() + off, image.size() - off);
-    if (w < 0 && errno == EINTR) continue;
-    if (w < 0) {
-      err = errno;
-      break;
-    }
-    off += static_cast<size_t>(w);
-  }
-  if (!err && ::fsync(fd) != 0) err = errno;
-  if (::close(fd) != 0 && !err) err = errno;
-  if (err) {
-    ::unlink(tmp.c_str());
-    throw std::runtime_error("cannot write " + std::to_string(image.size()) + " bytes to " + tmp + ": " +
-                             std::strerror(err));
-  }
 }
 
 void write_contents_to(hid_t file, const DemoSet& set) {
@@ -297,24 +265,19 @@ void write_robomimic_hdf5(const std::string& path, const DemoSet& set) {
   std::error_code ec;
   if (!parent.empty()) std::filesystem::create_directories(parent, ec);
   if (ec) fail(path, "cannot create the directory " + parent.string() + ": " + ec.message());
-  const std::string tmp = path + ".tmp." + std::to_string(::getpid());
   std::vector<unsigned char> image;
   try {
     image = build_image(set);
   } catch (const std::exception& e) {
     fail(path, std::string("building the demonstration file failed: ") + e.what());
   }
+  // Plain POSIX writes (runtime/io): on a full disk the message names the cause
+  // ("No space left on device") and the temporary file is removed.
   try {
-    write_image(tmp, image);
+    io::write_file_atomic(path, image.data(), image.size());
   } catch (const std::exception& e) {
     fail(path, std::string("writing demonstrations failed: ") + e.what());
   }
-  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
-    std::remove(tmp.c_str());
-    fail(path, "cannot rename the temporary file into place");
-  }
-  const auto slash = path.find_last_of('/');
-  fsync_path(slash == std::string::npos ? "." : (slash == 0 ? "/" : path.substr(0, slash)), true);
 }
 
 DemoSet read_robomimic_hdf5(const std::string& path, const std::vector<std::string>& keys) {

@@ -1,16 +1,10 @@
 #include "trainer/finetune/run_state.h"
 
-#include <fcntl.h>
-#include <sys/stat.h>
-#include <unistd.h>
-
-#include <cerrno>
 #include <cstring>
-#include <fstream>
-#include <iterator>
 #include <stdexcept>
 
-#include "runtime/checkpoint/checkpoint.h"
+#include "runtime/checkpoint/crc32.h"
+#include "runtime/io/file_io.h"
 
 namespace dia::finetune {
 
@@ -126,69 +120,17 @@ optim::CosineAnnealingWarmupRestarts::State ByteReader::sched() {
   return s;
 }
 
+// The one atomic write and whole-file read of the project (runtime/io/file_io.h).
 void write_file_atomic_bytes(const std::string& path, const std::vector<uint8_t>& bytes) {
-  const std::string tmp = path + ".tmp";
-  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-  if (fd < 0) throw std::runtime_error("cannot create " + tmp + ": " + std::strerror(errno));
-  size_t off = 0;
-  while (off < bytes.size()) {
-    const ssize_t w = ::write(fd, bytes.data() + off, bytes.size() - off);
-    if (w < 0) {
-      if (errno == EINTR) continue;
-      const std::string e = std::strerror(errno);
-      ::close(fd);
-      ::unlink(tmp.c_str());
-      throw std::runtime_error("cannot write " + tmp + ": " + e);
-    }
-    off += static_cast<size_t>(w);
-  }
-  if (::fsync(fd) != 0 || ::close(fd) != 0) {
-    ::unlink(tmp.c_str());
-    throw std::runtime_error("cannot flush " + tmp);
-  }
-  if (::rename(tmp.c_str(), path.c_str()) != 0) {
-    ::unlink(tmp.c_str());
-    throw std::runtime_error("cannot rename " + tmp + " to " + path + ": " + std::strerror(errno));
-  }
-  const auto slash = path.find_last_of('/');
-  const std::string dir = slash == std::string::npos ? "." : path.substr(0, slash);
-  const int dfd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY);
-  if (dfd >= 0) {
-    ::fsync(dfd);
-    ::close(dfd);
-  }
+  io::write_file_atomic(path, bytes);
 }
 
 void write_text_atomic(const std::string& path, const std::string& text) {
-  write_file_atomic_bytes(path, std::vector<uint8_t>(text.begin(), text.end()));
+  io::write_file_atomic(path, text);
 }
 
 std::vector<uint8_t> read_file_bytes(const std::string& path, uint64_t max_bytes) {
-  // O_NONBLOCK so a FIFO cannot block the open; the mode check refuses it.
-  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC | O_NONBLOCK);
-  if (fd < 0) throw std::runtime_error("cannot open " + path + ": " + std::strerror(errno));
-  struct Closer {
-    int fd;
-    ~Closer() { ::close(fd); }
-  } closer{fd};
-  struct stat st {};
-  if (::fstat(fd, &st) != 0) throw std::runtime_error("cannot stat " + path + ": " + std::strerror(errno));
-  if (!S_ISREG(st.st_mode)) throw std::runtime_error(path + " is not a regular file");
-  if (static_cast<uint64_t>(st.st_size) > max_bytes)
-    throw std::runtime_error(path + " is " + std::to_string(st.st_size) + " bytes, more than the " +
-                             std::to_string(max_bytes) + " this file can hold");
-  const int flags = ::fcntl(fd, F_GETFL);
-  if (flags >= 0) ::fcntl(fd, F_SETFL, flags & ~O_NONBLOCK);
-  std::vector<uint8_t> b(static_cast<size_t>(st.st_size));
-  size_t done = 0;
-  while (done < b.size()) {
-    const ssize_t r = ::read(fd, b.data() + done, b.size() - done);
-    if (r < 0 && errno == EINTR) continue;
-    if (r < 0) throw std::runtime_error("cannot read " + path + ": " + std::strerror(errno));
-    if (r == 0) throw std::runtime_error(path + " shrank while being read");
-    done += static_cast<size_t>(r);
-  }
-  return b;
+  return io::read_file(path, max_bytes);
 }
 
 namespace {

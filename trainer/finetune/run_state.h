@@ -1,7 +1,7 @@
 // The trainer state saved beside each checkpoint so that `dia finetune --resume` continues
 // exactly (issue 5, section 4): a small tagged binary format (little-endian, every field
-// length-prefixed) and an atomic file write (temporary file, fsync, rename, fsync of the
-// directory), the same discipline as dia::checkpoint::write_file_atomic.
+// length-prefixed) and the trainer's names for the atomic file write and whole-file read
+// of runtime/io/file_io.h (the one implementation, shared with checkpoints).
 #pragma once
 
 #include <cstdint>
@@ -52,11 +52,12 @@ class ByteReader {
   size_t pos_ = 0;
 };
 
-// tmp + fsync + rename + directory fsync. Throws std::runtime_error naming the path.
+// dia::io::write_file_atomic: unique temporary + fsync + rename + directory fsync. Throws
+// std::runtime_error naming the path and the failing step.
 void write_file_atomic_bytes(const std::string& path, const std::vector<uint8_t>& bytes);
 void write_text_atomic(const std::string& path, const std::string& text);
-// Reads a whole regular file (a FIFO or device is refused without blocking; a file over
-// max_bytes is refused before reading). Throws std::runtime_error naming the path.
+// dia::io::read_file: a whole regular file (a FIFO or device is refused without blocking;
+// a file over max_bytes is refused before reading). Throws std::runtime_error naming the path.
 std::vector<uint8_t> read_file_bytes(const std::string& path, uint64_t max_bytes = uint64_t{1} << 34);
 
 // Trainer state files (checkpoint/state_N.bin) carry a checksum over every byte (issue 12:

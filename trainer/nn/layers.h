@@ -24,6 +24,7 @@
 
 #include "runtime/model.h"
 #include "runtime/rng.h"
+#include "runtime/time_embedding.h"
 
 namespace dia::nn {
 
@@ -191,22 +192,16 @@ class Act {
   Mat<T> x_, y_, dx_;
 };
 
-// DPPO's SinusoidalPosEmb (SPEC 2): half = d/2, f_i = exp(-i ln(10000)/(half-1)),
-// emb(t) = [sin(t f), cos(t f)]. Evaluated in double, rounded once to T.
-// Writes into e (resized to dim x t.size()), so a caller's buffer is reused.
+// DPPO's SinusoidalPosEmb (SPEC 2), the runtime's definition (runtime/time_embedding.h)
+// so that both evaluate it bit for bit alike: in double, rounded once to T, one column
+// per t. Writes into e (resized to dim x t.size()), so a caller's buffer is reused.
 template <typename T>
 inline void sinusoidal_embedding_into(const std::vector<int>& t, int dim, Mat<T>& e) {
   if (dim < 4 || dim % 2 != 0)
     throw std::invalid_argument("time_dim must be even and >= 4, got " + std::to_string(dim));
-  const int half = dim / 2;
-  const double scale = std::log(10000.0) / (half - 1);
   e.resize(dim, static_cast<Eigen::Index>(t.size()));
   for (size_t c = 0; c < t.size(); ++c)
-    for (int i = 0; i < half; ++i) {
-      const double a = static_cast<double>(t[c]) * std::exp(-scale * i);
-      e(i, c) = static_cast<T>(std::sin(a));
-      e(half + i, c) = static_cast<T>(std::cos(a));
-    }
+    dia::sinusoidal_embedding(t[c], dim, [&](int k, double v) { e(k, c) = static_cast<T>(v); });
 }
 template <typename T>
 inline Mat<T> sinusoidal_embedding(const std::vector<int>& t, int dim) {

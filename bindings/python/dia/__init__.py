@@ -39,7 +39,9 @@ __all__ = ["DiaError", "Status", "PolicyInfo", "Policy", "Session", "Trainer", "
 
 
 class Status(enum.IntEnum):
-    """dia_status, value for value."""
+    """dia_status, value for value. Python cannot include dia.h, so this is a copy;
+    tests/runtime/test_python_binding.py (HeaderFacts) compares it with the header and with
+    libdia's dia_status_string, and fails when they drift apart."""
 
     OK = 0
     NULL_ARGUMENT = 1
