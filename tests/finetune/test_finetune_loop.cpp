@@ -23,24 +23,8 @@ using namespace dia::finetune;
 
 namespace {
 
-// A small, fast configuration: 10 envs x 25 decisions, K 10, K_ft 5, small critics.
 std::string small_yaml(const std::string& method, const std::string& logdir, const std::string& extra = "") {
-  return "method: " + method +
-         "\nseed: 5\nname: t\nlogdir: " + logdir +
-         "\nbase_policy_path: unused\nenv_name: avoid\ndenoising_steps: 10\nft_denoising_steps: 5\n"
-         "horizon_steps: 4\nact_steps: 4\nobs_dim: 4\naction_dim: 2\n"
-         "env:\n  n_envs: 10\n  n_threads: 2\n  reset_at_iteration: true\n"
-         "train:\n  n_train_itr: 3\n  n_critic_warmup_itr: 1\n  n_steps: 25\n  gamma: 0.99\n"
-         "  actor_lr: 1e-4\n  critic_lr: 1e-3\n"
-         "  actor_lr_scheduler: {first_cycle_steps: 100, warmup_steps: 2, min_lr: 1e-5}\n"
-         "  critic_lr_scheduler: {first_cycle_steps: 100, warmup_steps: 2, min_lr: 1e-3}\n"
-         "  save_model_freq: 1\n  val_freq: 0\n  batch_size: 125\n  update_epochs: 3\n"
-         "  target_kl: 1\n"
-         "model:\n  gamma_denoising: 0.95\n  clip_ploss_coef: 0.1\n  clip_ploss_coef_base: 0.1\n"
-         "  clip_ploss_coef_rate: 1\n  critic: {mlp_dims: [32, 32, 32], activation_type: Mish, residual_style: true}\n"
-         "dia:\n  q_heads: 2\n  q_update_epochs: 3\n  vk_update_epochs: 3\n"
-         "  q_network: {mlp_dims: [32, 32, 32]}\n  vk_network: {mlp_dims: [32, 32, 32], time_dim: 32}\n" +
-         extra;
+  return fttest::small_avoid_yaml(method, logdir, extra);
 }
 
 FinetuneConfig load(const std::string& yaml, const std::vector<std::string>& ov = {}) {
@@ -495,35 +479,4 @@ TEST(RunState, RoundTripAndTruncation) {
   t.f32s();
   EXPECT_THROW(t.rng(), std::runtime_error);
   EXPECT_FALSE(std::filesystem::exists("ft_state_test.bin.tmp"));
-}
-
-// dia eval's mode counts (the paper's appendix counts which side of obstacle 1 the episodes
-// pass): every row only latches its own modes, each episode is counted once per row it
-// reached, and every successful episode (reward 2 per step needs mode 5) latched mode 5.
-TEST(Evaluate, AvoidModeCountsAreConsistent) {
-  EvalOptions o;
-  o.task = "avoid";
-  o.episodes = 20;
-  o.n_envs = 10;
-  o.deterministic = false;
-  const auto r = evaluate_policy(fttest::small_avoid_bc(), o);
-  ASSERT_EQ(r.modes.size(), 20u);
-  const auto c = mode_counts(r);
-  const int lo[3] = {0, 2, 5}, hi[3] = {1, 4, 8};
-  for (int row = 0; row < 3; ++row) {
-    int in_row = 0, reached = 0;
-    for (int k = 0; k < 9; ++k) {
-      if (k < lo[row] || k > hi[row]) {
-        EXPECT_EQ(c[row][k], 0) << "row " << row << " mode " << k;
-      }
-      in_row += c[row][k];
-    }
-    for (const auto& m : r.modes) reached += m[row] >= 0;
-    EXPECT_EQ(in_row, reached);
-  }
-  EXPECT_GT(c[0][0] + c[0][1], 0) << "no episode reached obstacle 1";
-  for (size_t e = 0; e < r.modes.size(); ++e)
-    if (r.success[e]) {
-      EXPECT_EQ(r.modes[e][2], 5) << e;
-    }
 }
