@@ -286,10 +286,16 @@ std::unique_ptr<dia::Policy> policy_on(const dia::PolicyModel& m, Isa isa) {
   return p;
 }
 
-// Actions and chains of a fixed call sequence: three single acts, a batch of 5, one act.
-std::vector<float> run_calls(const dia::Policy& p, bool deterministic) {
+// Actions and chains of a fixed call sequence: three single acts, a batch of 5, one act;
+// the batch split over `threads` (issue 13 item 2).
+std::vector<float> run_calls(const dia::Policy& p, bool deterministic, int threads) {
   constexpr size_t kN = 5;
-  dia::Session s(p, {1234, deterministic, int(kN)});
+  dia::SessionOptions o;
+  o.seed = 1234;
+  o.deterministic = deterministic;
+  o.max_batch = int(kN);
+  o.threads = threads;
+  dia::Session s(p, o);
   const size_t O = size_t(p.obs_size()), A = size_t(p.action_size()), C = size_t(p.chain_size());
   std::vector<float> obs(kN * O);
   std::mt19937 g(99);
@@ -318,17 +324,19 @@ TEST(Isa, ActBitIdenticalToGenericOnEveryPath) {
     auto ref = policy_on(c.model, Isa::kGeneric);
     ASSERT_TRUE(ref);
     for (bool det : {true, false}) {
-      const std::vector<float> want = run_calls(*ref, det);
+      const std::vector<float> want = run_calls(*ref, det, 1);
       for (Isa isa : paths) {
         auto p = policy_on(c.model, isa);
         ASSERT_TRUE(p);
-        const std::vector<float> got = run_calls(*p, det);
-        ASSERT_EQ(got.size(), want.size());
-        size_t diff = 0;
-        for (size_t i = 0; i < got.size(); ++i) diff += bits(got[i]) != bits(want[i]);
-        EXPECT_EQ(diff, 0u) << c.name << " on " << dia::kernels::isa_name(isa)
-                            << (det ? " deterministic" : " exploring") << ": " << diff << " of "
-                            << got.size() << " floats differ";
+        for (int threads : {1, 2}) {
+          const std::vector<float> got = run_calls(*p, det, threads);
+          ASSERT_EQ(got.size(), want.size());
+          size_t diff = 0;
+          for (size_t i = 0; i < got.size(); ++i) diff += bits(got[i]) != bits(want[i]);
+          EXPECT_EQ(diff, 0u) << c.name << " on " << dia::kernels::isa_name(isa)
+                              << (det ? " deterministic" : " exploring") << ", threads " << threads
+                              << ": " << diff << " of " << got.size() << " floats differ";
+        }
       }
     }
   }
