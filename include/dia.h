@@ -136,10 +136,10 @@ typedef struct dia_policy_info {
  * their size). */
 DIA_API dia_status dia_policy_get_info(const dia_policy* policy, dia_policy_info* info);
 
-/* The kernel path the policy's sessions run: "avx512", "avx2" or "generic" (a static
- * string; NULL if policy is NULL). Chosen when the policy is loaded: the best this CPU
- * runs, or the one the environment variable DIA_ISA names (avx512|avx2|generic; for tests
- * and benchmarks). A DIA_ISA value that names no path makes the load fail with
+/* Since 0.3. The kernel path the policy's sessions run: "avx512", "avx2" or "generic"
+ * (a static string; NULL if policy is NULL). Chosen when the policy is loaded: the best
+ * this CPU runs, or the one the environment variable DIA_ISA names (avx512|avx2|generic;
+ * for tests and benchmarks). A DIA_ISA value that names no path makes the load fail with
  * DIA_ERR_INVALID_ARGUMENT, a path this CPU cannot run with DIA_ERR_UNSUPPORTED. Every
  * path computes the same bits (docs/RUNTIME.md, "ISA dispatch"). */
 DIA_API const char* dia_policy_isa(const dia_policy* policy);
