@@ -524,7 +524,7 @@ Session::Session(const Policy& policy, const SessionOptions& options)
   if (options.max_batch < 1 || options.max_batch > kMaxBatch)
     throw std::invalid_argument("max_batch must be in [1, " + std::to_string(kMaxBatch) + "]");
   if (options.threads < 1 || options.threads > kMaxSessionThreads)
-    throw std::invalid_argument("threads must be in [1, 256]");
+    throw std::invalid_argument("threads must be in [1, " + std::to_string(kMaxSessionThreads) + "]");
   detail::SessionImpl& S = *impl_;
   const detail::PolicyImpl& P = policy.impl();
   S.policy = &policy;

@@ -58,6 +58,8 @@ static_assert(to_c(dia::Status::kOutOfMemory) == DIA_ERR_OUT_OF_MEMORY);
 static_assert(to_c(dia::Status::kInvalidArgument) == DIA_ERR_INVALID_ARGUMENT);
 static_assert(to_c(dia::Status::kCallOrder) == DIA_ERR_CALL_ORDER);
 static_assert(to_c(dia::Status::kTrainerFailed) == DIA_ERR_TRAINER_FAILED);
+// The session thread cap has a C name and a C++ name; they are one number.
+static_assert(DIA_MAX_SESSION_THREADS == dia::kMaxSessionThreads);
 
 // A failed checkpoint load (file or buffer) as the C ABI reports it. The loader tells a
 // damaged file from one a newer dia wrote and from a failed allocation; a controller can

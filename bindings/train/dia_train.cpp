@@ -105,18 +105,11 @@ dia_status check_len(const char* call, const char* what, size_t got, size_t want
 dia_status load_base(const char* path, const dia_policy* policy, dia::PolicyModel* out) {
   std::string err;
   if (path) {
-    switch (dia::checkpoint::read_file_with_status(path, out, &err)) {
-      case dia::checkpoint::LoadStatus::kOk:
-        return DIA_OK;
-      case dia::checkpoint::LoadStatus::kIoError:
-        return set_error(DIA_ERR_IO, "dia_trainer_create: %s", err.c_str());
-      case dia::checkpoint::LoadStatus::kUnsupported:
-        return set_error(DIA_ERR_UNSUPPORTED, "dia_trainer_create: %s", err.c_str());
-      case dia::checkpoint::LoadStatus::kOutOfMemory:
-        return set_error(DIA_ERR_OUT_OF_MEMORY, "dia_trainer_create: %s", err.c_str());
-      default:
-        return set_error(DIA_ERR_BAD_CHECKPOINT, "dia_trainer_create: %s", err.c_str());
-    }
+    // The loader's status is dia::Status, defined from the DIA_* constants (runtime/status.h):
+    // io, bad checkpoint, unsupported or out of memory pass through as they are.
+    const dia::Status s = dia::checkpoint::read_file_with_status(path, out, &err);
+    if (s == dia::Status::kOk) return DIA_OK;
+    return set_error(static_cast<dia_status>(static_cast<int>(s)), "dia_trainer_create: %s", err.c_str());
   }
   size_t size = 0;
   dia_status st = dia_policy_serialize(policy, nullptr, 0, &size);

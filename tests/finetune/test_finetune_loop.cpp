@@ -478,5 +478,6 @@ TEST(RunState, RoundTripAndTruncation) {
   t.str();
   t.f32s();
   EXPECT_THROW(t.rng(), std::runtime_error);
-  EXPECT_FALSE(std::filesystem::exists("ft_state_test.bin.tmp"));
+  for (const auto& e : std::filesystem::directory_iterator("."))  // no "<name>.tmp.XXXXXX" left
+    EXPECT_NE(e.path().filename().string().rfind("ft_state_test.bin.tmp", 0), 0u) << e.path();
 }

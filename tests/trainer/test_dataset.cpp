@@ -62,7 +62,10 @@ TEST(Dataset, WriteReadRoundTrip) {
   const std::string path = tmp_path("roundtrip.hdf5");
   const DemoSet set = make_set({5, 3, 12});
   data::write_robomimic_hdf5(path, set);
-  EXPECT_FALSE(std::filesystem::exists(path + ".tmp." + std::to_string(::getpid())));
+  // No temporary of the atomic write (runtime/io: "<name>.tmp.XXXXXX") is left beside it.
+  for (const auto& e : std::filesystem::directory_iterator(std::filesystem::path(path).parent_path()))
+    EXPECT_NE(e.path().filename().string().rfind(std::filesystem::path(path).filename().string() + ".tmp", 0), 0u)
+        << e.path();
   const DemoSet r = data::read_robomimic_hdf5(path);
   EXPECT_EQ(r.env_name, "toy");
   EXPECT_EQ(r.env_args, set.env_args);
