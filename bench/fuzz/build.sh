@@ -29,7 +29,7 @@ checkpoint_srcs=(runtime/checkpoint/checkpoint_validate.cpp runtime/checkpoint/c
                  runtime/checkpoint/checkpoint_decode.cpp runtime/checkpoint/checkpoint_seal.cpp
                  runtime/checkpoint/checkpoint_file.cpp runtime/checkpoint/checkpoint_equal.cpp
                  runtime/checkpoint/crc32.cpp "${io_srcs[@]}")
-runtime_srcs=("${checkpoint_srcs[@]}" runtime/ddpm.cpp runtime/kernels.cpp runtime/policy.cpp
+runtime_srcs=("${checkpoint_srcs[@]}" runtime/ddpm.cpp runtime/kernels.cpp runtime/policy.cpp runtime/batch_split.cpp
               bindings/c/dia_c.cpp)
 pids=()
 declare -A objs
