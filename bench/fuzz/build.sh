@@ -39,9 +39,9 @@ checkpoint_srcs=(runtime/checkpoint/checkpoint_validate.cpp runtime/checkpoint/c
                  runtime/checkpoint/checkpoint_decode.cpp runtime/checkpoint/checkpoint_seal.cpp
                  runtime/checkpoint/checkpoint_file.cpp runtime/checkpoint/checkpoint_equal.cpp
                  runtime/checkpoint/crc32.cpp "${io_srcs[@]}")
-runtime_srcs=("${checkpoint_srcs[@]}" runtime/batch_split.cpp runtime/ddpm.cpp runtime/isa.cpp runtime/kernels.cpp
+runtime_srcs=("${checkpoint_srcs[@]}" runtime/ddpm.cpp runtime/isa.cpp runtime/kernels.cpp
               runtime/kernels_avx512.cpp runtime/kernels_avx2.cpp runtime/kernels_generic.cpp
-              runtime/policy.cpp bindings/c/dia_c.cpp)
+              runtime/policy.cpp runtime/batch_split.cpp bindings/c/dia_c.cpp)
 pids=()
 declare -A objs
 for s in "${runtime_srcs[@]}" trainer/dataset/robomimic_hdf5.cpp trainer/config/config.cpp \
