@@ -20,23 +20,15 @@
 #include <string>
 
 #include "runtime/ddpm.h"
+#include "runtime/kernel_set.h"
 #include "runtime/model.h"
+#include "runtime/status.h"
 
 namespace dia {
 
-// Mirrors dia_status (include/dia.h) value for value.
-enum class Status : int {
-  kOk = 0,
-  kNullArgument = 1,
-  kSizeMismatch = 2,
-  kNonFinite = 3,
-  kIo = 4,
-  kBadCheckpoint = 5,
-  kUnsupported = 6,
-  kOutOfMemory = 7,
-  kInvalidArgument = 8,
-  kCallOrder = 9,  // an anytime act call out of order (act_step before act_begin, ...)
-};
+// Status (runtime/status.h) is dia_status as a C++ enum. kMaxBatch bounds
+// SessionOptions::max_batch, here and in the C ABI (dia_session_params.max_batch).
+constexpr int kMaxBatch = 65536;
 
 // Which copy of the actor evaluates a step: SPEC 3, steps with t < K_ft use the fine-tuned
 // actor, the others the pre-trained one.
@@ -55,12 +47,20 @@ class Policy {
   // throws (std::bad_alloc is reported as an error too, see create_status).
   static std::unique_ptr<Policy> create(PolicyModel model, std::string* error);
   // As create(), also giving the status (kBadCheckpoint, kUnsupported, kOutOfMemory).
+  // The kernel path is the one runtime/isa.h's isa_from_environment() picks (DIA_ISA, else
+  // the best this CPU runs); a DIA_ISA value that names no path is kInvalidArgument, one
+  // this CPU cannot run kUnsupported, both with a message.
   static std::unique_ptr<Policy> create(PolicyModel model, std::string* error, Status* status);
+  // As create() on a given kernel path (DIA_ISA is not read); kUnsupported if this CPU
+  // cannot run it. Every path gives the same bits; this is for tests and benchmarks.
+  static std::unique_ptr<Policy> create(PolicyModel model, std::string* error, Status* status,
+                                        kernels::Isa isa);
   ~Policy();
   Policy(const Policy&) = delete;
   Policy& operator=(const Policy&) = delete;
 
   const PolicyModel& model() const;
+  kernels::Isa isa() const;  // the kernel path its sessions run (runtime/isa.h)
   const StepCoefficients& coefficients() const;
 
   int obs_dim() const;             // Do

@@ -18,6 +18,7 @@
 
 #include "dia.h"
 #include "runtime/checkpoint/checkpoint.h"
+#include "runtime/isa.h"
 #include "runtime/policy.h"
 
 struct dia_policy {
@@ -43,7 +44,39 @@ dia_status set_error(dia_status status, const char* fmt, ...) {
   return status;
 }
 
-dia_status to_c(dia::Status s) { return static_cast<dia_status>(static_cast<int>(s)); }
+// dia::Status is defined from the DIA_* constants (runtime/status.h), so this cast is
+// exact; the asserts keep it so if either side is edited by hand. dia_status_string's
+// switch below has no default, so -Wswitch (an error) names a dia_status missing there.
+constexpr dia_status to_c(dia::Status s) { return static_cast<dia_status>(static_cast<int>(s)); }
+static_assert(to_c(dia::Status::kOk) == DIA_OK);
+static_assert(to_c(dia::Status::kNullArgument) == DIA_ERR_NULL_ARGUMENT);
+static_assert(to_c(dia::Status::kSizeMismatch) == DIA_ERR_SIZE_MISMATCH);
+static_assert(to_c(dia::Status::kNonFinite) == DIA_ERR_NON_FINITE);
+static_assert(to_c(dia::Status::kIoError) == DIA_ERR_IO);
+static_assert(to_c(dia::Status::kBadCheckpoint) == DIA_ERR_BAD_CHECKPOINT);
+static_assert(to_c(dia::Status::kUnsupported) == DIA_ERR_UNSUPPORTED);
+static_assert(to_c(dia::Status::kOutOfMemory) == DIA_ERR_OUT_OF_MEMORY);
+static_assert(to_c(dia::Status::kInvalidArgument) == DIA_ERR_INVALID_ARGUMENT);
+static_assert(to_c(dia::Status::kCallOrder) == DIA_ERR_CALL_ORDER);
+static_assert(to_c(dia::Status::kTrainerFailed) == DIA_ERR_TRAINER_FAILED);
+// The session thread cap has a C name and a C++ name; they are one number.
+static_assert(DIA_MAX_SESSION_THREADS == dia::kMaxSessionThreads);
+
+// A failed checkpoint load (file or buffer) as the C ABI reports it. The loader tells a
+// damaged file from one a newer dia wrote and from a failed allocation; a controller can
+// react differently to each, so the status passes through and the message says which.
+dia_status load_error(dia::checkpoint::LoadStatus st, const std::string& error) {
+  switch (st) {
+    case dia::Status::kIoError:
+      return set_error(DIA_ERR_IO, "%s", error.c_str());
+    case dia::Status::kUnsupported:
+      return set_error(DIA_ERR_UNSUPPORTED, "unsupported checkpoint: %s", error.c_str());
+    case dia::Status::kOutOfMemory:
+      return set_error(DIA_ERR_OUT_OF_MEMORY, "checkpoint too large for memory: %s", error.c_str());
+    default:
+      return set_error(DIA_ERR_BAD_CHECKPOINT, "invalid checkpoint: %s", error.c_str());
+  }
+}
 
 dia_status finish_load(dia::PolicyModel&& model, dia_policy** out_policy) {
   std::string error;
@@ -59,18 +92,8 @@ dia_status finish_load(dia::PolicyModel&& model, dia_policy** out_policy) {
 dia_status load_bytes(const void* data, size_t size, dia_policy** out_policy) {
   dia::PolicyModel model;
   std::string error;
-  // The loader tells a damaged file from one a newer dia wrote and from a failed
-  // allocation; a controller can react differently to each, so keep them apart.
-  switch (dia::checkpoint::parse_with_status(data, size, &model, &error)) {
-    case dia::checkpoint::LoadStatus::kOk:
-      break;
-    case dia::checkpoint::LoadStatus::kUnsupported:
-      return set_error(DIA_ERR_UNSUPPORTED, "unsupported checkpoint: %s", error.c_str());
-    case dia::checkpoint::LoadStatus::kOutOfMemory:
-      return set_error(DIA_ERR_OUT_OF_MEMORY, "checkpoint too large for memory: %s", error.c_str());
-    default:
-      return set_error(DIA_ERR_BAD_CHECKPOINT, "invalid checkpoint: %s", error.c_str());
-  }
+  const dia::Status st = dia::checkpoint::parse_with_status(data, size, &model, &error);
+  if (st != dia::Status::kOk) return load_error(st, error);
   return finish_load(std::move(model), out_policy);
 }
 
@@ -156,18 +179,8 @@ dia_status dia_policy_load_file(const char* path, dia_policy** out_policy) {
     // larger than any valid checkpoint before reading them, and names the path.
     dia::PolicyModel model;
     std::string error;
-    switch (dia::checkpoint::read_file_with_status(path, &model, &error)) {
-      case dia::checkpoint::LoadStatus::kOk:
-        break;
-      case dia::checkpoint::LoadStatus::kIoError:
-        return set_error(DIA_ERR_IO, "%s", error.c_str());
-      case dia::checkpoint::LoadStatus::kUnsupported:
-        return set_error(DIA_ERR_UNSUPPORTED, "unsupported checkpoint: %s", error.c_str());
-      case dia::checkpoint::LoadStatus::kOutOfMemory:
-        return set_error(DIA_ERR_OUT_OF_MEMORY, "checkpoint too large for memory: %s", error.c_str());
-      default:
-        return set_error(DIA_ERR_BAD_CHECKPOINT, "invalid checkpoint: %s", error.c_str());
-    }
+    const dia::Status ls = dia::checkpoint::read_file_with_status(path, &model, &error);
+    if (ls != dia::Status::kOk) return load_error(ls, error);
     const dia_status st = finish_load(std::move(model), out_policy);
     if (st != DIA_OK) {
       std::string m = t_message;
@@ -245,6 +258,10 @@ dia_status dia_policy_get_info(const dia_policy* policy, dia_policy_info* info) 
   return DIA_OK;
 }
 
+const char* dia_policy_isa(const dia_policy* policy) {
+  return policy ? dia::kernels::isa_name(policy->policy->isa()) : nullptr;
+}
+
 dia_session_params dia_session_default_params(void) {
   dia_session_params p;
   std::memset(&p, 0, sizeof p);
@@ -285,8 +302,9 @@ dia_status dia_session_create(const dia_policy* policy, const dia_session_params
   }
   dia_session_params full = dia_session_default_params();
   std::memcpy(&full, params, std::min(params->struct_size, sizeof full));
-  if (full.max_batch < 1 || full.max_batch > 65536)
-    return set_error(DIA_ERR_INVALID_ARGUMENT, "max_batch is %d, must be in [1, 65536]", full.max_batch);
+  if (full.max_batch < 1 || full.max_batch > dia::kMaxBatch)
+    return set_error(DIA_ERR_INVALID_ARGUMENT, "max_batch is %d, must be in [1, %d]", full.max_batch,
+                     dia::kMaxBatch);
   if (full.threads == 0) full.threads = 1;  // a zero-filled (or 0.2-sized) struct: one thread
   if (full.threads < 1 || full.threads > DIA_MAX_SESSION_THREADS)
     return set_error(DIA_ERR_INVALID_ARGUMENT, "threads is %d, must be in [1, %d] (0 means 1)",
