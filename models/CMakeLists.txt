@@ -27,6 +27,7 @@ endfunction()
 
 dia_embed_scene(avoid_xml avoid kAvoidSceneXml)
 dia_embed_scene(lift_xml lift kLiftSceneXml)
+dia_embed_scene(kitchen_xml kitchen kKitchenSceneXml)
 
 add_library(dia_models STATIC
   env.h env.cpp
@@ -38,7 +39,9 @@ add_library(dia_models STATIC
   avoid/avoid_tracking.h avoid/avoid_tracking.cpp
   lift/lift_env.h lift/lift_env.cpp
   lift/lift_demos.h lift/lift_demos.cpp
-  ${avoid_xml} ${lift_xml}
+  kitchen/kitchen_env.h kitchen/kitchen_env.cpp
+  kitchen/kitchen_demos.h kitchen/kitchen_demos.cpp
+  ${avoid_xml} ${lift_xml} ${kitchen_xml}
 )
 target_include_directories(dia_models PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(dia_models PUBLIC mujoco::mujoco Threads::Threads PRIVATE dia_warnings)

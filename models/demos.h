@@ -23,6 +23,8 @@ struct Demo {
   int attempts = 0;            // Avoid: samples drawn until one passed the checks
                                // Lift: grasp attempts in the episode
   uint64_t seed = 0;           // the episode's own seed (reproduces it alone)
+  std::vector<int> subtasks;   // Kitchen: the elements whose subtask completed, in order
+  int targets_completed = 0;   // Kitchen: how many of them are the task's targets
 };
 
 }  // namespace dia::models

@@ -4,6 +4,7 @@
 #include <stdexcept>
 
 #include "models/avoid/avoid_env.h"
+#include "models/kitchen/kitchen_env.h"
 #include "models/lift/lift_env.h"
 #include "models/state_io.h"
 
@@ -12,10 +13,11 @@ namespace dia::models {
 std::unique_ptr<Env> make_env(const std::string& task, const EnvOptions& options) {
   if (task == "avoid") return std::make_unique<AvoidEnv>(options);
   if (task == "lift") return std::make_unique<LiftEnv>(options);
-  throw std::invalid_argument("unknown task '" + task + "' (known: avoid, lift)");
+  if (task == "kitchen" || task == "kitchen_mixed") return std::make_unique<KitchenEnv>(task, options);
+  throw std::invalid_argument("unknown task '" + task + "' (known: avoid, lift, kitchen, kitchen_mixed)");
 }
 
-std::vector<std::string> available_tasks() { return {"avoid", "lift"}; }
+std::vector<std::string> available_tasks() { return {"avoid", "lift", "kitchen", "kitchen_mixed"}; }
 
 namespace {
 uint64_t splitmix64(uint64_t x) {

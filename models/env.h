@@ -66,7 +66,7 @@ struct EnvOptions {
 class Env {
  public:
   virtual ~Env() = default;
-  virtual const std::string& name() const = 0;  // "avoid", "lift"
+  virtual const std::string& name() const = 0;  // "avoid", "lift", "kitchen", "kitchen_mixed"
   virtual int obs_dim() const = 0;
   virtual int action_dim() const = 0;
   virtual int max_episode_steps() const = 0;
@@ -99,7 +99,7 @@ class Env {
   void restore_state(const std::vector<uint8_t>& b) { restore_state(b.data(), b.size()); }
 };
 
-// task: "avoid" or "lift". Throws std::invalid_argument naming the task otherwise.
+// task: "avoid", "lift", "kitchen" or "kitchen_mixed" (Kitchen's two target sets). Throws std::invalid_argument naming the task otherwise.
 std::unique_ptr<Env> make_env(const std::string& task, const EnvOptions& options = {});
 // The tasks make_env knows.
 std::vector<std::string> available_tasks();

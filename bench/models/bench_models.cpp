@@ -1,4 +1,4 @@
-// Env throughput of the MuJoCo tasks. Per core: one env stepped on the calling thread.
+// Env throughput of the MuJoCo tasks (Avoid, Lift, Kitchen). Per core: one env stepped on the calling thread.
 // VecEnv: 50 envs (DPPO's Avoid n_envs) in chunks of 4 (act_steps), 1 vs 2 threads; the
 // speed-up is the ratio of the two, printed after the table. Items = env steps.
 //
@@ -11,17 +11,19 @@
 #include <vector>
 
 #include "models/env.h"
+#include "models/kitchen/kitchen_demos.h"
+#include "models/kitchen/kitchen_env.h"
 #include "models/rng.h"
 
 using namespace dia::models;
 
 namespace {
 
-// Actions like a policy's: small random Avoid deltas, moderate Lift commands.
+// Actions like a policy's: small random Avoid deltas, moderate Lift and Kitchen commands.
 std::vector<float> random_actions(const std::string& task, int n, uint64_t seed) {
   Rng rng(seed);
   const bool avoid = task == "avoid";
-  const int da = avoid ? 2 : 7;
+  const int da = avoid ? 2 : task.rfind("kitchen", 0) == 0 ? 4 : 7;
   std::vector<float> a(static_cast<std::size_t>(n) * da);
   for (auto& v : a) v = static_cast<float>(avoid ? rng.uniform(-0.01, 0.014) : rng.uniform(-0.5, 0.5));
   return a;
@@ -55,6 +57,27 @@ void BM_VecEnvChunks(benchmark::State& state, const std::string& task) {
   state.SetItemsProcessed(static_cast<int64_t>(state.iterations()) * n_envs * act_steps);
 }
 
+// Kitchen with contacts: a Complete demonstration's actions replayed (microwave door,
+// kettle grasp and carry, light switch, slide door), the episode restarted when it ends.
+void BM_KitchenDemoReplay(benchmark::State& state) {
+  const Demo d = kitchen::make_demo("kitchen", {kitchen::kMicrowave, kitchen::kKettle, kitchen::kLightSwitch,
+                                                kitchen::kSlideCabinet},
+                                    kitchen::Style{}, 0);
+  KitchenEnv env;
+  env.reset(0);
+  int t = 0;
+  for (auto _ : state) {
+    if (env.done() || t >= d.num_steps) {
+      env.reset(0);
+      t = 0;
+    }
+    benchmark::DoNotOptimize(env.step(d.actions.data() + static_cast<std::size_t>(t) * kitchen::kActionDim,
+                                      kitchen::kActionDim));
+    ++t;
+  }
+  state.SetItemsProcessed(static_cast<int64_t>(state.iterations()));
+}
+
 // Keeps each run's items/s so main() can print the thread speed-ups.
 class RatioReporter : public benchmark::ConsoleReporter {
  public:
@@ -72,14 +95,17 @@ class RatioReporter : public benchmark::ConsoleReporter {
 
 BENCHMARK_CAPTURE(BM_EnvStep, avoid, std::string("avoid"));
 BENCHMARK_CAPTURE(BM_EnvStep, lift, std::string("lift"));
+BENCHMARK_CAPTURE(BM_EnvStep, kitchen, std::string("kitchen"));
+BENCHMARK(BM_KitchenDemoReplay);
 BENCHMARK_CAPTURE(BM_VecEnvChunks, avoid, std::string("avoid"))->Arg(1)->Arg(2)->UseRealTime();
 BENCHMARK_CAPTURE(BM_VecEnvChunks, lift, std::string("lift"))->Arg(1)->Arg(2)->UseRealTime();
+BENCHMARK_CAPTURE(BM_VecEnvChunks, kitchen, std::string("kitchen"))->Arg(1)->Arg(2)->UseRealTime();
 
 int main(int argc, char** argv) {
   benchmark::Initialize(&argc, argv);
   RatioReporter rep;
   benchmark::RunSpecifiedBenchmarks(&rep);
-  for (const char* task : {"avoid", "lift"}) {
+  for (const char* task : {"avoid", "lift", "kitchen"}) {
     const std::string base = std::string("BM_VecEnvChunks/") + task;
     const auto one = rep.rate.find(base + "/1/real_time"), two = rep.rate.find(base + "/2/real_time");
     if (one != rep.rate.end() && two != rep.rate.end()) {

@@ -37,6 +37,9 @@ if(TARGET dia AND TARGET dia_finetune)
   add_test(NAME finetune.LiftConfigsCli
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/lift_cli.sh $<TARGET_FILE:dia> ${PROJECT_SOURCE_DIR})
   set_tests_properties(finetune.LiftConfigsCli PROPERTIES TIMEOUT 600)
+  add_test(NAME finetune.KitchenConfigsCli
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/kitchen_cli.sh $<TARGET_FILE:dia> ${PROJECT_SOURCE_DIR})
+  set_tests_properties(finetune.KitchenConfigsCli PROPERTIES TIMEOUT 600)
 endif()
 
 if(TARGET dia_finetune)

@@ -9,11 +9,13 @@ add_executable(test_models
   test_avoid_demos.cpp
   test_lift.cpp
   test_lift_demos.cpp
+  test_kitchen.cpp
+  test_kitchen_demos.cpp
 )
 target_link_libraries(test_models PRIVATE dia_models GTest::gtest_main dia_warnings)
 gtest_discover_tests(test_models TEST_PREFIX "models." DISCOVERY_TIMEOUT 60)
 
-add_executable(test_models_cli test_cli.cpp test_import_d3il_cli.cpp)
+add_executable(test_models_cli test_cli.cpp test_import_d3il_cli.cpp test_kitchen_cli.cpp)
 target_link_libraries(test_models_cli PRIVATE dia_models dia_trainer dia_random_model
                       GTest::gtest_main dia_warnings)
 # The import test writes its D3IL pickles with the system python (Debian's numpy).

@@ -3,6 +3,7 @@
 // task's whole observation vector in the env's order, so the order of columns can never
 // depend on how keys sort.
 #include <algorithm>
+#include <array>
 #include <cstdio>
 #include <map>
 #include <stdexcept>
@@ -11,6 +12,8 @@
 
 #include "models/avoid/avoid_demos.h"
 #include "models/avoid/avoid_env.h"
+#include "models/kitchen/kitchen_demos.h"
+#include "models/kitchen/kitchen_env.h"
 #include "models/lift/lift_demos.h"
 #include "trainer/cli/commands.h"
 #include "trainer/dataset/from_demos.h"
@@ -26,6 +29,34 @@ struct DemosArgs {
   int episodes = -1;  // unset = the task's default; an explicit value must be >= 1
   unsigned long long seed = 0;
 };
+
+// Kitchen: how many target subtasks each demonstration solves (success = all four), how
+// many subtasks in all, how often each subtask occurs, and the completion orders.
+void print_kitchen_summary(const std::vector<models::Demo>& demos) {
+  std::map<int, int> by_targets, by_subtasks;
+  std::map<std::string, int> orders;
+  std::array<int, models::kitchen::kNumElements> per_element{};
+  for (const auto& d : demos) {
+    by_targets[d.targets_completed]++;
+    by_subtasks[static_cast<int>(d.subtasks.size())]++;
+    orders[d.label]++;
+    for (int e : d.subtasks) per_element[static_cast<std::size_t>(e)]++;
+  }
+  std::printf("  target subtasks completed per demo:");
+  for (auto& [k, n] : by_targets) std::printf(" %d: %d,", k, n);
+  std::printf("\n  subtasks completed per demo:");
+  for (auto& [k, n] : by_subtasks) std::printf(" %d: %d,", k, n);
+  std::printf("\n  demos per subtask:");
+  for (int e = 0; e < models::kitchen::kNumElements; ++e)
+    std::printf(" %s %d,", models::kitchen::element_labels()[static_cast<std::size_t>(e)].c_str(),
+                per_element[static_cast<std::size_t>(e)]);
+  std::vector<std::pair<int, std::string>> by_count;
+  for (auto& [o, n] : orders) by_count.push_back({-n, o});
+  std::sort(by_count.begin(), by_count.end());
+  std::printf("\n  %zu distinct completion orders; the most frequent:\n", orders.size());
+  for (std::size_t i = 0; i < by_count.size() && i < 10; ++i)
+    std::printf("    %4d  %s\n", -by_count[i].first, by_count[i].second.c_str());
+}
 
 void print_summary(const std::string& task, const std::vector<models::Demo>& demos,
                    const std::string& out) {
@@ -47,6 +78,10 @@ void print_summary(const std::string& task, const std::vector<models::Demo>& dem
               steps, lengths.front(), lengths[lengths.size() / 2], lengths.back());
   std::printf("  success %d / %zu (%.1f%%)\n", successes, demos.size(),
               100.0 * successes / static_cast<double>(demos.size()));
+  if (task.rfind("kitchen", 0) == 0) {
+    print_kitchen_summary(demos);
+    return;
+  }
   std::printf("  %s:\n", task == "avoid" ? "routes (modes row 1-2-3)" : "profiles");
   for (auto& [label, n] : labels) {
     auto& l = label_lengths[label];
@@ -70,14 +105,32 @@ void run_demos(const DemosArgs& a) {
                "\"plant\": \"tracking\", \"timing\": \"d3il\", "
                "\"obs_keys\": [\"state\"], \"seed\": " + std::to_string(a.seed) + "}";
   } else if (a.task == "lift") {
-    if (!a.variant.empty()) throw std::invalid_argument("--variant applies to --task avoid only");
+    if (!a.variant.empty()) throw std::invalid_argument("--variant applies to --task avoid and kitchen only");
     const int n = a.episodes < 0 ? 300 : a.episodes;
     demos = models::lift::make_demos(n, a.seed);
     env_args = "{\"env_name\": \"lift\", \"obs_dim\": 19, \"action_dim\": 7, "
                "\"max_episode_steps\": 300, \"control_freq\": 20, \"obs_keys\": [\"state\"], "
                "\"seed\": " + std::to_string(a.seed) + "}";
+  } else if (a.task == "kitchen") {
+    if (a.variant.empty()) throw std::invalid_argument("--task kitchen needs --variant complete|partial|mixed");
+    const auto& v = models::kitchen::variant_by_name(a.variant);
+    const int n = a.episodes < 0 ? v.default_episodes : a.episodes;
+    demos = models::kitchen::make_demos(v.name, n, a.seed);
+    std::string targets;
+    for (int e : models::kitchen::targets_of(v.task))
+      targets += std::string(targets.empty() ? "" : ", ") + "\"" +
+                 models::kitchen::element_names()[static_cast<std::size_t>(e)] + "\"";
+    // The set is recorded in (and fine-tunes on) the env of its targets: kitchen_mixed for Mixed.
+    env_args = "{\"env_name\": \"" + v.task + "\", \"variant\": \"" + v.name + "\", \"targets\": [" + targets +
+               "], \"obs_dim\": " + std::to_string(models::kitchen::kObsDim) + ", \"action_dim\": " +
+               std::to_string(models::kitchen::kActionDim) + ", \"max_episode_steps\": " +
+               std::to_string(models::kitchen::kMaxEpisodeSteps) + ", \"control_freq\": 12.5, "
+               "\"obs_keys\": [\"state\"], \"seed\": " + std::to_string(a.seed) + "}";
+    data::write_robomimic_hdf5(a.out, data::demo_set_from(v.task, env_args, demos));
+    print_summary(v.task, demos, a.out);
+    return;
   } else {
-    throw std::invalid_argument("unknown --task '" + a.task + "' (avoid or lift)");
+    throw std::invalid_argument("unknown --task '" + a.task + "' (avoid, lift or kitchen)");
   }
   data::write_robomimic_hdf5(a.out, data::demo_set_from(a.task, env_args, demos));
   print_summary(a.task, demos, a.out);
@@ -88,12 +141,14 @@ void run_demos(const DemosArgs& a) {
 void add_demos_command(CLI::App& app) {
   auto args = std::make_shared<DemosArgs>();
   auto* cmd = app.add_subcommand("demos", "Generate scripted demonstrations as a robomimic HDF5 dataset");
-  cmd->add_option("--task", args->task, "avoid or lift")->required();
-  cmd->add_option("--variant", args->variant, "Avoid demonstration set: m1, m2 or m3");
+  cmd->add_option("--task", args->task, "avoid, lift or kitchen")->required();
+  cmd->add_option("--variant", args->variant,
+                  "demonstration set: Avoid m1, m2 or m3; Kitchen complete, partial or mixed");
   cmd->add_option("--out", args->out, "output .hdf5 file")->required();
   // issue 12: --episodes 0 used to mean "the default" and wrote 100 episodes.
   cmd->add_option("--episodes", args->episodes,
-                  "number of demonstrations, >= 1 (default: avoid " + std::to_string(models::avoid::kDefaultEpisodes) + ", lift 300)")
+                  "number of demonstrations, >= 1 (default: avoid " + std::to_string(models::avoid::kDefaultEpisodes) +
+                      ", lift 300, kitchen complete 17, partial and mixed 551)")
       ->check(CLI::PositiveNumber);
   cmd->add_option("--seed", args->seed, "seed of the demonstrators (default 0)");
   cmd->callback([args] { run_demos(*args); });

@@ -1,0 +1,95 @@
+# DIA fine-tuning on Kitchen Partial: `dia finetune --config configs/kitchen_partial/ft_dia.yaml`.
+# Layout: configs/lift/ft_dia.yaml (DPPO's robomimic fine-tuning config). Values from the
+# paper's tables (Kitchen column): K 20, K_ft 10, Ta 4, To 1, 40 envs, 70 decisions per env
+# per iteration (one 280-step episode), 600 iterations, no critic warm-up, gamma 0.99,
+# denoising discount 0.99, clip 0.01 / 0.01 / rate 3, actor lr 1e-4, critic lr 1e-3,
+# minibatch 5600 decisions, 10 update epochs, min sampling std 0.1, critics [256]^3, and for
+# DIA 10 Q heads, Q lr 1e-3 (Partial's own value), V_k 10 epochs, alpha 0.5.
+# The env "kitchen": an episode ends early once the four targets are complete (D4RL), and the
+# reward counts newly completed target subtasks, so the return is "subtasks completed".
+# best_reward_threshold_for_success 0.25 with act_steps 4 = "a chunk completed a subtask"
+# (DPPO's chunk criterion cannot say "all four"; models/README.md "Kitchen").
+method: dia
+name: kitchen_partial_ft_dia_ta4_td20_tdf10
+logdir: runs/kitchen_partial/ft_dia
+base_policy_path: runs/kitchen_partial/pretrain/checkpoint/final.dia
+
+seed: 42
+env_name: kitchen
+obs_dim: 29
+action_dim: 4
+transition_dim: 4
+denoising_steps: 20
+ft_denoising_steps: 10
+cond_steps: 1
+horizon_steps: 4
+act_steps: 4
+
+env:
+  n_envs: 40
+  name: kitchen
+  n_threads: 2
+  max_episode_steps: 280
+  reset_at_iteration: true
+  best_reward_threshold_for_success: 0.25
+
+train:
+  n_train_itr: 600
+  n_critic_warmup_itr: 0
+  n_steps: 70
+  gamma: 0.99
+  actor_lr: 1e-4
+  actor_weight_decay: 0
+  actor_lr_scheduler:
+    first_cycle_steps: 1000
+    warmup_steps: 10
+    min_lr: 1e-5
+  critic_lr: 1e-3
+  critic_weight_decay: 0
+  critic_lr_scheduler:
+    first_cycle_steps: 1000
+    warmup_steps: 10
+    min_lr: 1e-3
+  save_model_freq: 50
+  val_freq: 10
+  reward_scale_running: true
+  reward_scale_const: 1.0
+  gae_lambda: 0.95
+  batch_size: 5600
+  batch_size_unit: decisions
+  update_epochs: 10
+  vf_coef: 0.5
+  target_kl: 1
+
+model:
+  gamma_denoising: 0.99
+  clip_ploss_coef: 0.01
+  clip_ploss_coef_base: 0.01
+  clip_ploss_coef_rate: 3
+  randn_clip_value: 3
+  min_sampling_denoising_std: 0.1
+  min_logprob_denoising_std: 0.1
+  critic:
+    mlp_dims: [256, 256, 256]
+    activation_type: Mish
+    residual_style: true
+
+dia:
+  alpha: 0.5
+  lambda_in: 0.95
+  q_lr: 1e-3
+  q_heads: 10
+  q_tau: 1.0
+  q_target_update: step       # SPEC 6.1 (revised), as configs/lift/ft_dia.yaml
+  q_target: gae_return
+  q_batch_size: 64
+  q_update_epochs: 50
+  q_replay_iterations: 1
+  q_network: {mlp_dims: [256, 256, 256], activation_type: Mish, residual_style: true}
+  vk_lr: 1e-3
+  vk_update_epochs: 10
+  vk_network: {mlp_dims: [256, 256, 256], time_dim: 32, activation_type: Mish, residual_style: true}
+  flat_gae: false
+  inner_target: q
+  inner_deltas: td
+  scale_match: true
