@@ -6,9 +6,16 @@
 
 #include <cstdio>
 #include <cstdlib>
+#include <iterator>
+#include <map>
 #include <string>
 
+#include <fstream>
+
 #include "models/kitchen/kitchen_demos.h"
+#include "models/kitchen/kitchen_env.h"
+#include "runtime/checkpoint/checkpoint.h"
+#include "runtime/checkpoint/random_model.h"
 #include "trainer/dataset/robomimic_hdf5.h"
 
 using namespace dia;
@@ -22,6 +29,16 @@ std::string tmp_path(const std::string& name) {
 int run(const std::string& args, const std::string& stdout_to = "/dev/null") {
   const std::string cmd = std::string(DIA_BIN) + " " + args + " > " + stdout_to;
   return std::system(cmd.c_str());
+}
+
+std::string slurp(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  return std::string(std::istreambuf_iterator<char>(f), std::istreambuf_iterator<char>());
+}
+
+bool is_png(const std::string& path) {
+  const std::string s = slurp(path);
+  return s.size() > 5000 && s.compare(1, 3, "PNG") == 0;
 }
 
 }  // namespace
@@ -69,4 +86,49 @@ TEST(KitchenCli, DemosRejectsBadArguments) {
   EXPECT_NE(run("demos --task kitchen --out " + out + " 2>/dev/null"), 0);  // no variant
   EXPECT_NE(run("demos --task kitchen --variant full --out " + out + " 2>/dev/null"), 0);
   EXPECT_NE(access(out.c_str(), F_OK), 0);  // nothing written
+}
+
+// `dia plot-flow`: from a dataset, the replayed completion orders are the demonstrators'
+// own (printed per position); from a random-weight checkpoint, rollouts run to the end.
+TEST(KitchenCli, PlotFlowFromDatasetAndCheckpoint) {
+  const std::string data = tmp_path("flow.hdf5"), png = tmp_path("flow.png"), log = tmp_path("flow.txt");
+  ASSERT_EQ(run("demos --task kitchen --variant partial --episodes 5 --seed 2 --out " + data), 0);
+  ASSERT_EQ(run("plot-flow --dataset " + data + " --out " + png, log), 0);
+  EXPECT_TRUE(is_png(png));
+  const std::string text = slurp(log);
+  // The first position's counts are those of the demonstrations' first subtasks.
+  std::map<std::string, int> first;
+  int targets = 0;
+  for (const auto& d : models::kitchen::make_demos("partial", 5, 2)) {
+    ++first[models::kitchen::element_labels()[static_cast<std::size_t>(d.subtasks.at(0))]];
+    targets += d.targets_completed;
+  }
+  std::string expected = "  position 1:";
+  for (int e = 0; e < models::kitchen::kNumElements; ++e) {
+    const auto& l = models::kitchen::element_labels()[static_cast<std::size_t>(e)];
+    if (first.count(l)) expected += " " + l + " " + std::to_string(first[l]) + ",";
+  }
+  EXPECT_NE(text.find(expected), std::string::npos) << expected << "\n" << text;
+  char mean[64];
+  std::snprintf(mean, sizeof mean, "completed: %.3f per episode", targets / 5.0);
+  EXPECT_NE(text.find(mean), std::string::npos) << text;
+
+  auto spec = *checkpoint::preset_spec("tiny");
+  spec.obs_dim = models::kitchen::kObsDim;
+  spec.action_dim = models::kitchen::kActionDim;
+  spec.horizon_steps = 4;
+  spec.act_steps = 4;
+  spec.obs_min = -1.f;
+  spec.obs_max = 1.5f;
+  spec.action_min = -1.f;
+  spec.action_max = 1.f;
+  const std::string ckpt = tmp_path("kitchen.dia"), png2 = tmp_path("flow2.png");
+  checkpoint::write_file_atomic(ckpt, checkpoint::make_random_model(spec, 1));
+  ASSERT_EQ(run("plot-flow --checkpoint " + ckpt + " --task kitchen_mixed --episodes 3 --out " + png2, log), 0);
+  EXPECT_TRUE(is_png(png2));
+  EXPECT_NE(slurp(log).find("kitchen_mixed, 3 episodes"), std::string::npos) << slurp(log);
+  // Bad input: both sources, another task's dataset width, an unknown task.
+  EXPECT_NE(run("plot-flow --dataset " + data + " --checkpoint " + ckpt + " --out " + png2 + " 2>/dev/null"), 0);
+  EXPECT_NE(run("plot-flow --checkpoint " + ckpt + " --task lift --out " + png2 + " 2>/dev/null"), 0);
+  for (const auto& f : {data, png, log, ckpt, png2}) std::remove(f.c_str());
 }

@@ -12,6 +12,7 @@ void add_demo_command(CLI::App& app);       // cmd_demo.cpp      — the embedde
 void add_pretrain_command(CLI::App& app);   // cmd_pretrain.cpp  — behaviour cloning
 void add_demos_command(CLI::App& app);      // cmd_demos.cpp     — scripted demonstrations
 void add_plot_paths_command(CLI::App& app); // cmd_plot_paths.cpp — Avoid path plots
+void add_plot_flow_command(CLI::App& app);  // cmd_plot_flow.cpp — Kitchen completion flow
 void add_finetune_command(CLI::App& app);   // cmd_finetune.cpp  — DPPO / DIA
 void add_eval_command(CLI::App& app);       // cmd_eval.cpp
 void add_probe_command(CLI::App& app);      // cmd_probe.cpp

@@ -17,6 +17,7 @@ int main(int argc, char** argv) {
   dia::cli::add_pretrain_command(app);
   dia::cli::add_demos_command(app);
   dia::cli::add_plot_paths_command(app);
+  dia::cli::add_plot_flow_command(app);
   dia::cli::add_finetune_command(app);
   dia::cli::add_eval_command(app);
   dia::cli::add_probe_command(app);
