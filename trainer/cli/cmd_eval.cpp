@@ -27,7 +27,7 @@ void add_eval_command(CLI::App& app) {
   auto a = std::make_shared<Args>();
   auto* cmd = app.add_subcommand("eval", "Evaluate a checkpoint: return, success rate, time to first success");
   cmd->add_option("--checkpoint", a->checkpoint, ".dia file")->required()->check(CLI::ExistingFile);
-  cmd->add_option("--task", a->task, "avoid or lift");
+  cmd->add_option("--task", a->task, "avoid, lift, kitchen or kitchen_mixed");
   cmd->add_option("--episodes", a->episodes, "episodes (default 50)")->check(CLI::PositiveNumber);
   cmd->add_option("--seed", a->seed, "sampler and reset seed (default 0)");
   cmd->add_option("--threads", a->threads, "env threads (default 2)")->check(CLI::PositiveNumber);
