@@ -13,25 +13,25 @@ namespace dia::models::kitchen {
 namespace {
 
 // Scene geometry the controllers aim at (scene.xml; eef = 1 cm above the fingertips).
-constexpr double kSafeZ = 1.12;            // travel height: the fingertips clear the microwave top
+constexpr double kSafeZ = 1.12;  // travel height: the fingertips clear the microwave top
 constexpr double kHinge[2] = {-0.65, 0.355};  // microwave hinge (x, y)
 constexpr double kHook[2] = {0.27, -0.04};    // the middle of the gap behind the handle, door frame
-constexpr double kHookZ = 0.965;           // fingertips 2.4 cm above the standoff, palm above the door
-constexpr double kLeverZ = 0.895;          // fingertips 3.5 cm above a lever's pivot
-constexpr double kKnobX[2] = {-0.05, 0.05};   // bottom, top knob pivots (y 0.12)
+constexpr double kHookZ = 0.965;   // fingertips 2.4 cm above the standoff, palm above the door
+constexpr double kLeverZ = 0.895;  // fingertips 3.5 cm above a lever's pivot
+constexpr double kKnobX[2] = {-0.05, 0.05};  // bottom, top knob pivots (y 0.12)
 constexpr double kKnobY = 0.12;
 constexpr double kLightX = 0.25, kLightY = 0.5;
-constexpr double kSlideHandleX = 0.41;     // the handle's left face at slide 0
+constexpr double kSlideHandleX = 0.41;  // the handle's left face at slide 0
 constexpr double kSlideY = 0.515, kSlideZ = 0.87;
 constexpr double kFingerHalfX = 0.012;
-constexpr double kHandleAbove = 0.098;     // kettle handle bar above the kettle's centre
+constexpr double kHandleAbove = 0.098;  // kettle handle bar above the kettle's centre
 
 struct Waypoint {
   double p[3];
-  double grip;     // -1 open, +1 closed
-  double tol;      // reached when the eef is this close (m)
-  int hold = 0;    // steps to stay once reached (closing or opening the fingers)
-  int max_steps = 40;  // give up on it after this many steps (a blocked hand moves on)
+  double grip;           // -1 open, +1 closed
+  double tol;            // reached when the eef is this close (m)
+  int hold = 0;          // steps to stay once reached (closing or opening the fingers)
+  int max_steps = 40;    // give up on it after this many steps (a blocked hand moves on)
   bool precise = false;  // a careful move next to a handle or lever: a quarter of the wobble
 };
 
@@ -68,7 +68,8 @@ std::vector<Waypoint> plan_subtask(int e, const KitchenEnv& env, Rng& rng) {
     case kLightSwitch: {
       // Push a lever over: come down right of it, push it in -x at 3.5 cm above the
       // pivot, back up. The light switch stops at its range, so it is pushed less far.
-      const double px = e == kLightSwitch ? kLightX : kKnobX[e], py = e == kLightSwitch ? kLightY : kKnobY;
+      const double px = e == kLightSwitch ? kLightX : kKnobX[e],
+                   py = e == kLightSwitch ? kLightY : kKnobY;
       const double end = e == kLightSwitch ? px - 0.02 : px - 0.045;
       const double y = py + j(0.004), z = kLeverZ + j(0.004);
       w.push_back(wp(px + 0.035 + j(0.003), y, kSafeZ, +1, 0.015));
@@ -137,16 +138,19 @@ std::vector<Waypoint> plan_subtask(int e, const KitchenEnv& env, Rng& rng) {
 }  // namespace
 
 const Variant& variant_by_name(const std::string& name) {
-  static const Variant vs[] = {{"complete", "kitchen", 17}, {"partial", "kitchen", 551}, {"mixed", "kitchen_mixed", 551}};
+  static const Variant vs[] = {
+      {"complete", "kitchen", 17}, {"partial", "kitchen", 551}, {"mixed", "kitchen_mixed", 551}};
   for (const auto& v : vs)
     if (v.name == name) return v;
-  throw std::invalid_argument("unknown kitchen variant '" + name + "' (complete, partial or mixed)");
+  throw std::invalid_argument("unknown kitchen variant '" + name +
+                              "' (complete, partial or mixed)");
 }
 
-Demo make_demo(const std::string& task, const std::vector<int>& plan, const Style& style, uint64_t seed,
-               int max_steps) {
+Demo make_demo(const std::string& task, const std::vector<int>& plan, const Style& style,
+               uint64_t seed, int max_steps) {
   for (int e : plan)
-    if (e < 0 || e >= kNumElements) throw std::invalid_argument("kitchen demos: bad element in plan");
+    if (e < 0 || e >= kNumElements)
+      throw std::invalid_argument("kitchen demos: bad element in plan");
   Rng rng(seed ^ 0x6b69746368656eull);  // the controller's own stream ("kitchen")
   EnvOptions opt;
   opt.max_episode_steps = max_steps;
@@ -158,7 +162,7 @@ Demo make_demo(const std::string& task, const std::vector<int>& plan, const Styl
   d.seed = seed;
   d.attempts = 1;
   double ou[3] = {0, 0, 0};
-  std::size_t next = 0;           // index into plan
+  std::size_t next = 0;  // index into plan
   std::vector<Waypoint> wps;
   std::size_t wi = 0;
   int in_wp = 0, held = 0, pause = 0, tail = -1;
@@ -228,14 +232,15 @@ std::vector<std::vector<int>> make_plans(const std::string& variant, int episode
   Rng rng(seed ^ 0x706c616e73ull);  // "plans"
   std::vector<std::vector<int>> plans;
   if (v.name == "complete") {
-    for (int i = 0; i < episodes; ++i) plans.push_back({kMicrowave, kKettle, kLightSwitch, kSlideCabinet});
+    for (int i = 0; i < episodes; ++i)
+      plans.push_back({kMicrowave, kKettle, kLightSwitch, kSlideCabinet});
     return plans;
   }
   // How many targets each play demonstration solves, in D4RL's proportions (paper appendix:
   // partial 17 / 215 / 237 / 82 of 551 solve 4 / 3 / 2 / 1; mixed 0 / 233 / 237 / 81),
   // assigned by largest remainder so that any set size keeps them.
-  const std::vector<int> share = v.name == "partial" ? std::vector<int>{82, 237, 215, 17}
-                                                     : std::vector<int>{81, 237, 233, 0};
+  const std::vector<int> share =
+      v.name == "partial" ? std::vector<int>{82, 237, 215, 17} : std::vector<int>{81, 237, 233, 0};
   std::vector<int> counts(4, 0);
   int total = 0;
   for (int s : share) total += s;
@@ -247,13 +252,17 @@ std::vector<std::vector<int>> make_plans(const std::string& variant, int episode
     assigned += counts[k];
     rem.push_back({exact - counts[k], k});
   }
-  std::sort(rem.begin(), rem.end(), [](auto& a, auto& b) { return a.first > b.first || (a.first == b.first && a.second > b.second); });
-  for (int i = 0; assigned < episodes; ++i, ++assigned) ++counts[rem[static_cast<std::size_t>(i) % 4].second];
+  std::sort(rem.begin(), rem.end(), [](auto& a, auto& b) {
+    return a.first > b.first || (a.first == b.first && a.second > b.second);
+  });
+  for (int i = 0; assigned < episodes; ++i, ++assigned)
+    ++counts[rem[static_cast<std::size_t>(i) % 4].second];
   std::vector<int> n_targets;
   for (int k = 0; k < 4; ++k)
     for (int i = 0; i < counts[k]; ++i) n_targets.push_back(k + 1);
   // Shuffle which episode gets which count (Fisher-Yates with the library-independent Rng).
-  for (int i = static_cast<int>(n_targets.size()) - 1; i > 0; --i) std::swap(n_targets[i], n_targets[rng.integer(0, i)]);
+  for (int i = static_cast<int>(n_targets.size()) - 1; i > 0; --i)
+    std::swap(n_targets[i], n_targets[rng.integer(0, i)]);
   for (int n : n_targets) {
     std::vector<int> t(targets.begin(), targets.end()), o = others;
     for (int i = 3; i > 0; --i) std::swap(t[i], t[rng.integer(0, i)]);
@@ -265,7 +274,8 @@ std::vector<std::vector<int>> make_plans(const std::string& variant, int episode
     if (n == 3 && rng.chance(0.67)) extra = 0;
     if (n == 4) extra = 0;
     for (int i = 0; i < extra; ++i) plan.push_back(o[static_cast<std::size_t>(i)]);
-    for (int i = static_cast<int>(plan.size()) - 1; i > 0; --i) std::swap(plan[i], plan[rng.integer(0, i)]);
+    for (int i = static_cast<int>(plan.size()) - 1; i > 0; --i)
+      std::swap(plan[i], plan[rng.integer(0, i)]);
     plans.push_back(plan);
   }
   return plans;
@@ -291,7 +301,8 @@ std::vector<Demo> make_demos(const std::string& variant, int episodes, uint64_t 
       ok = d.subtasks == plans[i];
     }
     if (!ok)
-      throw std::runtime_error("kitchen demos: episode " + std::to_string(i) + " missed its plan in 20 attempts");
+      throw std::runtime_error("kitchen demos: episode " + std::to_string(i) +
+                               " missed its plan in 20 attempts");
     d.attempts = attempt;
     out.push_back(std::move(d));
   }

@@ -37,8 +37,8 @@ struct Style {
 // when the env ends the episode (all four targets), or at max_steps. Demo::subtasks lists
 // every subtask that completed, Demo::success is "all four targets", Demo::label the
 // completion order ("microwave-kettle-light-slide").
-Demo make_demo(const std::string& task, const std::vector<int>& plan, const Style& style, uint64_t seed,
-               int max_steps = 280);
+Demo make_demo(const std::string& task, const std::vector<int>& plan, const Style& style,
+               uint64_t seed, int max_steps = 280);
 
 // The plans of a variant's set of `episodes` demonstrations (drawn with `seed`).
 std::vector<std::vector<int>> make_plans(const std::string& variant, int episodes, uint64_t seed);

@@ -15,13 +15,13 @@ namespace dia::models {
 namespace kitchen {
 
 const std::array<std::string, kNumElements>& element_names() {
-  static const std::array<std::string, kNumElements> n = {"bottom burner", "top burner", "light switch",
-                                                          "slide cabinet", "microwave",  "kettle"};
+  static const std::array<std::string, kNumElements> n = {
+      "bottom burner", "top burner", "light switch", "slide cabinet", "microwave", "kettle"};
   return n;
 }
 
 const std::array<std::string, kNumElements>& element_labels() {
-  static const std::array<std::string, kNumElements> n = {"bburner", "tburner", "light",
+  static const std::array<std::string, kNumElements> n = {"bburner", "tburner",   "light",
                                                           "slide",   "microwave", "kettle"};
   return n;
 }
@@ -72,7 +72,7 @@ double noise_unit(uint64_t seed, int step, int index) {
   return static_cast<double>(x >> 11) * 0x1.0p-52 - 1.0;
 }
 
-const char* const kElementJoint[kNumElements] = {"bottom_knob", "top_knob",  "light_switch",
+const char* const kElementJoint[kNumElements] = {"bottom_knob",   "top_knob",  "light_switch",
                                                  "slide_cabinet", "microwave", "kettle"};
 
 }  // namespace
@@ -192,7 +192,8 @@ StepResult KitchenEnv::step(const float* action, std::size_t action_size) {
   if (!started_) throw std::logic_error(name_ + ": step() before reset()");
   if (done_) throw std::logic_error(name_ + ": step() after the episode ended; call reset()");
   if (action_size != static_cast<std::size_t>(kActionDim) || action == nullptr)
-    throw std::invalid_argument(name_ + ": action must have 4 values, got " + std::to_string(action_size));
+    throw std::invalid_argument(name_ + ": action must have 4 values, got " +
+                                std::to_string(action_size));
   for (int k = 0; k < kActionDim; ++k)
     if (!std::isfinite(action[k]))
       throw std::invalid_argument(name_ + ": non-finite action value at dim " + std::to_string(k));
@@ -246,12 +247,14 @@ void KitchenEnv::restore_state(const uint8_t* data, std::size_t size) {
   state::Reader r(data, size, state::kEnvMagic, name_, name_ + ": restore_state");
   const auto [started, done] = r.episode_header(max_steps_);
   const int64_t elapsed = r.i64();
-  if (elapsed < 0 || elapsed > max_steps_) r.fail("bad elapsed step count " + std::to_string(elapsed));
+  if (elapsed < 0 || elapsed > max_steps_)
+    r.fail("bad elapsed step count " + std::to_string(elapsed));
   const uint64_t seed = r.u64();
   const uint64_t mask = r.u64();
   if (mask >= (1u << kNumElements)) r.fail("bad completion mask " + std::to_string(mask));
   const uint64_t n = r.u64();
-  if (n > static_cast<uint64_t>(kNumElements)) r.fail("bad completion order length " + std::to_string(n));
+  if (n > static_cast<uint64_t>(kNumElements))
+    r.fail("bad completion order length " + std::to_string(n));
   std::vector<int> order;
   uint64_t seen = 0;
   for (uint64_t i = 0; i < n; ++i) {

@@ -36,16 +36,17 @@ enum Element : int {
 const std::array<std::string, kNumElements>& element_names();
 const std::array<std::string, kNumElements>& element_labels();
 
-constexpr int kRobotDim = 5;    // eef x, y, z; finger joints (left +, right -) as the Panda's
-constexpr int kObjectDim = 12;  // one joint per element, the kettle's free joint (pos, quat w x y z)
+constexpr int kRobotDim = 5;  // eef x, y, z; finger joints (left +, right -) as the Panda's
+constexpr int kObjectDim =
+    12;  // one joint per element, the kettle's free joint (pos, quat w x y z)
 constexpr int kObsDim = kRobotDim + 2 * kObjectDim;  // robot, objects, goal (D4RL: 9 + 21 + 30)
-constexpr int kActionDim = 4;   // dpos (3) x kPosScale, gripper (1): -1 open, +1 closed
+constexpr int kActionDim = 4;  // dpos (3) x kPosScale, gripper (1): -1 open, +1 closed
 constexpr int kMaxEpisodeSteps = 280;
-constexpr int kSubsteps = 40;          // 2 ms MuJoCo steps per 80 ms (12.5 Hz) control step
-constexpr double kPosScale = 0.04;     // m per unit action and step
-constexpr double kFingerOpen = 0.03;   // finger joint travel (each side)
-constexpr double kThreshold = 0.3;     // D4RL's BONUS_THRESH (L2 over the element's slice)
-constexpr double kObsNoise = 0.01;     // uniform +-0.01 on robot and object values (D4RL: 0.1 x 0.1)
+constexpr int kSubsteps = 40;         // 2 ms MuJoCo steps per 80 ms (12.5 Hz) control step
+constexpr double kPosScale = 0.04;    // m per unit action and step
+constexpr double kFingerOpen = 0.03;  // finger joint travel (each side)
+constexpr double kThreshold = 0.3;    // D4RL's BONUS_THRESH (L2 over the element's slice)
+constexpr double kObsNoise = 0.01;    // uniform +-0.01 on robot and object values (D4RL: 0.1 x 0.1)
 // Offsets into the observation.
 constexpr int kEefPos = 0, kFingerQpos = 3, kObjects = kRobotDim, kGoal = kRobotDim + kObjectDim;
 // Each element's slice of the object block (offset, size).

@@ -21,7 +21,8 @@ const float kZero[kActionDim] = {0, 0, 0, 1};
 
 std::vector<double> goal_of(int e) {
   const auto& g = goal_values();
-  return std::vector<double>(g.begin() + kSliceOffset[e], g.begin() + kSliceOffset[e] + kSliceSize[e]);
+  return std::vector<double>(g.begin() + kSliceOffset[e],
+                             g.begin() + kSliceOffset[e] + kSliceSize[e]);
 }
 
 }  // namespace
@@ -46,11 +47,13 @@ TEST(Kitchen, SceneAndLayout) {
   EXPECT_NEAR(eef[1], 0.05, 1e-9);
   EXPECT_NEAR(eef[2], 1.1, 1e-9);
   // Every subtask starts further than the threshold from its goal.
-  for (int e = 0; e < kNumElements; ++e) EXPECT_GT(distance_to_goal(e, obj.data()), kThreshold + 0.05) << e;
+  for (int e = 0; e < kNumElements; ++e)
+    EXPECT_GT(distance_to_goal(e, obj.data()), kThreshold + 0.05) << e;
   // Robot and objects carry +-0.01 uniform noise, the goal block none.
   double max_dev = 0;
   for (int i = 0; i < 3; ++i) max_dev = std::max(max_dev, std::fabs(o[kEefPos + i] - eef[i]));
-  for (int i = 0; i < kObjectDim; ++i) max_dev = std::max(max_dev, std::fabs(o[kObjects + i] - obj[i]));
+  for (int i = 0; i < kObjectDim; ++i)
+    max_dev = std::max(max_dev, std::fabs(o[kObjects + i] - obj[i]));
   EXPECT_LE(max_dev, kObsNoise + 1e-6);
   EXPECT_GT(max_dev, 0.001);
   // The goal block: the four targets' goals, zero elsewhere (D4RL).
@@ -69,7 +72,8 @@ TEST(Kitchen, SceneAndLayout) {
   // Mixed: the bottom burner replaces the slide cabinet.
   KitchenEnv m("kitchen_mixed");
   const auto om = m.reset(3);
-  EXPECT_EQ(om[kGoal + kSliceOffset[kBottomBurner]], static_cast<float>(g[kSliceOffset[kBottomBurner]]));
+  EXPECT_EQ(om[kGoal + kSliceOffset[kBottomBurner]],
+            static_cast<float>(g[kSliceOffset[kBottomBurner]]));
   EXPECT_EQ(om[kGoal + kSliceOffset[kSlideCabinet]], 0.f);
   EXPECT_THROW(KitchenEnv("kitchen_partial"), std::invalid_argument);
   EXPECT_THROW(make_env("kitchen2"), std::invalid_argument);
@@ -133,7 +137,8 @@ TEST(Kitchen, ASubtaskCountsOnce) {
   EXPECT_FALSE(r.terminated);
   EXPECT_FALSE(r.info.success);
   EXPECT_EQ(k.targets_completed(), 3);
-  EXPECT_EQ(k.completion_order(), (std::vector<int>{kMicrowave, kTopBurner, kLightSwitch, kSlideCabinet}));
+  EXPECT_EQ(k.completion_order(),
+            (std::vector<int>{kMicrowave, kTopBurner, kLightSwitch, kSlideCabinet}));
   // The fourth target ends the episode with success (D4RL terminates on task completion).
   k.set_element(kKettle, goal_of(kKettle));
   const auto last = k.step(kZero, 4);
@@ -256,7 +261,8 @@ TEST(Kitchen, StateRoundTripIsBitIdentical) {
   fresh.restore_state(mid);
   KitchenEnv ref;
   ref.reset(5);
-  for (int t = 0; t <= d.num_steps / 2; ++t) ref.step(d.actions.data() + static_cast<std::size_t>(t) * kActionDim, 4);
+  for (int t = 0; t <= d.num_steps / 2; ++t)
+    ref.step(d.actions.data() + static_cast<std::size_t>(t) * kActionDim, 4);
   for (int t = d.num_steps / 2 + 1; t < d.num_steps; ++t) {
     const float* a = d.actions.data() + static_cast<std::size_t>(t) * kActionDim;
     ASSERT_EQ(step_bytes(fresh, a), step_bytes(ref, a)) << "step " << t;
@@ -278,7 +284,9 @@ TEST(Kitchen, RestoreRejectsBadBuffers) {
     EXPECT_THROW(target.restore_state(b), std::invalid_argument) << why;
     EXPECT_EQ(target.save_state(), before) << why;
   };
-  bad(std::vector<uint8_t>(good.begin(), good.begin() + static_cast<std::ptrdiff_t>(good.size() / 2)), "truncated");
+  bad(std::vector<uint8_t>(good.begin(),
+                           good.begin() + static_cast<std::ptrdiff_t>(good.size() / 2)),
+      "truncated");
   auto flipped = good;
   flipped[good.size() / 2] ^= 0x10;
   bad(flipped, "corrupted");

@@ -6,11 +6,10 @@
 
 #include <cstdio>
 #include <cstdlib>
+#include <fstream>
 #include <iterator>
 #include <map>
 #include <string>
-
-#include <fstream>
 
 #include "models/kitchen/kitchen_demos.h"
 #include "models/kitchen/kitchen_env.h"
@@ -46,14 +45,19 @@ bool is_png(const std::string& path) {
 TEST(KitchenCli, DemosRoundTrip) {
   for (const char* v : {"complete", "mixed"}) {
     const std::string out = tmp_path(std::string(v) + ".hdf5"), log = tmp_path("log.txt");
-    ASSERT_EQ(run(std::string("demos --task kitchen --variant ") + v + " --episodes 3 --seed 4 --out " + out, log), 0);
+    ASSERT_EQ(run(std::string("demos --task kitchen --variant ") + v +
+                      " --episodes 3 --seed 4 --out " + out,
+                  log),
+              0);
     const data::DemoSet set = data::read_robomimic_hdf5(out, {"state"});
     const auto demos = models::kitchen::make_demos(v, 3, 4);
     EXPECT_EQ(set.action_dim, 4);
     EXPECT_EQ(set.env_name, models::kitchen::variant_by_name(v).task);
-    EXPECT_NE(set.env_args.find(std::string("\"variant\": \"") + v + "\""), std::string::npos) << set.env_args;
-    EXPECT_NE(set.env_args.find(std::string(v) == "mixed" ? "\"bottom burner\"" : "\"slide cabinet\""),
-              std::string::npos)
+    EXPECT_NE(set.env_args.find(std::string("\"variant\": \"") + v + "\""), std::string::npos)
+        << set.env_args;
+    EXPECT_NE(
+        set.env_args.find(std::string(v) == "mixed" ? "\"bottom burner\"" : "\"slide cabinet\""),
+        std::string::npos)
         << set.env_args;
     ASSERT_EQ(set.episodes.size(), demos.size());
     for (std::size_t i = 0; i < demos.size(); ++i) {
@@ -91,7 +95,8 @@ TEST(KitchenCli, DemosRejectsBadArguments) {
 // `dia plot-flow`: from a dataset, the replayed completion orders are the demonstrators'
 // own (printed per position); from a random-weight checkpoint, rollouts run to the end.
 TEST(KitchenCli, PlotFlowFromDatasetAndCheckpoint) {
-  const std::string data = tmp_path("flow.hdf5"), png = tmp_path("flow.png"), log = tmp_path("flow.txt");
+  const std::string data = tmp_path("flow.hdf5"), png = tmp_path("flow.png"),
+                    log = tmp_path("flow.txt");
   ASSERT_EQ(run("demos --task kitchen --variant partial --episodes 5 --seed 2 --out " + data), 0);
   ASSERT_EQ(run("plot-flow --dataset " + data + " --out " + png, log), 0);
   EXPECT_TRUE(is_png(png));
@@ -124,11 +129,17 @@ TEST(KitchenCli, PlotFlowFromDatasetAndCheckpoint) {
   spec.action_max = 1.f;
   const std::string ckpt = tmp_path("kitchen.dia"), png2 = tmp_path("flow2.png");
   checkpoint::write_file_atomic(ckpt, checkpoint::make_random_model(spec, 1));
-  ASSERT_EQ(run("plot-flow --checkpoint " + ckpt + " --task kitchen_mixed --episodes 3 --out " + png2, log), 0);
+  ASSERT_EQ(
+      run("plot-flow --checkpoint " + ckpt + " --task kitchen_mixed --episodes 3 --out " + png2,
+          log),
+      0);
   EXPECT_TRUE(is_png(png2));
   EXPECT_NE(slurp(log).find("kitchen_mixed, 3 episodes"), std::string::npos) << slurp(log);
   // Bad input: both sources, another task's dataset width, an unknown task.
-  EXPECT_NE(run("plot-flow --dataset " + data + " --checkpoint " + ckpt + " --out " + png2 + " 2>/dev/null"), 0);
-  EXPECT_NE(run("plot-flow --checkpoint " + ckpt + " --task lift --out " + png2 + " 2>/dev/null"), 0);
+  EXPECT_NE(run("plot-flow --dataset " + data + " --checkpoint " + ckpt + " --out " + png2 +
+                " 2>/dev/null"),
+            0);
+  EXPECT_NE(run("plot-flow --checkpoint " + ckpt + " --task lift --out " + png2 + " 2>/dev/null"),
+            0);
   for (const auto& f : {data, png, log, ckpt, png2}) std::remove(f.c_str());
 }

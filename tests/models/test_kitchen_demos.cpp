@@ -120,9 +120,11 @@ TEST(KitchenDemos, ReplayReproducesTheDemonstration) {
     KitchenEnv env(variant_by_name("mixed").task, EnvOptions{280});
     std::vector<float> obs = env.reset(d.seed);
     for (int t = 0; t < d.num_steps; ++t) {
-      ASSERT_TRUE(std::equal(obs.begin(), obs.end(), d.obs.begin() + static_cast<std::ptrdiff_t>(t) * kObsDim))
+      ASSERT_TRUE(std::equal(obs.begin(), obs.end(),
+                             d.obs.begin() + static_cast<std::ptrdiff_t>(t) * kObsDim))
           << "step " << t;
-      const auto r = env.step(d.actions.data() + static_cast<std::size_t>(t) * kActionDim, kActionDim);
+      const auto r =
+          env.step(d.actions.data() + static_cast<std::size_t>(t) * kActionDim, kActionDim);
       ASSERT_EQ(static_cast<float>(r.reward), d.rewards[static_cast<std::size_t>(t)]);
       obs = r.obs;
     }

@@ -46,9 +46,11 @@ std::vector<Episode> from_dataset(const std::string& path, std::string* task) {
   const data::DemoSet set = data::read_robomimic_hdf5(path, {"state"});
   *task = set.env_name;
   if (*task != "kitchen" && *task != "kitchen_mixed")
-    throw std::runtime_error(path + ": env '" + *task + "' is not a Kitchen task (kitchen, kitchen_mixed)");
+    throw std::runtime_error(path + ": env '" + *task +
+                             "' is not a Kitchen task (kitchen, kitchen_mixed)");
   if (set.action_dim != kt::kActionDim)
-    throw std::runtime_error(path + ": action width " + std::to_string(set.action_dim) + ", Kitchen has 4");
+    throw std::runtime_error(path + ": action width " + std::to_string(set.action_dim) +
+                             ", Kitchen has 4");
   std::vector<Episode> out;
   for (const auto& ep : set.episodes) {
     models::EnvOptions o;
@@ -69,17 +71,21 @@ std::vector<Episode> from_checkpoint(const FlowArgs& a) {
   auto policy = Policy::create(m, &err);
   if (!policy) throw std::runtime_error(err);
   if (policy->obs_dim() != kt::kObsDim || policy->action_dim() != kt::kActionDim)
-    throw std::runtime_error(a.checkpoint + ": obs/action sizes " + std::to_string(policy->obs_dim()) + "/" +
+    throw std::runtime_error(a.checkpoint + ": obs/action sizes " +
+                             std::to_string(policy->obs_dim()) + "/" +
                              std::to_string(policy->action_dim()) + " are not Kitchen's 29/4");
-  if (policy->cond_steps() != 1) throw std::runtime_error("plot-flow: only cond_steps 1 is supported");
-  const int n = a.episodes, A = policy->action_size(), Da = kt::kActionDim, act = policy->act_steps();
+  if (policy->cond_steps() != 1)
+    throw std::runtime_error("plot-flow: only cond_steps 1 is supported");
+  const int n = a.episodes, A = policy->action_size(), Da = kt::kActionDim,
+            act = policy->act_steps();
   SessionOptions so;
   so.seed = a.seed;
   so.deterministic = a.deterministic;
   so.max_batch = n;
   Session sess(*policy, so);
   std::vector<std::unique_ptr<models::KitchenEnv>> envs;
-  std::vector<float> obs(static_cast<std::size_t>(n) * kt::kObsDim), actions(static_cast<std::size_t>(n) * A);
+  std::vector<float> obs(static_cast<std::size_t>(n) * kt::kObsDim),
+      actions(static_cast<std::size_t>(n) * A);
   for (int e = 0; e < n; ++e) {
     envs.push_back(std::make_unique<models::KitchenEnv>(a.task));
     const auto o = envs.back()->reset(a.seed * 1000003ull + static_cast<uint64_t>(e));
@@ -93,8 +99,11 @@ std::vector<Episode> from_checkpoint(const FlowArgs& a) {
     for (int e = 0; e < n; ++e) {
       auto& env = *envs[static_cast<std::size_t>(e)];
       for (int s = 0; s < act && !env.done(); ++s) {
-        const auto r = env.step(actions.data() + static_cast<std::size_t>(e) * A + static_cast<std::size_t>(s) * Da, Da);
-        std::copy(r.obs.begin(), r.obs.end(), obs.begin() + static_cast<std::ptrdiff_t>(e) * kt::kObsDim);
+        const auto r = env.step(
+            actions.data() + static_cast<std::size_t>(e) * A + static_cast<std::size_t>(s) * Da,
+            Da);
+        std::copy(r.obs.begin(), r.obs.end(),
+                  obs.begin() + static_cast<std::ptrdiff_t>(e) * kt::kObsDim);
       }
       all_done = all_done && env.done();
     }
@@ -105,12 +114,14 @@ std::vector<Episode> from_checkpoint(const FlowArgs& a) {
 }
 
 void check_out(const std::string& out) {
-  if (out.find('\'') != std::string::npos) throw std::invalid_argument("--out must not contain a quote");
+  if (out.find('\'') != std::string::npos)
+    throw std::invalid_argument("--out must not contain a quote");
   const std::filesystem::path parent = std::filesystem::path(out).parent_path();
   const std::string dir = parent.empty() ? "." : parent.string();
   std::error_code ec;
   if (!std::filesystem::is_directory(dir, ec) || ::access(dir.c_str(), W_OK) != 0)
-    throw std::runtime_error("cannot write " + out + ": the directory " + dir + " does not exist or is not writable");
+    throw std::runtime_error("cannot write " + out + ": the directory " + dir +
+                             " does not exist or is not writable");
 }
 
 void plot_flow(const std::vector<Episode>& eps, const std::string& task, const std::string& out,
@@ -128,7 +139,8 @@ void plot_flow(const std::vector<Episode>& eps, const std::string& task, const s
     for (std::size_t k = 0; k < positions; ++k) {
       const int el = k < e.order.size() ? e.order[k] : kt::kNumElements;
       ++count[k][static_cast<std::size_t>(el)];
-      if (k < e.order.size()) key += (k ? "-" : "") + kt::element_labels()[static_cast<std::size_t>(el)];
+      if (k < e.order.size())
+        key += (k ? "-" : "") + kt::element_labels()[static_cast<std::size_t>(el)];
     }
     ++orders[key.empty() ? "none" : key];
     targets += e.targets;
@@ -145,42 +157,50 @@ void plot_flow(const std::vector<Episode>& eps, const std::string& task, const s
     }
   }
   {
-    static const char* colours[kt::kNumElements + 1] = {"#e6550d", "#fdae6b", "#31a354",
-                                                        "#3182bd", "#756bb1", "#de2d26", "#d9d9d9"};
+    static const char* colours[kt::kNumElements + 1] = {"#e6550d", "#fdae6b", "#31a354", "#3182bd",
+                                                        "#756bb1", "#de2d26", "#d9d9d9"};
     std::ofstream f(gp);
     std::string t = title;
-    t.erase(std::remove_if(t.begin(), t.end(), [](char c) { return c == '"' || c == '\\'; }), t.end());
+    t.erase(std::remove_if(t.begin(), t.end(), [](char c) { return c == '"' || c == '\\'; }),
+            t.end());
     char sub[160];
-    std::snprintf(sub, sizeof sub, "%d episodes, %.2f target subtasks, %.0f%% all four", static_cast<int>(eps.size()),
-                  targets / n, 100.0 * full / n);
+    std::snprintf(sub, sizeof sub, "%d episodes, %.2f target subtasks, %.0f%% all four",
+                  static_cast<int>(eps.size()), targets / n, 100.0 * full / n);
     f << "set terminal pngcairo size 900,600 noenhanced\nset output '" << out << "'\n"
-      << "set title \"" << t << "\\n" << sub << "\"\n"
-      << "set style data histograms\nset style histogram rowstacked\nset style fill solid 0.9 border -1\n"
+      << "set title \"" << t << "\\n"
+      << sub << "\"\n"
+      << "set style data histograms\nset style histogram rowstacked\nset style fill solid 0.9 "
+         "border -1\n"
       << "set boxwidth 0.7\nset yrange [0:1]\nset ylabel 'fraction of episodes'\n"
       << "set xlabel 'position in the completion order'\nset key outside right\n"
       << "plot ";
     for (int el = 0; el <= kt::kNumElements; ++el) {
       const std::string name = el == kt::kNumElements
                                    ? std::string("(none)")
-                                   : kt::element_names()[static_cast<std::size_t>(el)] + (probe.is_target(el) ? " *" : "");
-      f << (el ? ", '' " : "'" + dat + "' ") << "using " << (el + 2) << (el ? "" : ":xtic(1)") << " title '" << name
-        << "' lc rgb '" << colours[el] << "'";
+                                   : kt::element_names()[static_cast<std::size_t>(el)] +
+                                         (probe.is_target(el) ? " *" : "");
+      f << (el ? ", '' " : "'" + dat + "' ") << "using " << (el + 2) << (el ? "" : ":xtic(1)")
+        << " title '" << name << "' lc rgb '" << colours[el] << "'";
     }
     f << '\n';
   }
   const int rc = std::system(("gnuplot '" + gp + "'").c_str());
   std::remove(dat.c_str());
   std::remove(gp.c_str());
-  if (rc != 0) throw std::runtime_error("gnuplot failed (exit " + std::to_string(rc) + "); is gnuplot-nox installed?");
+  if (rc != 0)
+    throw std::runtime_error("gnuplot failed (exit " + std::to_string(rc) +
+                             "); is gnuplot-nox installed?");
   std::printf("dia plot-flow: %s, %zu episodes -> %s\n", task.c_str(), eps.size(), out.c_str());
-  std::printf("  target subtasks completed: %.3f per episode; all four: %d (%.1f%%)\n", targets / n, full,
-              100.0 * full / n);
+  std::printf("  target subtasks completed: %.3f per episode; all four: %d (%.1f%%)\n", targets / n,
+              full, 100.0 * full / n);
   for (std::size_t k = 0; k < positions; ++k) {
     std::printf("  position %zu:", k + 1);
     for (int el = 0; el <= kt::kNumElements; ++el)
       if (count[k][static_cast<std::size_t>(el)])
         std::printf(" %s %d,",
-                    el == kt::kNumElements ? "none" : kt::element_labels()[static_cast<std::size_t>(el)].c_str(),
+                    el == kt::kNumElements
+                        ? "none"
+                        : kt::element_labels()[static_cast<std::size_t>(el)].c_str(),
                     count[k][static_cast<std::size_t>(el)]);
     std::printf("\n");
   }
@@ -216,14 +236,18 @@ void run_flow(const FlowArgs& a) {
 
 void add_plot_flow_command(CLI::App& app) {
   auto a = std::make_shared<FlowArgs>();
-  auto* cmd = app.add_subcommand("plot-flow", "Draw the Kitchen subtask-completion flow to a PNG (gnuplot)");
-  cmd->add_option("--dataset", a->dataset, "robomimic HDF5 of Kitchen demonstrations (dia demos --task kitchen)");
+  auto* cmd = app.add_subcommand("plot-flow",
+                                 "Draw the Kitchen subtask-completion flow to a PNG (gnuplot)");
+  cmd->add_option("--dataset", a->dataset,
+                  "robomimic HDF5 of Kitchen demonstrations (dia demos --task kitchen)");
   cmd->add_option("--checkpoint", a->checkpoint, ".dia policy to roll out");
   cmd->add_option("--task", a->task, "with --checkpoint: kitchen (default) or kitchen_mixed");
   cmd->add_option("--out", a->out, "output .png")->required();
-  cmd->add_option("--episodes", a->episodes, "checkpoint rollouts, one per env (default 50)")->check(CLI::PositiveNumber);
+  cmd->add_option("--episodes", a->episodes, "checkpoint rollouts, one per env (default 50)")
+      ->check(CLI::PositiveNumber);
   cmd->add_option("--seed", a->seed, "rollout seed (sampler noise and observation noise)");
-  cmd->add_flag("--deterministic", a->deterministic, "evaluation sampling (default: exploring, as fine-tuning)");
+  cmd->add_flag("--deterministic", a->deterministic,
+                "evaluation sampling (default: exploring, as fine-tuning)");
   cmd->add_option("--title", a->title, "plot title (default: the source file)");
   cmd->callback([a] { run_flow(*a); });
 }
