@@ -4,6 +4,7 @@
 // C), and reports failures through a status plus a thread-local message. The act entry
 // points only touch the message buffer on failure, so a successful act makes no call that
 // could allocate (a first thread-local access of a dlopen'ed library may allocate).
+#include <algorithm>
 #include <cerrno>
 #include <cstdarg>
 #include <cstddef>
@@ -12,6 +13,7 @@
 #include <memory>
 #include <new>
 #include <string>
+#include <system_error>
 #include <vector>
 
 #include "dia.h"
@@ -41,7 +43,39 @@ dia_status set_error(dia_status status, const char* fmt, ...) {
   return status;
 }
 
-dia_status to_c(dia::Status s) { return static_cast<dia_status>(static_cast<int>(s)); }
+// dia::Status is defined from the DIA_* constants (runtime/status.h), so this cast is
+// exact; the asserts keep it so if either side is edited by hand. dia_status_string's
+// switch below has no default, so -Wswitch (an error) names a dia_status missing there.
+constexpr dia_status to_c(dia::Status s) { return static_cast<dia_status>(static_cast<int>(s)); }
+static_assert(to_c(dia::Status::kOk) == DIA_OK);
+static_assert(to_c(dia::Status::kNullArgument) == DIA_ERR_NULL_ARGUMENT);
+static_assert(to_c(dia::Status::kSizeMismatch) == DIA_ERR_SIZE_MISMATCH);
+static_assert(to_c(dia::Status::kNonFinite) == DIA_ERR_NON_FINITE);
+static_assert(to_c(dia::Status::kIoError) == DIA_ERR_IO);
+static_assert(to_c(dia::Status::kBadCheckpoint) == DIA_ERR_BAD_CHECKPOINT);
+static_assert(to_c(dia::Status::kUnsupported) == DIA_ERR_UNSUPPORTED);
+static_assert(to_c(dia::Status::kOutOfMemory) == DIA_ERR_OUT_OF_MEMORY);
+static_assert(to_c(dia::Status::kInvalidArgument) == DIA_ERR_INVALID_ARGUMENT);
+static_assert(to_c(dia::Status::kCallOrder) == DIA_ERR_CALL_ORDER);
+static_assert(to_c(dia::Status::kTrainerFailed) == DIA_ERR_TRAINER_FAILED);
+// The session thread cap has a C name and a C++ name; they are one number.
+static_assert(DIA_MAX_SESSION_THREADS == dia::kMaxSessionThreads);
+
+// A failed checkpoint load (file or buffer) as the C ABI reports it. The loader tells a
+// damaged file from one a newer dia wrote and from a failed allocation; a controller can
+// react differently to each, so the status passes through and the message says which.
+dia_status load_error(dia::checkpoint::LoadStatus st, const std::string& error) {
+  switch (st) {
+    case dia::Status::kIoError:
+      return set_error(DIA_ERR_IO, "%s", error.c_str());
+    case dia::Status::kUnsupported:
+      return set_error(DIA_ERR_UNSUPPORTED, "unsupported checkpoint: %s", error.c_str());
+    case dia::Status::kOutOfMemory:
+      return set_error(DIA_ERR_OUT_OF_MEMORY, "checkpoint too large for memory: %s", error.c_str());
+    default:
+      return set_error(DIA_ERR_BAD_CHECKPOINT, "invalid checkpoint: %s", error.c_str());
+  }
+}
 
 dia_status finish_load(dia::PolicyModel&& model, dia_policy** out_policy) {
   std::string error;
@@ -57,18 +91,8 @@ dia_status finish_load(dia::PolicyModel&& model, dia_policy** out_policy) {
 dia_status load_bytes(const void* data, size_t size, dia_policy** out_policy) {
   dia::PolicyModel model;
   std::string error;
-  // The loader tells a damaged file from one a newer dia wrote and from a failed
-  // allocation; a controller can react differently to each, so keep them apart.
-  switch (dia::checkpoint::parse_with_status(data, size, &model, &error)) {
-    case dia::checkpoint::LoadStatus::kOk:
-      break;
-    case dia::checkpoint::LoadStatus::kUnsupported:
-      return set_error(DIA_ERR_UNSUPPORTED, "unsupported checkpoint: %s", error.c_str());
-    case dia::checkpoint::LoadStatus::kOutOfMemory:
-      return set_error(DIA_ERR_OUT_OF_MEMORY, "checkpoint too large for memory: %s", error.c_str());
-    default:
-      return set_error(DIA_ERR_BAD_CHECKPOINT, "invalid checkpoint: %s", error.c_str());
-  }
+  const dia::Status st = dia::checkpoint::parse_with_status(data, size, &model, &error);
+  if (st != dia::Status::kOk) return load_error(st, error);
   return finish_load(std::move(model), out_policy);
 }
 
@@ -154,18 +178,8 @@ dia_status dia_policy_load_file(const char* path, dia_policy** out_policy) {
     // larger than any valid checkpoint before reading them, and names the path.
     dia::PolicyModel model;
     std::string error;
-    switch (dia::checkpoint::read_file_with_status(path, &model, &error)) {
-      case dia::checkpoint::LoadStatus::kOk:
-        break;
-      case dia::checkpoint::LoadStatus::kIoError:
-        return set_error(DIA_ERR_IO, "%s", error.c_str());
-      case dia::checkpoint::LoadStatus::kUnsupported:
-        return set_error(DIA_ERR_UNSUPPORTED, "unsupported checkpoint: %s", error.c_str());
-      case dia::checkpoint::LoadStatus::kOutOfMemory:
-        return set_error(DIA_ERR_OUT_OF_MEMORY, "checkpoint too large for memory: %s", error.c_str());
-      default:
-        return set_error(DIA_ERR_BAD_CHECKPOINT, "invalid checkpoint: %s", error.c_str());
-    }
+    const dia::Status ls = dia::checkpoint::read_file_with_status(path, &model, &error);
+    if (ls != dia::Status::kOk) return load_error(ls, error);
     const dia_status st = finish_load(std::move(model), out_policy);
     if (st != DIA_OK) {
       std::string m = t_message;
@@ -250,6 +264,7 @@ dia_session_params dia_session_default_params(void) {
   p.seed = 0;
   p.deterministic = 1;
   p.max_batch = 1;
+  p.threads = 1;
   return p;
 }
 
@@ -260,16 +275,19 @@ dia_status dia_session_create(const dia_policy* policy, const dia_session_params
   *out_session = nullptr;
   // A struct from a newer header (larger) is accepted when the fields this library does
   // not know are all zero, which dia.h defines as their defaults; a nonzero one asks for
-  // something this library cannot do. Smaller than this version's struct is refused (this
-  // is the first version: there is no older layout).
-  if (params->struct_size < sizeof(dia_session_params))
+  // something this library cannot do. A struct from an older header is read up to its
+  // size only (the caller's object may end there) and the fields it lacks get their
+  // defaults: 0.1 and 0.2 ended after max_batch.
+  constexpr size_t kSizeV02 = offsetof(dia_session_params, threads);
+  if (params->struct_size != kSizeV02 && params->struct_size < sizeof(dia_session_params))
     return set_error(DIA_ERR_SIZE_MISMATCH,
-                     "params->struct_size is %zu, expected at least %zu (use dia_session_default_params())",
-                     params->struct_size, sizeof(dia_session_params));
+                     "params->struct_size is %zu, expected %zu (or %zu, the 0.2 layout; use "
+                     "dia_session_default_params())",
+                     params->struct_size, sizeof(dia_session_params), kSizeV02);
   if (params->struct_size > (size_t{1} << 16))
     return set_error(DIA_ERR_SIZE_MISMATCH, "params->struct_size is %zu, implausibly large",
                      params->struct_size);
-  {
+  if (params->struct_size > sizeof(dia_session_params)) {
     const auto* extra = reinterpret_cast<const unsigned char*>(params) + sizeof(dia_session_params);
     for (size_t i = 0; i < params->struct_size - sizeof(dia_session_params); ++i)
       if (extra[i] != 0)
@@ -277,20 +295,32 @@ dia_status dia_session_create(const dia_policy* policy, const dia_session_params
                          "params byte %zu (a field newer than this library, %s) is nonzero",
                          sizeof(dia_session_params) + i, dia_version_string());
   }
-  if (params->max_batch < 1 || params->max_batch > 65536)
-    return set_error(DIA_ERR_INVALID_ARGUMENT, "max_batch is %d, must be in [1, 65536]", params->max_batch);
+  dia_session_params full = dia_session_default_params();
+  std::memcpy(&full, params, std::min(params->struct_size, sizeof full));
+  if (full.max_batch < 1 || full.max_batch > dia::kMaxBatch)
+    return set_error(DIA_ERR_INVALID_ARGUMENT, "max_batch is %d, must be in [1, %d]", full.max_batch,
+                     dia::kMaxBatch);
+  if (full.threads == 0) full.threads = 1;  // a zero-filled (or 0.2-sized) struct: one thread
+  if (full.threads < 1 || full.threads > DIA_MAX_SESSION_THREADS)
+    return set_error(DIA_ERR_INVALID_ARGUMENT, "threads is %d, must be in [1, %d] (0 means 1)",
+                     int(full.threads), DIA_MAX_SESSION_THREADS);
   try {
     dia::SessionOptions o;
-    o.seed = params->seed;
-    o.deterministic = params->deterministic != 0;
-    o.max_batch = params->max_batch;
+    o.seed = full.seed;
+    o.deterministic = full.deterministic != 0;
+    o.max_batch = full.max_batch;
+    o.threads = full.threads;
     auto s = std::make_unique<dia_session>();
     s->session = std::make_unique<dia::Session>(*policy->policy, o);
     s->owner = policy;
     *out_session = s.release();
     return DIA_OK;
   } catch (const std::bad_alloc&) {
-    return set_error(DIA_ERR_OUT_OF_MEMORY, "out of memory creating a session (max_batch %d)", params->max_batch);
+    return set_error(DIA_ERR_OUT_OF_MEMORY, "out of memory creating a session (max_batch %d)", full.max_batch);
+  } catch (const std::system_error& e) {
+    // The system refused a worker thread (threads > 1): a resource, like memory.
+    return set_error(DIA_ERR_OUT_OF_MEMORY, "creating a session (threads %d): could not start a worker thread: %s",
+                     int(full.threads), e.what());
   } catch (const std::exception& e) {
     return set_error(DIA_ERR_INVALID_ARGUMENT, "creating a session: %s", e.what());
   } catch (...) {
