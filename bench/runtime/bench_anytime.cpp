@@ -27,18 +27,13 @@
 #include "runtime/checkpoint/random_model.h"
 #include "runtime/isa.h"
 #include "runtime/kernels.h"
+#include "bench/runtime/bench_clock.h"
 #include "runtime/policy.h"
 
 namespace {
 
-double thread_cpu() {
-  timespec ts;
-  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
-  return double(ts.tv_sec) + 1e-9 * double(ts.tv_nsec);
-}
-double wall() {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
-}
+using dia::bench::thread_cpu;
+using dia::bench::wall;
 
 struct Sample {
   std::vector<double> wall, cpu;

@@ -28,18 +28,14 @@
 
 #include "runtime/checkpoint/checkpoint.h"
 #include "runtime/checkpoint/random_model.h"
+#include "bench/runtime/bench_clock.h"
 #include "runtime/policy.h"
 
 namespace {
 
-double process_cpu() {
-  timespec ts;
-  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
-  return double(ts.tv_sec) + 1e-9 * double(ts.tv_nsec);
-}
-double wall() {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
-}
+using dia::bench::process_cpu;
+using dia::bench::wall;
+
 double pct(std::vector<double> v, double q) {
   if (v.empty()) return 0;
   std::sort(v.begin(), v.end());

@@ -32,22 +32,18 @@
 
 #include "runtime/checkpoint/random_model.h"
 #include "runtime/isa.h"
+#include "bench/runtime/bench_clock.h"
 #include "runtime/policy.h"
 
 namespace {
+
+using dia::bench::thread_cpu;
+using dia::bench::wall;
 
 using dia::kernels::Isa;
 constexpr int kBatch = 50;
 constexpr int kRounds = 5;
 
-double thread_cpu() {
-  timespec ts;
-  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
-  return double(ts.tv_sec) + 1e-9 * double(ts.tv_nsec);
-}
-double wall() {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
-}
 double median(std::vector<double> v) {
   if (v.empty()) return 0;
   std::sort(v.begin(), v.end());
