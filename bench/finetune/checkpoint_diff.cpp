@@ -1,9 +1,11 @@
 // dia_checkpoint_diff A.dia B.dia [--ignore-config]: exit 0 when the two checkpoints hold
 // the same model (every field, floats bitwise; runtime/checkpoint's models_equal), else
 // print the first difference and exit 1 (2 for an unreadable file). With --ignore-config
-// the metadata's config text is not compared: `dia demo` writes its configs to a fresh
-// temporary directory whose name the config records, so two demo runs differ there and
-// nowhere else. compare_runs.py uses it to prove a refactoring changed no weights (issue 15).
+// the metadata's config text and creator are not compared: `dia demo` writes its configs
+// to a fresh temporary directory whose name the config records, and the creator names the
+// dia version that wrote the file, so two demo runs of two versions differ there even when
+// every weight agrees. compare_runs.py uses it to prove a refactoring changed no weights
+// (issue 15).
 #include <cstdio>
 #include <cstring>
 #include <string>
@@ -34,7 +36,10 @@ int main(int argc, char** argv) {
       return 2;
     }
   }
-  if (ignore_config) m[1].metadata.config_text = m[0].metadata.config_text;
+  if (ignore_config) {
+    m[1].metadata.config_text = m[0].metadata.config_text;
+    m[1].metadata.creator = m[0].metadata.creator;
+  }
   std::string where;
   if (!dia::checkpoint::models_equal(m[0], m[1], &where)) {
     std::printf("%s and %s differ: %s\n", path[0], path[1], where.c_str());

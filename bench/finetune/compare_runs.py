@@ -4,9 +4,10 @@
 Every non-time column of metrics.csv must be identical (as text: the CSV holds round-trip
 precision) and every .dia file under checkpoint/ byte-identical. With --checkpoint-diff
 BIN (bench/finetune's dia_checkpoint_diff), checkpoints whose bytes differ are compared
-again with their config text ignored: `dia demo` records its configs' temporary directory
-there, so two demo runs differ in those bytes (and the CRC) and, if the change preserved
-behaviour, nowhere else. Prints what differs and exits 1 if anything does.
+again with their config text and creator ignored: `dia demo` records its configs'
+temporary directory in the config text, and the creator names the dia version, so two demo
+runs differ in those bytes (and the CRC) and, if the change preserved behaviour, nowhere
+else. Prints what differs and exits 1 if anything does.
 
 Usage: compare_runs.py RUN_A RUN_B [--checkpoint-diff BIN]
 """
@@ -67,7 +68,7 @@ def main():
             print(r.stdout.strip() or r.stderr.strip())
         print(f"{p}: bytes differ")
         bad += 1
-    extra = f" ({same_model} differ only in their config text)" if same_model else ""
+    extra = f" ({same_model} differ only in their config text / creator)" if same_model else ""
     print(f"{compared} metric cells and {len(ca)} checkpoints compared{extra}: "
           f"{'identical' if not bad else f'{bad} differences'}")
     sys.exit(1 if bad else 0)
