@@ -38,6 +38,9 @@ struct StepInfo {
   float eef_x = 0.f, eef_y = 0.f;
   // Env steps taken since reset, this one included.
   int elapsed_steps = 0;
+  // Kitchen: the subtasks completed so far, bit e for D4RL element e (models/kitchen). A
+  // step's new bits, in element order, are the order the env records its completions in.
+  uint32_t completed = 0;
 };
 
 struct StepResult {

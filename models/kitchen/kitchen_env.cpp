@@ -225,6 +225,7 @@ StepResult KitchenEnv::step(const float* action, std::size_t action_size) {
   r.info.eef_x = static_cast<float>(e[0]);
   r.info.eef_y = static_cast<float>(e[1]);
   r.info.elapsed_steps = elapsed_;
+  r.info.completed = static_cast<uint32_t>(completed_mask_);
   r.terminated = r.info.success;  // D4RL: TERMINATE_ON_TASK_COMPLETE
   r.truncated = !r.terminated && elapsed_ >= max_steps_;
   done_ = r.terminated || r.truncated;

@@ -3,27 +3,27 @@
 // splits the episodes by the subtask they completed k-th (grey: fewer than k subtasks).
 // From a dataset (each demonstration's actions replayed in the env: the reset is fixed, so
 // the replay is the recorded episode, and the completions are the env's own) or from
-// rollouts of a checkpoint (the evaluation loop of `dia eval`: chunks of act_steps, the
-// current observation, one episode per env). Prints the flow, the most frequent orders,
+// rollouts of a checkpoint (`dia eval`'s evaluation, trainer/finetune/evaluate.h: chunks of
+// act_steps, the current observation, one episode per env). Prints the flow, the most frequent orders,
 // the mean number of target subtasks completed and the full-task success rate.
 #include <unistd.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <map>
-#include <memory>
 #include <stdexcept>
 #include <string>
 #include <vector>
 
 #include "models/kitchen/kitchen_env.h"
 #include "runtime/checkpoint/checkpoint.h"
-#include "runtime/policy.h"
 #include "trainer/cli/commands.h"
 #include "trainer/dataset/robomimic_hdf5.h"
+#include "trainer/finetune/evaluate.h"
 
 namespace dia::cli {
 namespace {
@@ -64,52 +64,27 @@ std::vector<Episode> from_dataset(const std::string& path, std::string* task) {
   return out;
 }
 
+// `dia eval`'s rollouts (trainer/finetune/evaluate.h), all episodes in one round, each
+// episode's completion order recorded; a Kitchen episode's return is the number of target
+// subtasks it completed (the reward counts each newly completed target once).
 std::vector<Episode> from_checkpoint(const FlowArgs& a) {
   PolicyModel m;
   std::string err;
   if (!checkpoint::read_file(a.checkpoint, &m, &err)) throw std::runtime_error(err);
-  auto policy = Policy::create(m, &err);
-  if (!policy) throw std::runtime_error(err);
-  if (policy->obs_dim() != kt::kObsDim || policy->action_dim() != kt::kActionDim)
-    throw std::runtime_error(a.checkpoint + ": obs/action sizes " +
-                             std::to_string(policy->obs_dim()) + "/" +
-                             std::to_string(policy->action_dim()) + " are not Kitchen's 29/4");
-  if (policy->cond_steps() != 1)
-    throw std::runtime_error("plot-flow: only cond_steps 1 is supported");
-  const int n = a.episodes, A = policy->action_size(), Da = kt::kActionDim,
-            act = policy->act_steps();
-  SessionOptions so;
-  so.seed = a.seed;
-  so.deterministic = a.deterministic;
-  so.max_batch = n;
-  Session sess(*policy, so);
-  std::vector<std::unique_ptr<models::KitchenEnv>> envs;
-  std::vector<float> obs(static_cast<std::size_t>(n) * kt::kObsDim),
-      actions(static_cast<std::size_t>(n) * A);
-  for (int e = 0; e < n; ++e) {
-    envs.push_back(std::make_unique<models::KitchenEnv>(a.task));
-    const auto o = envs.back()->reset(a.seed * 1000003ull + static_cast<uint64_t>(e));
-    std::copy(o.begin(), o.end(), obs.begin() + static_cast<std::ptrdiff_t>(e) * kt::kObsDim);
-  }
-  for (bool all_done = false; !all_done;) {
-    const char* msg = nullptr;
-    if (sess.act_batch(n, obs.data(), actions.data(), nullptr, &msg) != Status::kOk)
-      throw std::runtime_error(std::string("plot-flow: act_batch: ") + (msg ? msg : "error"));
-    all_done = true;
-    for (int e = 0; e < n; ++e) {
-      auto& env = *envs[static_cast<std::size_t>(e)];
-      for (int s = 0; s < act && !env.done(); ++s) {
-        const auto r = env.step(
-            actions.data() + static_cast<std::size_t>(e) * A + static_cast<std::size_t>(s) * Da,
-            Da);
-        std::copy(r.obs.begin(), r.obs.end(),
-                  obs.begin() + static_cast<std::ptrdiff_t>(e) * kt::kObsDim);
-      }
-      all_done = all_done && env.done();
-    }
-  }
+  if (m.dims.obs_dim != kt::kObsDim || m.dims.action_dim != kt::kActionDim)
+    throw std::runtime_error(a.checkpoint + ": obs/action sizes " + std::to_string(m.dims.obs_dim) + "/" +
+                             std::to_string(m.dims.action_dim) + " are not Kitchen's 29/4");
+  finetune::EvalOptions o;
+  o.task = a.task;
+  o.episodes = a.episodes;
+  o.n_envs = a.episodes;
+  o.seed = a.seed;
+  o.deterministic = a.deterministic;
+  o.record_completions = true;
+  const finetune::EvalResult r = finetune::evaluate_policy(m, o);
   std::vector<Episode> out;
-  for (const auto& env : envs) out.push_back({env->completion_order(), env->targets_completed()});
+  for (int e = 0; e < r.episodes; ++e)
+    out.push_back({r.completion_orders[static_cast<size_t>(e)], static_cast<int>(std::lround(r.returns[static_cast<size_t>(e)]))});
   return out;
 }
 

@@ -53,6 +53,8 @@ EvalResult evaluate_policy(const PolicyModel& model, const EvalOptions& opt) {
     std::vector<std::vector<float>> paths(n_envs);
     std::vector<uint8_t> collided(n_envs, 0);
     std::vector<std::array<int8_t, 3>> modes(n_envs, {{-1, -1, -1}});
+    std::vector<std::vector<int>> orders(n_envs);
+    std::vector<uint32_t> seen(n_envs, 0);
     for (int d = 0; d < max_decisions; ++d) {
       const char* msg = nullptr;
       if (sess.act_batch(n_envs, obs.data(), actions.data(), nullptr, &msg) != Status::kOk)
@@ -74,6 +76,11 @@ EvalResult evaluate_policy(const PolicyModel& model, const EvalOptions& opt) {
             paths[e].push_back(info.eef_y);
             collided[e] = collided[e] || info.collided;
           }
+          if (opt.record_completions) {
+            for (int b = 0; b < 32; ++b)
+              if ((info.completed & ~seen[e]) >> b & 1u) orders[e].push_back(b);
+            seen[e] |= info.completed;
+          }
         }
         if (cr.done[e]) finished[e] = 1;
       }
@@ -91,6 +98,7 @@ EvalResult evaluate_policy(const PolicyModel& model, const EvalOptions& opt) {
         r.paths.push_back(std::move(paths[e]));
         r.collided.push_back(collided[e]);
       }
+      if (opt.record_completions) r.completion_orders.push_back(std::move(orders[e]));
     }
     r.episodes += n_here;
   }

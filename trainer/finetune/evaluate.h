@@ -23,6 +23,7 @@ struct EvalOptions {
   std::string plant = "tracking", timing = "d3il", collision_check = "step";  // Avoid (models/env.h)
   double success_threshold = -1;  // < 0: the task's best_reward_threshold_for_success
   bool record_paths = false;  // keep every episode's end-effector path
+  bool record_completions = false;  // keep every episode's subtask completion order (Kitchen)
 };
 
 struct EvalResult {
@@ -41,6 +42,9 @@ struct EvalResult {
   // always -1 for tasks without modes). Avoid: row 1 is 0 = passed obstacle 1 on the left
   // (x < 0.5), 1 = on the right; row 3's mode 5 is the rewarded goal.
   std::vector<std::array<int8_t, 3>> modes;
+  // Per episode (record_completions), the subtasks in the order completed: StepInfo::completed's
+  // new bits, step by step, in element order within a step (Kitchen's own order).
+  std::vector<std::vector<int>> completion_orders;
 };
 
 // Episodes per latched mode of each row (modes 0..8, Avoid's numbering); all zero for
