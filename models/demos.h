@@ -3,6 +3,7 @@
 #pragma once
 
 #include <array>
+#include <cstddef>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -24,6 +25,19 @@ struct Demo {
                                // Lift: grasp attempts in the episode
   uint64_t seed = 0;           // the episode's own seed (reproduces it alone)
   std::vector<int> subtasks;   // Kitchen: the elements whose subtask completed, in order
+
+  // One demonstrator step: records the observation the action saw (obs_dim floats) and
+  // the action (action_dim floats), steps env with it and records the reward. Returns the
+  // env's StepResult.
+  template <class EnvT>
+  auto step_and_record(EnvT& env, const float* obs, const float* a) {
+    this->obs.insert(this->obs.end(), obs, obs + obs_dim);
+    actions.insert(actions.end(), a, a + action_dim);
+    auto r = env.step(a, static_cast<std::size_t>(action_dim));
+    rewards.push_back(static_cast<float>(r.reward));
+    ++num_steps;
+    return r;
+  }
   int targets_completed = 0;   // Kitchen: how many of them are the task's targets
 };
 

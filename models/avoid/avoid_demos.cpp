@@ -179,11 +179,7 @@ Demo make_demo(int final_mode, uint64_t seed, int max_attempts, const EnvOptions
       // The state the action is chosen from (D3IL's recording: des_c_pos[t], c_pos[t]).
       const float o[4] = {static_cast<float>(env.desired_x()), static_cast<float>(env.desired_y()),
                           static_cast<float>(env.actual_x()), static_cast<float>(env.actual_y())};
-      d.obs.insert(d.obs.end(), o, o + 4);
-      d.actions.insert(d.actions.end(), a, a + 2);
-      r = env.step(a, 2);
-      d.rewards.push_back(static_cast<float>(r.reward));
-      ++d.num_steps;
+      r = d.step_and_record(env, o, a);
       if (r.info.collided) {
         ok = false;
         break;

@@ -205,12 +205,8 @@ Demo make_demo(const std::string& task, const std::vector<int>& plan, const Styl
       a[3] = wps.empty() ? 1.f : static_cast<float>(wps.back().grip);
       if (tail-- <= 0) break;
     }
-    d.obs.insert(d.obs.end(), obs.begin(), obs.end());
-    d.actions.insert(d.actions.end(), a, a + kActionDim);
-    const StepResult r = env.step(a, kActionDim);
-    d.rewards.push_back(static_cast<float>(r.reward));
+    const StepResult r = d.step_and_record(env, obs.data(), a);
     obs = r.obs;
-    ++d.num_steps;
     ended = r.terminated || r.truncated;
   }
   d.subtasks = env.completion_order();

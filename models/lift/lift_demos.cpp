@@ -178,12 +178,8 @@ Demo make_demo(int profile, uint64_t seed, int max_steps) {
     for (int k = 0; k < 6; ++k) a[k] = static_cast<float>(P.smooth * prev[k] + (1 - P.smooth) * a[k]);
     std::copy(a, a + kActionDim, prev);
 
-    d.obs.insert(d.obs.end(), obs.begin(), obs.end());
-    d.actions.insert(d.actions.end(), a, a + kActionDim);
-    const StepResult r = env.step(a, kActionDim);
-    d.rewards.push_back(static_cast<float>(r.reward));
+    const StepResult r = d.step_and_record(env, obs.data(), a);
     obs = r.obs;
-    ++d.num_steps;
     // The demonstrator stops once the cube has stayed up for `extra` steps in a row.
     after_success = r.info.success ? after_success + 1 : 0;
     d.success = r.info.success;
