@@ -108,17 +108,20 @@ double env_rate(const std::string& task, int steps) {
 struct Run {
   finetune::IterationMetrics m;  // the last iteration, its stage times the minima over the measured ones
   int measured = 0;              // iterations the minima are over
-  double bound[4] = {0, 0, 0, 0};  // rollout, advantages, update, critics (s)
-  double flops[4] = {0, 0, 0, 0};  // what the bounds count, and the rollout's env time
+  // What the bounds count per stage (rollout, advantages, update, critics), the rollout's
+  // env time at the measured step rate, and the run's 2-thread SGEMM rate.
+  double flops[4] = {0, 0, 0, 0};
   double env_s = 0;
-  double t_sum() const { return m.t_rollout + m.t_advantage + m.t_update + m.t_critics; }
-  double bound_sum() const { return bound[0] + bound[1] + bound[2] + bound[3]; }
-  // The bound at a given SGEMM rate: two runs compared at one rate (their own rates were
-  // measured at different moments of a shared machine).
-  double bound_sum_at(double rate) const {
-    return (flops[0] + flops[1] + flops[2] + flops[3]) / rate + env_s;
-  }
   double rate2 = 0;
+  // Stage i's bound (s) at an SGEMM rate: this run's own, or another run's to compare two
+  // runs at one rate (their rates were measured at different moments of a shared machine).
+  double bound(int i) const { return bound_at(i, rate2); }
+  double bound_at(int i, double rate) const { return flops[i] / rate + (i == 0 ? env_s : 0.0); }
+  double bound_sum() const { return bound_sum_at(rate2); }
+  double bound_sum_at(double rate) const {
+    return bound_at(0, rate) + bound_at(1, rate) + bound_at(2, rate) + bound_at(3, rate);
+  }
+  double t_sum() const { return m.t_rollout + m.t_advantage + m.t_update + m.t_critics; }
 };
 
 constexpr int kCols = 1563;  // the Avoid update's chunk width: 625 decisions x K_ft 10 / 4 chunks
@@ -199,7 +202,6 @@ Run run_one(const std::string& task, const std::string& config,
         cfg.vk_update_epochs * std::max(1.0, std::floor(B / M)) * M * P * 6 * Wk;
     r.flops[3] = q_flops + vk_flops;
   }
-  for (int i = 0; i < 4; ++i) r.bound[i] = r.flops[i] / rate2 + (i == 0 ? r.env_s : 0.0);
   return r;
 }
 
@@ -211,16 +213,16 @@ void print(const char* name, const Run& r) {
   std::printf("  %-11s %10s %10s %8s\n", "stage", "measured_s", "bound_s", "ratio");
   double tb = 0, tm = 0;
   for (int i = 0; i < 4; ++i) {
-    if (t[i] < 1e-6 && r.bound[i] == 0) continue;
-    std::printf("  %-11s %10.3f %10.3f %8.2f\n", names[i], t[i], r.bound[i],
-                r.bound[i] > 0 ? t[i] / r.bound[i] : 0.0);
-    tb += r.bound[i];
+    if (t[i] < 1e-6 && r.bound(i) == 0) continue;
+    std::printf("  %-11s %10.3f %10.3f %8.2f\n", names[i], t[i], r.bound(i),
+                r.bound(i) > 0 ? t[i] / r.bound(i) : 0.0);
+    tb += r.bound(i);
     tm += t[i];
   }
   std::printf("  %-11s %10.3f %10.3f %8.2f   (min t_total %.3f s)\n", "sum", tm, tb, tm / tb,
               r.m.t_total);
-  if (r.bound[2] > 0 && r.m.t_update > 0)
-    std::printf("  update at %.0f%% of the 2-thread SGEMM rate\n", 100.0 * r.bound[2] / r.m.t_update);
+  if (r.bound(2) > 0 && r.m.t_update > 0)
+    std::printf("  update at %.0f%% of the 2-thread SGEMM rate\n", 100.0 * r.bound(2) / r.m.t_update);
 }
 
 }  // namespace
