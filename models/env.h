@@ -76,6 +76,13 @@ class Env {
   // DPPO's env.best_reward_threshold_for_success: an episode succeeds when its best chunk
   // reward / act_steps reaches it (Avoid 2, Lift 1).
   virtual double best_reward_threshold_for_success() const = 0;
+  // How the trainer counts an episode as a success when the config sets no
+  // best_reward_threshold_for_success (an explicit threshold always means DPPO's chunk
+  // criterion). Avoid and Lift: kBestChunkReward, DPPO's. Kitchen: kStepSuccess, some
+  // executed step had StepInfo::success (all four targets complete): a chunk's reward
+  // counts subtasks, so no threshold on it can say "all four" (models/README.md "Kitchen").
+  enum class SuccessCriterion { kBestChunkReward, kStepSuccess };
+  virtual SuccessCriterion success_criterion() const { return SuccessCriterion::kBestChunkReward; }
   // Starts an episode. The seed drives the task's randomisation (Lift: cube size, pose);
   // the same seed gives a bit-identical episode for the same actions.
   virtual std::vector<float> reset(uint64_t seed) = 0;
@@ -170,6 +177,7 @@ class VecEnv {
   double best_reward_threshold_for_success() const {
     return envs_.front()->best_reward_threshold_for_success();
   }
+  Env::SuccessCriterion success_criterion() const { return envs_.front()->success_criterion(); }
   const Env& env(int i) const { return *envs_.at(static_cast<std::size_t>(i)); }
 
   // Resets every env (env i with derive_seed(seed, i, 0)); returns N x obs_dim.

@@ -7,8 +7,8 @@
 # DIA 10 Q heads, Q lr 3e-4, V_k 10 epochs, alpha 0.5.
 # The env "kitchen_mixed": an episode ends early once the four targets are complete (D4RL), and the
 # reward counts newly completed target subtasks, so the return is "subtasks completed".
-# best_reward_threshold_for_success 0.25 with act_steps 4 = "a chunk completed a subtask"
-# (DPPO's chunk criterion cannot say "all four"; models/README.md "Kitchen").
+# No best_reward_threshold_for_success: success is full-task success (all four targets), the
+# task's own criterion, since DPPO's chunk criterion cannot say "all four" (models/README.md "Kitchen").
 method: dia
 name: kitchen_mixed_ft_dia_ta4_td20_tdf10
 logdir: runs/kitchen_mixed/ft_dia
@@ -31,7 +31,6 @@ env:
   n_threads: 2
   max_episode_steps: 280
   reset_at_iteration: true
-  best_reward_threshold_for_success: 0.25
 
 train:
   n_train_itr: 600

@@ -76,7 +76,10 @@ class KitchenEnv final : public Env {
   // subtasks": a chunk's reward counts the subtasks it completed. 0.25 with act_steps 4
   // means "a chunk completed at least one subtask". StepInfo::success is the real one
   // (all four targets complete), and the return is the number of subtasks completed.
+  // Used only when a config asks for DPPO's chunk criterion explicitly: 0.25 with act_steps 4
+  // = "some chunk completed a subtask". By default success is full-task success.
   double best_reward_threshold_for_success() const override { return 0.25; }
+  SuccessCriterion success_criterion() const override { return SuccessCriterion::kStepSuccess; }
   // Fixed simulator state; the seed only drives the observation noise.
   std::vector<float> reset(uint64_t seed) override;
   StepResult step(const float* action, std::size_t action_size) override;

@@ -18,6 +18,7 @@ if(TARGET dia_trainer AND TARGET dia_models)
     run_dir.cpp
     ppo_update.cpp
     chunk_pool.h
+    episode_success.h
     q_update.cpp
     vk_update.cpp
     probe.cpp

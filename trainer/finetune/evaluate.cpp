@@ -9,6 +9,7 @@
 #include <stdexcept>
 
 #include "models/env.h"
+#include "trainer/finetune/episode_success.h"
 #include "runtime/policy.h"
 
 namespace dia::finetune {
@@ -31,8 +32,10 @@ EvalResult evaluate_policy(const PolicyModel& model, const EvalOptions& opt) {
   models::VecEnv venv(opt.task, n_envs, std::min(opt.n_threads, n_envs), eo);
   if (venv.obs_dim() != policy->obs_dim() || venv.action_dim() != policy->action_dim())
     throw std::runtime_error("evaluate: the checkpoint's obs/action sizes do not match task " + opt.task);
-  const double threshold =
-      opt.success_threshold >= 0 ? opt.success_threshold : venv.best_reward_threshold_for_success();
+  const SuccessRule succeeded = SuccessRule::make(
+      opt.success_threshold >= 0 ? std::optional<double>(opt.success_threshold) : std::nullopt,
+      venv.success_criterion() == models::Env::SuccessCriterion::kStepSuccess,
+      venv.best_reward_threshold_for_success());
   SessionOptions so;
   so.seed = opt.seed;
   so.deterministic = opt.deterministic;
@@ -91,7 +94,7 @@ EvalResult evaluate_policy(const PolicyModel& model, const EvalOptions& opt) {
     }
     for (int e = 0; e < n_here; ++e) {
       r.returns.push_back(ret[e]);
-      r.success.push_back(best[e] >= threshold ? 1 : 0);
+      r.success.push_back(succeeded(best[e], first[e]) ? 1 : 0);
       r.first_success_step.push_back(first[e]);
       r.modes.push_back(modes[e]);
       if (opt.record_paths) {
@@ -107,7 +110,7 @@ EvalResult evaluate_policy(const PolicyModel& model, const EvalOptions& opt) {
   for (int i = 0; i < r.episodes; ++i) {
     s += r.returns[i];
     succ += r.success[i];
-    // Only episodes that succeed by the DPPO criterion above, so that the time to first
+    // Only episodes that succeed by the criterion above, so that the time to first
     // success and the success rate describe the same episodes.
     if (r.success[i] && r.first_success_step[i] >= 0) {
       tfs += r.first_success_step[i];

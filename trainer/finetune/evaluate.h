@@ -21,7 +21,9 @@ struct EvalOptions {
   int n_threads = 2;
   int max_episode_steps = 0;  // 0 = the task's own
   std::string plant = "tracking", timing = "d3il", collision_check = "step";  // Avoid (models/env.h)
-  double success_threshold = -1;  // < 0: the task's best_reward_threshold_for_success
+  // >= 0: DPPO's chunk criterion with this threshold. < 0: the task's own criterion
+  // (Env::success_criterion: Avoid and Lift DPPO's with their threshold, Kitchen full-task).
+  double success_threshold = -1;
   bool record_paths = false;  // keep every episode's end-effector path
   bool record_completions = false;  // keep every episode's subtask completion order (Kitchen)
 };
@@ -30,7 +32,7 @@ struct EvalResult {
   int episodes = 0;
   double mean_return = 0, sd_return = 0;
   double success_rate = 0;
-  // Mean over successful episodes (the DPPO criterion of success_rate) of the env step at
+  // Mean over successful episodes (the criterion of success_rate) of the env step at
   // which the task's per-step success condition first held (NaN when none succeeded).
   double mean_time_to_first_success = 0;
   std::vector<double> returns;

@@ -67,7 +67,9 @@ void Finetuner::Impl::begin_rollout() {
   ro.ep_started = ro.first_now;
   ro.sum_ret = ro.sum_succ = ro.sum_tfs = 0;
   ro.n_ep = ro.n_tfs = 0;
-  ro.threshold = cfg.best_reward_threshold_for_success.value_or(
+  ro.succeeded = SuccessRule::make(
+      cfg.best_reward_threshold_for_success,
+      venv && venv->success_criterion() == models::Env::SuccessCriterion::kStepSuccess,
       venv ? venv->best_reward_threshold_for_success() : kNaN);
   ro.t = 0;
   ro.t0 = Clock::now();
@@ -108,7 +110,7 @@ void Finetuner::Impl::observe_decision(const ChunkOutcome& o) {
     if (done) {
       if (ro.ep_started[e]) {
         ro.sum_ret += ro.ep_ret[e];
-        const bool ok = ro.ep_best[e] >= ro.threshold;
+        const bool ok = ro.succeeded(ro.ep_best[e], ro.ep_first_success[e]);
         ro.sum_succ += ok;
         if (ok && ro.ep_first_success[e] >= 0) {
           ro.sum_tfs += ro.ep_first_success[e];
@@ -135,7 +137,7 @@ void Finetuner::Impl::observe_decision(const ChunkOutcome& o) {
   m.env_steps = env_steps;
   m.train_episodes = ro.n_ep;
   m.train_return = ro.n_ep ? ro.sum_ret / ro.n_ep : kNaN;
-  m.train_success = ro.n_ep && !std::isnan(ro.threshold) ? ro.sum_succ / ro.n_ep : kNaN;
+  m.train_success = ro.n_ep && ro.succeeded.defined() ? ro.sum_succ / ro.n_ep : kNaN;
   m.train_time_to_success = ro.n_tfs ? ro.sum_tfs / ro.n_tfs : kNaN;
   m.t_rollout = seconds_since(ro.t0);
   phase = Phase::kUpdate;

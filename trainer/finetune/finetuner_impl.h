@@ -29,6 +29,7 @@
 #include "trainer/finetune/advantages.h"
 #include "trainer/finetune/chunk_pool.h"
 #include "trainer/finetune/critics.h"
+#include "trainer/finetune/episode_success.h"
 #include "trainer/finetune/evaluate.h"
 #include "trainer/finetune/logprob.h"
 #include "trainer/finetune/metrics.h"
@@ -162,7 +163,8 @@ struct Finetuner::Impl {
     std::vector<uint8_t> first_now, ep_started;
     std::vector<double> ep_ret, ep_best;
     std::vector<int> ep_first_success;
-    double sum_ret = 0, sum_succ = 0, sum_tfs = 0, threshold = 0;
+    double sum_ret = 0, sum_succ = 0, sum_tfs = 0;
+    SuccessRule succeeded;  // episode_success.h
     int n_ep = 0, n_tfs = 0;
     Clock::time_point t0;
   } ro;

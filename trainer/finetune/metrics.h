@@ -17,7 +17,8 @@ struct IterationMetrics {
   int itr = 0;
   long long env_steps = 0;          // cumulative env steps after this iteration's rollout
   double train_return = 0;          // mean raw return of the episodes finished this iteration
-  double train_success = 0;         // their success rate (best chunk reward / act_steps >= threshold)
+  double train_success = 0;         // their success rate (best chunk reward / act_steps >= threshold,
+                                    // or the task's own criterion: Env::success_criterion)
   double train_time_to_success = 0; // mean env step of first success (successful episodes)
   int train_episodes = 0;
   double eval_return = 0, eval_success = 0;  // deterministic eval before this iteration's update
