@@ -143,3 +143,29 @@ TEST(KitchenCli, PlotFlowFromDatasetAndCheckpoint) {
             0);
   for (const auto& f : {data, png, log, ckpt, png2}) std::remove(f.c_str());
 }
+
+// `dia eval --flow-png` (issue 14 item 3): the same flow from dia eval's own episodes, with
+// eval's summary (success = full-task success on Kitchen); bad input fails before any
+// rollout and writes nothing.
+TEST(KitchenCli, EvalDrawsTheFlowOfItsEpisodes) {
+  auto spec = *checkpoint::preset_spec("tiny");
+  spec.obs_dim = models::kitchen::kObsDim;
+  spec.action_dim = models::kitchen::kActionDim;
+  spec.horizon_steps = 4;
+  spec.act_steps = 4;
+  const std::string ckpt = tmp_path("eval_flow.dia"), png = tmp_path("eval_flow.png"),
+                    log = tmp_path("eval_flow.txt");
+  checkpoint::write_file_atomic(ckpt, checkpoint::make_random_model(spec, 3));
+  ASSERT_EQ(run("eval --checkpoint " + ckpt + " --task kitchen --episodes 3 --flow-png " + png, log), 0);
+  EXPECT_TRUE(is_png(png));
+  const std::string text = slurp(log);
+  EXPECT_NE(text.find("episodes 3 | return"), std::string::npos) << text;
+  EXPECT_NE(text.find("subtask-completion flow: kitchen, 3 episodes"), std::string::npos) << text;
+  EXPECT_NE(text.find("  position 1:"), std::string::npos) << text;
+  std::remove(png.c_str());
+  // Not Kitchen, or an unwritable path: an error, and no PNG.
+  EXPECT_NE(run("eval --checkpoint " + ckpt + " --task lift --episodes 1 --flow-png " + png + " 2>/dev/null"), 0);
+  EXPECT_NE(run("eval --checkpoint " + ckpt + " --task kitchen --episodes 1 --flow-png /nonexistent/dir/f.png 2>/dev/null"), 0);
+  EXPECT_NE(access(png.c_str(), F_OK), 0);
+  for (const auto& f : {ckpt, log}) std::remove(f.c_str());
+}

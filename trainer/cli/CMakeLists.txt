@@ -5,6 +5,7 @@ add_executable(dia
   cmd_demos.cpp
   cmd_plot_paths.cpp
   cmd_plot_flow.cpp
+  kitchen_flow.cpp
   cmd_finetune.cpp
   cmd_eval.cpp
   cmd_probe.cpp

@@ -1,7 +1,8 @@
 // `dia eval --checkpoint F --task T --episodes N [--deterministic]`: return, success rate
 // and time to first success of a checkpoint (trainer/finetune/evaluate.h); --paths-png
 // draws the Avoid end-effector paths; for Avoid it also counts the episodes per latched mode
-// (row 1: which side of the first obstacle, as the paper's appendix counts per checkpoint).
+// (row 1: which side of the first obstacle, as the paper's appendix counts per checkpoint);
+// --flow-png draws the Kitchen subtask-completion flow of the same episodes.
 #include <cmath>
 #include <cstdio>
 #include <memory>
@@ -11,18 +12,20 @@
 #include "runtime/checkpoint/checkpoint.h"
 #include "trainer/cli/avoid_plot.h"
 #include "trainer/cli/commands.h"
+#include "trainer/cli/kitchen_flow.h"
 #include "trainer/finetune/evaluate.h"
 
 namespace dia::cli {
 
 void add_eval_command(CLI::App& app) {
   struct Args {
-    std::string checkpoint, task = "avoid", paths_png, json;
+    std::string checkpoint, task = "avoid", paths_png, flow_png, json;
     std::string color_by = "mode";
     std::string plant = "tracking", timing = "d3il", collision_check = "step";
     int episodes = 50, threads = 2;
     unsigned long long seed = 0;
     bool deterministic = false;
+    double success_threshold = -1;
   };
   auto a = std::make_shared<Args>();
   auto* cmd = app.add_subcommand("eval", "Evaluate a checkpoint: return, success rate, time to first success");
@@ -35,6 +38,11 @@ void add_eval_command(CLI::App& app) {
   cmd->add_option("--paths-png", a->paths_png, "Avoid: draw the end-effector paths to this PNG");
   cmd->add_option("--color-by", a->color_by, "--paths-png colouring: mode (row-3 mode, default) or time")
       ->check(CLI::IsMember({"mode", "time"}));
+  cmd->add_option("--flow-png", a->flow_png, "Kitchen: draw the subtask-completion flow to this PNG");
+  cmd->add_option("--success-threshold", a->success_threshold,
+                  "DPPO's criterion: success = best chunk reward / act_steps >= this (default: the "
+                  "task's own; Avoid 2, Lift 1, Kitchen full-task success)")
+      ->check(CLI::NonNegativeNumber);
   cmd->add_option("--json", a->json, "also write the summary as JSON to this file");
   cmd->add_option("--plant", a->plant, "Avoid: tracking (D3IL's lag, default) or stiff")
       ->check(CLI::IsMember({"tracking", "stiff"}));
@@ -43,6 +51,13 @@ void add_eval_command(CLI::App& app) {
   cmd->add_option("--collision-check", a->collision_check, "Avoid: step (default) or substep")
       ->check(CLI::IsMember({"step", "substep"}));
   cmd->callback([a] {
+    const bool kitchen = a->task == "kitchen" || a->task == "kitchen_mixed";
+    if (!a->flow_png.empty()) {
+      if (!kitchen) throw std::invalid_argument("--flow-png applies to --task kitchen or kitchen_mixed");
+      check_flow_png(a->flow_png);  // before the rollouts, not after
+    }
+    if (!a->paths_png.empty() && a->task != "avoid")
+      throw std::invalid_argument("--paths-png applies to --task avoid");
     PolicyModel m;
     std::string err;
     if (!checkpoint::read_file(a->checkpoint, &m, &err)) throw std::runtime_error(err);
@@ -54,6 +69,8 @@ void add_eval_command(CLI::App& app) {
     o.seed = a->seed;
     o.deterministic = a->deterministic;
     o.record_paths = !a->paths_png.empty();
+    o.record_completions = !a->flow_png.empty();
+    o.success_threshold = a->success_threshold;
     o.plant = a->plant;
     o.timing = a->timing;
     o.collision_check = a->collision_check;
@@ -92,7 +109,6 @@ void add_eval_command(CLI::App& app) {
       std::fclose(f);
     }
     if (!a->paths_png.empty()) {
-      if (a->task != "avoid") throw std::invalid_argument("--paths-png applies to --task avoid");
       std::vector<EefPath> paths(r.paths.size());
       for (size_t e = 0; e < r.paths.size(); ++e) {
         for (size_t i = 0; i + 1 < r.paths[e].size(); i += 2) paths[e].xy.push_back({r.paths[e][i], r.paths[e][i + 1]});
@@ -102,6 +118,9 @@ void add_eval_command(CLI::App& app) {
                        a->checkpoint + (a->deterministic ? " (deterministic)" : " (exploring)"), 0,
                        parse_path_colour(a->color_by));
     }
+    if (!a->flow_png.empty())
+      plot_kitchen_flow(flow_episodes(r), a->task, a->flow_png,
+                        a->checkpoint + (a->deterministic ? " (deterministic)" : " (exploring)"));
   });
 }
 

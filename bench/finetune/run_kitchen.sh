@@ -1,0 +1,117 @@
+#!/usr/bin/env bash
+# The Kitchen study of issue 14 (docs/RESULTS.md, "Kitchen"): BC, DPPO and DIA on Mixed x
+# SEEDS_MIXED, and on Complete and Partial x the first seed. Fine-tuning uses the shipped
+# configs/kitchen_{mixed,complete,partial}/ft_{dppo,dia}.yaml unchanged: the paper's settings,
+# 600 iterations, and DIA with the Q defaults frozen by the DIA issue. Overrides are only
+# logdir, seed, base policy, thread counts and save_model_freq (checkpoints every 5
+# iterations, so a stopped run loses little); none of them changes a run's numbers
+# (FinetuneLoop.ThreadCountDoesNotChangeResults; the learning-rate schedules do not depend on
+# train.n_train_itr, so iteration k of a stopped run is iteration k of the full one).
+#
+# BC (one policy per variant, shared by every method and seed, as in the paper): DPPO's
+# recipe (configs/kitchen_*/pretrain.yaml) with one affordable change, the same number of
+# gradient steps for every variant: Complete keeps its 8000 epochs (17 demonstrations, 14
+# minibatches each: 112k steps); Mixed and Partial (551 demonstrations, ~410 minibatches)
+# get BC_EPOCHS = 300 epochs (~123k steps), a cosine cycle of BC_EPOCHS and a 10-epoch warm-up. At
+# 8000 epochs they would take ~6 h each on this machine.
+#
+# The study takes many sessions at the paper's length (a DIA iteration is ~80 s on one
+# core): it is resumable. Finished steps are kept (BC: checkpoint/final.dia; fine-tuning:
+# final_eval.json; evaluations: eval_*.json); an unfinished run continues with --resume.
+# make_kitchen_results.py reports every run at the iterations it has reached, and compares
+# methods only at an iteration both have reached.
+#
+# Usage: bench/finetune/run_kitchen.sh [BUILD_DIR]
+# Environment: OUT=runs/kitchen  SEEDS_MIXED="42 43 44"  JOBS=2  BC_EPOCHS=300
+#   ORDER: which runs first (default: Mixed seed 42 DPPO and DIA, then the other Mixed
+#   seeds, then Complete and Partial).  STAGE=all|bc|report.
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+DIA="$(cd "${1:-build}" && pwd)/bin/dia"
+export LD_LIBRARY_PATH="$(dirname "$(dirname "$DIA")")/lib${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"
+OUT=${OUT:-runs/kitchen}
+SEEDS_MIXED=${SEEDS_MIXED:-"42 43 44"}
+JOBS=${JOBS:-2}
+BC_EPOCHS=${BC_EPOCHS:-300}
+STAGE=${STAGE:-all}
+first=${SEEDS_MIXED%% *}
+mkdir -p "$OUT"
+if [ -f "$(dirname "$(dirname "$DIA")")/PROVENANCE" ]; then
+  rev=$(awk '{print substr($3, 1, 7); exit}' "$(dirname "$(dirname "$DIA")")/PROVENANCE")
+else
+  rev=$(git rev-parse --short HEAD)
+  git diff --quiet HEAD -- trainer runtime models configs || rev="$rev+uncommitted"
+fi
+log() { echo "$* $(date -u +%FT%TZ) load $(cut -d' ' -f1-3 /proc/loadavg)" >> "$OUT/study.log"; }
+provenance() { echo "$1 $rev $(date -u +%FT%TZ)" >> "$OUT/provenance.txt"; }
+one_thread="train.n_threads=1 env.n_threads=1"
+task_of() { [ "$1" = mixed ] && echo kitchen_mixed || echo kitchen; }
+
+bc_one() {  # variant
+  local v=$1 d="$OUT/$1"
+  mkdir -p "$d"
+  [ -f "$d/demos.hdf5" ] || "$DIA" demos --task kitchen --variant "$v" --out "$d/demos.hdf5" --seed 0 > "$d/demos.txt"
+  if [ ! -f "$d/bc/checkpoint/final.dia" ]; then
+    if [ -f "$d/bc/checkpoint/latest" ]; then
+      "$DIA" pretrain --resume "$d/bc" -q > "$d/bc.log" 2>&1
+    else
+      local epochs=()
+      [ "$v" = complete ] || epochs=(train.n_epochs="$BC_EPOCHS" train.lr_scheduler.first_cycle_steps="$BC_EPOCHS"
+                                     train.lr_scheduler.warmup_steps=10)
+      rm -rf "$d/bc"; provenance "$d/bc"
+      "$DIA" pretrain --config "configs/kitchen_$v/pretrain.yaml" -q train_dataset_path="$d/demos.hdf5" \
+        logdir="$d/bc" train.save_model_freq=50 "${epochs[@]}" > "$d/bc.log" 2>&1
+    fi
+    log "$d/bc done"
+  fi
+  evaluate "$v" "$d/bc/checkpoint/final.dia" "$d/bc" final
+}
+
+# Exploring sampler (the fine-tuning's, min std 0.1), 100 episodes, seed 0 for every policy:
+# return = subtasks completed, success_rate = full-task success (models/README.md "Kitchen");
+# plus the completion-flow plot of the same 100 episodes' sampler and seed.
+evaluate() {  # variant checkpoint dir tag
+  local task; task=$(task_of "$1")
+  [ -f "$3/eval_$4.json" ] && return 0
+  "$DIA" eval --checkpoint "$2" --task "$task" --episodes 100 --seed 0 --threads 1 \
+    --json "$3/eval_$4.json.tmp" > /dev/null
+  "$DIA" plot-flow --checkpoint "$2" --task "$task" --episodes 100 --seed 0 --out "$3/flow_$4.png" \
+    --title "$(basename "$3") $4" > "$3/flow_$4.txt"
+  mv "$3/eval_$4.json.tmp" "$3/eval_$4.json"
+}
+
+ft_one() {  # variant method seed
+  local v=$1 m=$2 s=$3
+  local run="$OUT/$v/${m}_s$s"
+  if [ ! -f "$run/final_eval.json" ]; then
+    if [ -f "$run/checkpoint/latest" ]; then
+      "$DIA" finetune --resume "$run" -q >> "$run.log" 2>&1
+    else
+      rm -rf "$run"; provenance "$run"
+      "$DIA" finetune --config "configs/kitchen_$v/ft_$m.yaml" -q --no-plot logdir="$run" seed="$s" \
+        base_policy_path="$OUT/$v/bc/checkpoint/final.dia" train.save_model_freq=5 $one_thread > "$run.log" 2>&1
+    fi
+    log "$run done"
+  fi
+  evaluate "$v" "$run/checkpoint/policy_600.dia" "$run" final
+}
+
+pool() { while [ "$(jobs -rp | wc -l)" -ge "$JOBS" ]; do sleep 2; done; }
+
+if [ "$STAGE" != report ]; then
+  log "start commit $rev"
+  for v in mixed complete partial; do pool; bc_one "$v" & done
+  wait
+  if [ "$STAGE" = all ]; then
+    ORDER=${ORDER:-"mixed:dppo:$first mixed:dia:$first $(for s in ${SEEDS_MIXED#"$first"}; do
+      echo "mixed:dppo:$s mixed:dia:$s"; done) complete:dppo:$first complete:dia:$first partial:dppo:$first partial:dia:$first"}
+    for r in $ORDER; do
+      IFS=: read -r v m s <<< "$r"
+      pool; ft_one "$v" "$m" "$s" &
+    done
+    wait
+  fi
+fi
+python3 bench/finetune/make_kitchen_results.py "$OUT" "$SEEDS_MIXED" > docs/results/kitchen.md.tmp
+mv docs/results/kitchen.md.tmp docs/results/kitchen.md
+echo "wrote docs/results/kitchen.md"
