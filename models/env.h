@@ -41,6 +41,9 @@ struct StepInfo {
   // Kitchen: the subtasks completed so far, bit e for D4RL element e (models/kitchen). A
   // step's new bits, in element order, are the order the env records its completions in.
   uint32_t completed = 0;
+  // Kitchen: the simulation diverged in this step (MuJoCo's bad-state warnings), so the env
+  // ended the episode (terminated, reward 0) with the state from before the step.
+  bool diverged = false;
 };
 
 struct StepResult {

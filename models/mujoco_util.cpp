@@ -1,16 +1,25 @@
 #include "models/mujoco_util.h"
 
+#include <cstdio>
 #include <cstring>
 #include <mutex>
 #include <stdexcept>
 
 namespace dia::models {
 
+namespace {
+// MuJoCo's default warning handler also appends to MUJOCO_LOG.TXT in the working directory;
+// a library must not write files it was not asked to. The tasks report what matters
+// (check_sim_warnings throws, Kitchen ends the episode), so a warning goes to stderr only.
+void warning_to_stderr(const char* msg) { std::fprintf(stderr, "MuJoCo warning: %s\n", msg); }
+}  // namespace
+
 ModelPtr compile_mjcf(const std::string& name, const char* xml) {
   // MuJoCo 2.2 does not document its XML compiler as re-entrant; two tasks' first envs may
   // be built on different threads, so compile one scene at a time.
   static std::mutex compile_mutex;
   std::lock_guard<std::mutex> lock(compile_mutex);
+  mju_user_warning = warning_to_stderr;
   // mjVFS holds 2000 file names of 1000 bytes: too large for the stack.
   auto vfs = std::make_unique<mjVFS>();
   mj_defaultVFS(vfs.get());
@@ -40,13 +49,23 @@ int require_id(const mjModel* m, int type, const char* name) {
   return id;
 }
 
+namespace {
+constexpr int kBadStateWarnings[] = {mjWARN_BADQPOS, mjWARN_BADQVEL, mjWARN_BADQACC, mjWARN_BADCTRL};
+}
+
 void check_sim_warnings(const std::string& task, const mjData* d) {
-  for (int w : {mjWARN_BADQPOS, mjWARN_BADQVEL, mjWARN_BADQACC, mjWARN_BADCTRL}) {
+  for (int w : kBadStateWarnings) {
     if (d->warning[w].number > 0) {
       throw std::runtime_error(task + ": the simulation became unstable (MuJoCo warning " +
                                std::to_string(w) + ")");
     }
   }
+}
+
+bool sim_diverged(const mjData* d) {
+  for (int w : kBadStateWarnings)
+    if (d->warning[w].number > 0) return true;
+  return false;
 }
 
 }  // namespace dia::models

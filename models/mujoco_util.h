@@ -28,5 +28,8 @@ int require_id(const mjModel* m, int type, const char* name);
 // MuJoCo reports NaN/Inf state as warnings and resets the data itself; a task must not
 // continue from that silently. Throws std::runtime_error naming the task.
 void check_sim_warnings(const std::string& task, const mjData* d);
+// Whether MuJoCo raised any of those warnings (the non-throwing form, for a task that ends
+// the episode instead: Kitchen, models/README.md "Kitchen").
+bool sim_diverged(const mjData* d);
 
 }  // namespace dia::models

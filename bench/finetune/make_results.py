@@ -375,3 +375,13 @@ else:
         P(f"In the study's own runs (one thread each, two runs side by side): DPPO "
           f"{statistics.mean(ftimes['dppo']):.2f} s, DIA {statistics.mean(ftimes['dia']):.2f} s per iteration, "
           f"ratio {statistics.mean(ftimes['dia']) / statistics.mean(ftimes['dppo']):.2f}.\n")
+
+# The Kitchen study (issue 14) has its own run directory and generator
+# (bench/finetune/run_kitchen.sh, make_kitchen_results.py -> docs/results/kitchen.md); its
+# section goes here, one heading level down, so that RESULTS.md holds every study.
+kitchen = os.path.join(DOCS, "kitchen.md")
+if os.path.exists(kitchen):
+    with open(kitchen) as f:
+        for line in f.read().splitlines():
+            line = "#" + line if line.startswith("#") else line
+            P(line.replace("](kitchen_", "](results/kitchen_"))

@@ -24,7 +24,8 @@
 # Usage: bench/finetune/run_kitchen.sh [BUILD_DIR]
 # Environment: OUT=runs/kitchen  SEEDS_MIXED="42 43 44"  JOBS=2  BC_EPOCHS=300
 #   ORDER: which runs first (default: Mixed seed 42 DPPO and DIA, then the other Mixed
-#   seeds, then Complete and Partial).  STAGE=all|bc|report.
+#   seeds, then Complete and Partial).  STAGE=all|bc|snapshot|report: snapshot evaluates
+#   every seed's DPPO and DIA at the last iteration both have saved, then reports.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 DIA="$(cd "${1:-build}" && pwd)/bin/dia"
@@ -34,6 +35,7 @@ SEEDS_MIXED=${SEEDS_MIXED:-"42 43 44"}
 JOBS=${JOBS:-2}
 BC_EPOCHS=${BC_EPOCHS:-300}
 STAGE=${STAGE:-all}
+N_ITR=600  # the shipped configs' train.n_train_itr (the paper's)
 first=${SEEDS_MIXED%% *}
 mkdir -p "$OUT"
 if [ -f "$(dirname "$(dirname "$DIA")")/PROVENANCE" ]; then
@@ -69,14 +71,12 @@ bc_one() {  # variant
 
 # Exploring sampler (the fine-tuning's, min std 0.1), 100 episodes, seed 0 for every policy:
 # return = subtasks completed, success_rate = full-task success (models/README.md "Kitchen");
-# plus the completion-flow plot of the same 100 episodes' sampler and seed.
+# plus the completion-flow plot of the same 100 episodes.
 evaluate() {  # variant checkpoint dir tag
   local task; task=$(task_of "$1")
   [ -f "$3/eval_$4.json" ] && return 0
   "$DIA" eval --checkpoint "$2" --task "$task" --episodes 100 --seed 0 --threads 1 \
-    --json "$3/eval_$4.json.tmp" > /dev/null
-  "$DIA" plot-flow --checkpoint "$2" --task "$task" --episodes 100 --seed 0 --out "$3/flow_$4.png" \
-    --title "$(basename "$3") $4" > "$3/flow_$4.txt"
+    --json "$3/eval_$4.json.tmp" --flow-png "$3/flow_$4.png" > "$3/eval_$4.txt"
   mv "$3/eval_$4.json.tmp" "$3/eval_$4.json"
 }
 
@@ -93,12 +93,26 @@ ft_one() {  # variant method seed
     fi
     log "$run done"
   fi
-  evaluate "$v" "$run/checkpoint/policy_600.dia" "$run" final
+  evaluate "$v" "$run/checkpoint/policy_$N_ITR.dia" "$run" final
+}
+
+# A stopped study (the session ended) is compared where both methods of a seed have got to:
+# the last iteration both have saved (a multiple of 5), evaluated as above (tag itrK).
+snapshot() {  # variant seed
+  local v=$1 s=$2 k=$N_ITR m l
+  for m in dppo dia; do
+    [ -f "$OUT/$v/${m}_s$s/checkpoint/latest" ] || return 0
+    l=$(cat "$OUT/$v/${m}_s$s/checkpoint/latest")
+    [ "$l" -lt "$k" ] && k=$l
+  done
+  for m in dppo dia; do
+    evaluate "$v" "$OUT/$v/${m}_s$s/checkpoint/policy_$k.dia" "$OUT/$v/${m}_s$s" "itr$k"
+  done
 }
 
 pool() { while [ "$(jobs -rp | wc -l)" -ge "$JOBS" ]; do sleep 2; done; }
 
-if [ "$STAGE" != report ]; then
+if [ "$STAGE" = all ] || [ "$STAGE" = bc ]; then
   log "start commit $rev"
   for v in mixed complete partial; do pool; bc_one "$v" & done
   wait
@@ -111,6 +125,12 @@ if [ "$STAGE" != report ]; then
     done
     wait
   fi
+fi
+if [ "$STAGE" = snapshot ]; then
+  for v in mixed complete partial; do
+    for s in $([ "$v" = mixed ] && echo "$SEEDS_MIXED" || echo "$first"); do pool; snapshot "$v" "$s" & done
+  done
+  wait
 fi
 python3 bench/finetune/make_kitchen_results.py "$OUT" "$SEEDS_MIXED" > docs/results/kitchen.md.tmp
 mv docs/results/kitchen.md.tmp docs/results/kitchen.md

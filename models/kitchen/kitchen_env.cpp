@@ -84,6 +84,10 @@ KitchenEnv::KitchenEnv(const std::string& task, const EnvOptions& options)
       max_steps_(options.max_episode_steps > 0 ? options.max_episode_steps : kMaxEpisodeSteps),
       targets_(targets_of(task)) {
   const mjModel* m = model_.get();
+  pre_qpos_.resize(static_cast<std::size_t>(m->nq));
+  pre_qvel_.resize(static_cast<std::size_t>(m->nv));
+  pre_act_.resize(static_cast<std::size_t>(m->na));
+  pre_ctrl_.resize(static_cast<std::size_t>(m->nu));
   gripper_body_ = require_id(m, mjOBJ_BODY, "gripper");
   const int gx = require_id(m, mjOBJ_JOINT, "gripper_x");
   gripper_qpos_ = m->jnt_qposadr[gx];
@@ -211,13 +215,38 @@ StepResult KitchenEnv::step(const float* action, std::size_t action_size) {
     d->ctrl[k] = t;
   }
   d->ctrl[3] = d->ctrl[4] = kFingerOpen * (1.0 - clip(action[3])) / 2.0;
+  const double pre_time = d->time;
+  std::copy(d->qpos, d->qpos + m->nq, pre_qpos_.begin());
+  std::copy(d->qvel, d->qvel + m->nv, pre_qvel_.begin());
+  std::copy(d->act, d->act + m->na, pre_act_.begin());
+  std::copy(d->ctrl, d->ctrl + m->nu, pre_ctrl_.begin());
   for (int s = 0; s < kSubsteps; ++s) mj_step(m, d);
   mj_forward(m, d);
-  check_sim_warnings(name_, d);
   ++elapsed_;
+  StepResult r;
+  if (sim_diverged(d)) {
+    // MuJoCo has already reset the data to the model's defaults: put back the state from
+    // before the step (finite, this episode's) and clear the warnings, then end the episode.
+    std::copy(pre_qpos_.begin(), pre_qpos_.end(), d->qpos);
+    std::copy(pre_qvel_.begin(), pre_qvel_.end(), d->qvel);
+    std::copy(pre_act_.begin(), pre_act_.end(), d->act);
+    std::copy(pre_ctrl_.begin(), pre_ctrl_.end(), d->ctrl);
+    d->time = pre_time;
+    for (auto& w : d->warning) w.number = w.lastinfo = 0;
+    mj_forward(m, d);
+    r.obs = observation();
+    r.info.diverged = true;
+    r.info.elapsed_steps = elapsed_;
+    r.info.completed = static_cast<uint32_t>(completed_mask_);
+    const auto e = eef();
+    r.info.eef_x = static_cast<float>(e[0]);
+    r.info.eef_y = static_cast<float>(e[1]);
+    r.terminated = true;
+    done_ = true;
+    return r;
+  }
   int newly = 0;
   update_completion(&newly);
-  StepResult r;
   r.obs = observation();
   r.reward = newly;
   r.info.success = targets_completed() == 4;

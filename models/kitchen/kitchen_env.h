@@ -73,15 +73,18 @@ class KitchenEnv final : public Env {
   int action_dim() const override { return kitchen::kActionDim; }
   int max_episode_steps() const override { return max_steps_; }
   // DPPO's criterion (best chunk reward / act_steps >= threshold) cannot express "all four
-  // subtasks": a chunk's reward counts the subtasks it completed. 0.25 with act_steps 4
-  // means "a chunk completed at least one subtask". StepInfo::success is the real one
-  // (all four targets complete), and the return is the number of subtasks completed.
-  // Used only when a config asks for DPPO's chunk criterion explicitly: 0.25 with act_steps 4
-  // = "some chunk completed a subtask". By default success is full-task success.
+  // subtasks": a chunk's reward counts the subtasks it completed. So success is
+  // StepInfo::success (all four targets complete, success_criterion), and the return is the
+  // number of subtasks completed. The threshold is used only when a config asks for DPPO's
+  // criterion explicitly: 0.25 with act_steps 4 = "a chunk completed at least one subtask".
   double best_reward_threshold_for_success() const override { return 0.25; }
   SuccessCriterion success_criterion() const override { return SuccessCriterion::kStepSuccess; }
   // Fixed simulator state; the seed only drives the observation noise.
   std::vector<float> reset(uint64_t seed) override;
+  // If the simulation diverges within the step (a policy can wedge the kettle until MuJoCo
+  // reports a bad acceleration), the episode terminates there: reward 0,
+  // StepInfo::diverged, and the state (and observation) from before the step, so a
+  // fine-tuning run survives its policy's worst actions. Avoid and Lift throw instead.
   StepResult step(const float* action, std::size_t action_size) override;
   std::vector<float> observation() const override;
   bool done() const override { return done_; }
@@ -123,6 +126,8 @@ class KitchenEnv final : public Env {
   uint32_t completed_mask_ = 0;
   std::vector<int> order_;
   bool started_ = false, done_ = false;
+  // The physics state before the current step, restored if the step diverges (sized once).
+  std::vector<double> pre_qpos_, pre_qvel_, pre_act_, pre_ctrl_;
 };
 
 }  // namespace dia::models

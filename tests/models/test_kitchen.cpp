@@ -7,6 +7,8 @@
 #include <cmath>
 #include <cstring>
 
+#include <mujoco/mujoco.h>
+
 #include "models/env.h"
 #include "models/kitchen/kitchen_demos.h"
 #include "models/kitchen/kitchen_env.h"
@@ -331,4 +333,47 @@ TEST(Kitchen, VecEnvRoundTripThroughAutoResets) {
     got.insert(got.end(), r.obs.begin(), r.obs.end());
   }
   EXPECT_TRUE(got == ref);
+}
+
+// A policy can drive the simulation to diverge (MuJoCo's bad-state warnings, after which
+// MuJoCo resets the data itself). Kitchen then ends the episode: terminated, reward 0,
+// StepInfo::diverged, the state from before the step (finite), and nothing of it leaks
+// into the next episode or the saved state.
+TEST(Kitchen, ADivergingStepEndsTheEpisodeWithThePreStepState) {
+  KitchenEnv env("kitchen");
+  env.reset(5);
+  const float still[4] = {0.f, 0.f, 0.f, -1.f};
+  for (int t = 0; t < 3; ++t) env.step(still, 4);
+  const auto objects_before = env.objects();
+  const auto eef_before = env.eef();
+  // Force the divergence: a kettle spin beyond MuJoCo's velocity limit (mjMAXVAL = 1e10).
+  const mjModel* m = env.model();
+  const int kettle_dof = m->jnt_dofadr[mj_name2id(m, mjOBJ_JOINT, "kettle")];
+  const_cast<mjData*>(env.data())->qvel[kettle_dof + 3] = 1e11;
+  const StepResult r = env.step(still, 4);
+  EXPECT_TRUE(r.info.diverged);
+  EXPECT_TRUE(r.terminated);
+  EXPECT_FALSE(r.truncated);
+  EXPECT_EQ(r.reward, 0.0);
+  EXPECT_FALSE(r.info.success);
+  EXPECT_EQ(r.info.elapsed_steps, 4);
+  EXPECT_TRUE(env.done());
+  EXPECT_EQ(env.objects(), objects_before);  // the pre-step state, not MuJoCo's reset one
+  EXPECT_EQ(env.eef(), eef_before);
+  for (float x : r.obs) EXPECT_TRUE(std::isfinite(x));
+  EXPECT_EQ(env.observation(), r.obs);
+  for (const auto& w : env.data()->warning) EXPECT_EQ(w.number, 0);
+  EXPECT_THROW(env.step(still, 4), std::logic_error);
+  // The saved state of the ended episode round-trips, and the next episode is a fresh one.
+  KitchenEnv copy("kitchen");
+  copy.restore_state(env.save_state());
+  EXPECT_TRUE(copy.done());
+  EXPECT_EQ(copy.observation(), r.obs);
+  KitchenEnv fresh("kitchen");
+  EXPECT_EQ(env.reset(9), fresh.reset(9));
+  for (int t = 0; t < 5; ++t) {
+    const StepResult a = env.step(still, 4), b = fresh.step(still, 4);
+    EXPECT_EQ(a.obs, b.obs);
+    EXPECT_FALSE(a.info.diverged);
+  }
 }

@@ -1,0 +1,258 @@
+#!/usr/bin/env python3
+"""Writes the Kitchen section of the results (stdout: docs/results/kitchen.md) and its figures
+(docs/results/kitchen_*.png) from the run directory of bench/finetune/run_kitchen.sh.
+
+Usage: make_kitchen_results.py OUT "42 43 44"
+Every figure is read from the run files; only the paper's numbers (its Kitchen table and
+text) are typed in, labelled as the paper's. Runs that have not reached the paper's 600
+iterations are reported at the iterations they have, and DPPO and DIA are compared only at
+an iteration both runs have reached.
+"""
+import csv
+import json
+import math
+import os
+import shutil
+import statistics
+import subprocess
+import sys
+
+out, seeds = sys.argv[1], sys.argv[2].split()
+first = seeds[0]
+VARIANTS = ["mixed", "partial", "complete"]
+TITLE = {"mixed": "Mixed", "partial": "Partial", "complete": "Complete"}
+# The paper's Kitchen results: subtasks completed (Table "Final performance") and, from its
+# text, full-task success on Mixed (BC 0%, DPPO 0%, DIA 69%). None = not given.
+PAPER = {"complete": (3.99, 3.97, None, None), "partial": (3.30, 3.79, None, None),
+         "mixed": (3.00, 3.71, 0.0, 0.69)}
+N_ITR = 600
+WINDOW = 10  # train-mode figures: mean over the last WINDOW iterations up to the compared one
+DOCS = os.path.join("docs", "results")
+os.makedirs(DOCS, exist_ok=True)
+
+
+def load_json(path):
+    try:
+        with open(path) as f:
+            return json.load(f)
+    except (OSError, ValueError):
+        return None
+
+
+def rows_of(run):
+    try:
+        with open(os.path.join(run, "metrics.csv")) as f:
+            return list(csv.DictReader(f))
+    except OSError:
+        return []
+
+
+def num(r, k):
+    x = r.get(k, "")
+    return float("nan") if x in ("", "NaN", "nan", None) else float(x)
+
+
+def run_dir(v, m, s):
+    return os.path.join(out, v, f"{m}_s{s}")
+
+
+def window_mean(rows, key, k):
+    """Mean of `key` over iterations k-WINDOW+1..k (rows are iterations 0, 1, ...)."""
+    xs = [num(r, key) for r in rows[max(0, k - WINDOW + 1):k + 1]]
+    xs = [x for x in xs if not math.isnan(x)]
+    return statistics.mean(xs) if xs else float("nan")
+
+
+def f2(x, pct=False):
+    if x is None or (isinstance(x, float) and math.isnan(x)):
+        return "–"
+    return f"{100 * x:.0f}%" if pct else f"{x:.2f}"
+
+
+def provenance():
+    lines = {}
+    try:
+        with open(os.path.join(out, "provenance.txt")) as f:
+            for line in f:
+                p = line.split()
+                if len(p) >= 3:
+                    lines[os.path.relpath(p[0], out)] = (p[1], p[2])
+    except OSError:
+        pass
+    return lines
+
+
+def evals_of(run):
+    """{tag: eval json} for eval_*.json in a run or BC directory."""
+    res = {}
+    try:
+        names = os.listdir(run)
+    except OSError:
+        return res
+    for n in names:
+        if n.startswith("eval_") and n.endswith(".json"):
+            j = load_json(os.path.join(run, n))
+            if j:
+                res[n[5:-5]] = j
+    return res
+
+
+def snap_iter(tag):
+    return int(tag[3:]) if tag.startswith("itr") and tag[3:].isdigit() else (N_ITR if tag == "final" else -1)
+
+
+prov = provenance()
+p = print
+p("# Kitchen: BC, DPPO and DIA on Complete, Partial and Mixed (issue 14)")
+p()
+p("Written by `bench/finetune/make_kitchen_results.py` from the run directory of "
+  "`bench/finetune/run_kitchen.sh` (which also holds the protocol). The task, the scripted "
+  "demonstrations and the metrics: models/README.md \"Kitchen\". **Return = target subtasks "
+  "completed (0-4); success = full-task success (all four targets).**")
+p()
+p("Protocol: the shipped `configs/kitchen_*/ft_{dppo,dia}.yaml` (the paper's Kitchen settings, "
+  "600 iterations of 40 envs x 70 decisions, DIA with the frozen Q defaults); one BC policy per "
+  "variant shared by every method and seed (DPPO's recipe; Mixed and Partial at 300 epochs, the "
+  "gradient steps of Complete's 8000 epochs). Evaluations: `dia eval` with the exploring sampler "
+  "(min std 0.1, the fine-tuning's), 100 episodes, seed 0, for every policy; *train* figures are "
+  f"the fine-tuning's own exploring-sampler episodes (40 per iteration), averaged over the last "
+  f"{WINDOW} iterations.")
+p()
+
+# 1. Progress: how far each run is.
+p("## Runs")
+p()
+p("| variant | run | iterations done (of 600) | commit | started (UTC) | train return / success, last 10 iterations |")
+p("|---|---|---|---|---|---|")
+curves = {}
+for v in VARIANTS:
+    for s in (seeds if v == "mixed" else [first]):
+        for m in ["dppo", "dia"]:
+            run = run_dir(v, m, s)
+            rows = rows_of(run)
+            if not rows:
+                continue
+            curves[(v, m, s)] = rows
+            k = len(rows) - 1
+            c, t = prov.get(os.path.relpath(run, out), ("?", "?"))
+            p(f"| {TITLE[v]} | {m.upper()} seed {s} | {len(rows)} | {c} | {t} | "
+              f"{f2(window_mean(rows, 'train_return', k))} / {f2(window_mean(rows, 'train_success', k), True)} |")
+p()
+
+# 2. Demonstrations and BC.
+p("## Demonstrations and BC")
+p()
+p("| variant | demonstrations (dia demos) | BC: return (subtasks) | BC: full-task success | BC commit |")
+p("|---|---|---|---|---|")
+for v in VARIANTS:
+    d = os.path.join(out, v)
+    stats = ""
+    try:
+        with open(os.path.join(d, "demos.txt")) as f:
+            lines = f.read().splitlines()
+        stats = "; ".join(x.strip() for x in lines[1:4])
+    except OSError:
+        pass
+    ev = evals_of(os.path.join(d, "bc")).get("final")
+    c, _ = prov.get(os.path.join(v, "bc"), ("?", "?"))
+    p(f"| {TITLE[v]} | {stats or '–'} | {f2(ev['mean_return']) if ev else '–'} | "
+      f"{f2(ev['success_rate'], True) if ev else '–'} | {c} |")
+p()
+
+# 3. DPPO against DIA at the last iteration both have a checkpoint evaluated at.
+p("## DPPO against DIA")
+p()
+p("At iteration k, the largest at which both methods of a seed have a `dia eval` snapshot "
+  "(k = 600 is the paper's final iteration). Train figures at the same k.")
+p()
+p("| variant | seed | k | BC return (success) | DPPO eval return (success) | DIA eval return (success) | "
+  "DPPO train | DIA train | paper at 600: DPPO, DIA (success) |")
+p("|---|---|---|---|---|---|---|---|---|")
+flows = []
+for v in VARIANTS:
+    bc = evals_of(os.path.join(out, v, "bc")).get("final")
+    for s in (seeds if v == "mixed" else [first]):
+        e = {m: evals_of(run_dir(v, m, s)) for m in ["dppo", "dia"]}
+        common = sorted(set(e["dppo"]) & set(e["dia"]), key=snap_iter)
+        if not common:
+            continue
+        tag = common[-1]
+        k = snap_iter(tag)
+        cells = []
+        for m in ["dppo", "dia"]:
+            j = e[m][tag]
+            cells.append(f"{f2(j['mean_return'])} ({f2(j['success_rate'], True)})")
+        trains = []
+        for m in ["dppo", "dia"]:
+            rows = curves.get((v, m, s), [])
+            kk = min(k, len(rows) - 1)
+            trains.append(f"{f2(window_mean(rows, 'train_return', kk))} ({f2(window_mean(rows, 'train_success', kk), True)})"
+                          if rows else "–")
+        pd, pa, sd, sa = PAPER[v]
+        paper = f"{pd:.2f}, {pa:.2f}" + (f" ({sd:.0%}, {sa:.0%})" if sd is not None else "")
+        bcs = f"{f2(bc['mean_return'])} ({f2(bc['success_rate'], True)})" if bc else "–"
+        p(f"| {TITLE[v]} | {s} | {k} | {bcs} | {cells[0]} | {cells[1]} | {trains[0]} | {trains[1]} | {paper} |")
+        if s == first:
+            flows.append((v, s, tag))
+p()
+
+# 4. Completion flows: BC, DPPO and DIA of the first seed at the compared iteration.
+if flows:
+    p("## Subtask-completion flow")
+    p()
+    p("The paper's figure \"Ordered subtask-completion flow\": bar k splits the 100 evaluation "
+      "episodes by the subtask they completed k-th (* = a target; grey: fewer than k). Same "
+      "episodes as the evaluations above (`dia eval --flow-png`).")
+    p()
+    for v, s, tag in flows:
+        figs = [("BC", os.path.join(out, v, "bc", "flow_final.png"))]
+        figs += [(m.upper(), os.path.join(run_dir(v, m, s), f"flow_{tag}.png")) for m in ["dppo", "dia"]]
+        line = []
+        for name, src in figs:
+            if os.path.exists(src):
+                dst = f"kitchen_flow_{v}_{name.lower()}.png"
+                shutil.copyfile(src, os.path.join(DOCS, dst))
+                line.append(f"![{TITLE[v]} {name}]({dst})")
+        p(f"**{TITLE[v]}**, seed {s}, DPPO and DIA at {tag}:")
+        p()
+        p(" ".join(line))
+        p()
+
+# 5. Learning curves: train return per iteration, every run.
+if curves:
+    dat = os.path.join(DOCS, "kitchen_curves.dat")
+    series = []
+    with open(dat, "w") as f:
+        for (v, m, s), rows in sorted(curves.items()):
+            f.write(f"# {v} {m} {s}\n")
+            for r in rows:
+                f.write(f"{r['itr']} {num(r, 'train_return')} {num(r, 'train_success')}\n")
+            f.write("\n\n")
+            series.append(f"{TITLE[v]} {m.upper()} s{s}")
+    png = os.path.join(DOCS, "kitchen_learning_curves.png")
+    plots = ", ".join(f"'{dat}' index {i} using 1:2 with lines lw 2 title '{t}'" for i, t in enumerate(series))
+    gp = ("set terminal pngcairo size 1000,500 noenhanced\n"
+          f"set output '{png}'\nset xlabel 'iteration'\nset ylabel 'train return (subtasks completed)'\n"
+          "set yrange [0:4]\nset key outside right\nset grid\n"
+          f"plot {plots}\n")
+    subprocess.run(["gnuplot"], input=gp.encode(), check=False)
+    os.remove(dat)
+    p("## Learning curves")
+    p()
+    p("Train return (exploring sampler, 40 episodes per iteration) against the iteration, every run.")
+    p()
+    p("![Kitchen learning curves](kitchen_learning_curves.png)")
+    p()
+
+p("## Load")
+p()
+p("`OUT/study.log` records the load average as every step ends:")
+p()
+p("```")
+try:
+    with open(os.path.join(out, "study.log")) as f:
+        for line in f.read().splitlines()[-30:]:
+            p(line.replace(out, "OUT"))
+except OSError:
+    p("(no study.log)")
+p("```")
