@@ -97,6 +97,21 @@ def evals_of(run):
     return res
 
 
+def seconds(rows):
+    """Mean wall time per iteration without the periodic evaluation, and the critics' share."""
+    t = [num(r, "t_total") - num(r, "t_eval") for r in rows]
+    c = [num(r, "t_critics") for r in rows]
+    return f"{statistics.mean(t):.1f} ({statistics.mean(c):.1f})" if rows else "–"
+
+
+def diverged(run):
+    try:
+        with open(run + ".log", errors="replace") as f:
+            return sum("MuJoCo warning" in line for line in f)
+    except OSError:
+        return "–"
+
+
 def snap_iter(tag):
     return int(tag[3:]) if tag.startswith("itr") and tag[3:].isdigit() else (N_ITR if tag == "final" else -1)
 
@@ -122,8 +137,12 @@ p()
 # 1. Progress: how far each run is.
 p("## Runs")
 p()
-p("| variant | run | iterations done (of 600) | commit | started (UTC) | train return / success, last 10 iterations |")
-p("|---|---|---|---|---|---|")
+p("Diverged: MuJoCo's bad-state warnings in the run's log; each ended its episode there "
+  "(models/README.md \"Kitchen\"), against the 40 episodes of every iteration. Wall time: one "
+  "trainer and one env thread per run, two runs side by side (load in `study.log` below).")
+p()
+p("| variant | run | iterations done (of 600) | commit | started (UTC) | train return / success, last 10 iterations | diverged | s/iteration (critics) |")
+p("|---|---|---|---|---|---|---|---|")
 curves = {}
 for v in VARIANTS:
     for s in (seeds if v == "mixed" else [first]):
@@ -136,7 +155,8 @@ for v in VARIANTS:
             k = len(rows) - 1
             c, t = prov.get(os.path.relpath(run, out), ("?", "?"))
             p(f"| {TITLE[v]} | {m.upper()} seed {s} | {len(rows)} | {c} | {t} | "
-              f"{f2(window_mean(rows, 'train_return', k))} / {f2(window_mean(rows, 'train_success', k), True)} |")
+              f"{f2(window_mean(rows, 'train_return', k))} / {f2(window_mean(rows, 'train_success', k), True)} | "
+              f"{diverged(run)} | {seconds(rows)} |")
 p()
 
 # 2. Demonstrations and BC.
@@ -194,18 +214,23 @@ for v in VARIANTS:
         p(f"| {TITLE[v]} | {s} | {k} | {bcs} | {cells[0]} | {cells[1]} | {trains[0]} | {trains[1]} | {paper} |")
         if s == first:
             flows.append((v, s, tag))
+if not flows:
+    p("| (no seed has both methods evaluated at a common iteration yet: `run_kitchen.sh` with "
+      "STAGE=snapshot makes them) | | | | | | | | |")
 p()
 
 # 4. Completion flows: BC, DPPO and DIA of the first seed at the compared iteration.
 if flows:
     p("## Subtask-completion flow")
     p()
-    p("The paper's figure \"Ordered subtask-completion flow\": bar k splits the 100 evaluation "
-      "episodes by the subtask they completed k-th (* = a target; grey: fewer than k). Same "
-      "episodes as the evaluations above (`dia eval --flow-png`).")
+    p("The paper's figure \"Ordered subtask-completion flow\": bar k splits the episodes by the "
+      "subtask they completed k-th (* = a target; grey: fewer than k). The demonstrations "
+      "(replayed in the env, `dia plot-flow --dataset`), then BC, DPPO and DIA on the 100 "
+      "evaluation episodes above (`dia eval --flow-png`).")
     p()
     for v, s, tag in flows:
-        figs = [("BC", os.path.join(out, v, "bc", "flow_final.png"))]
+        figs = [("demos", os.path.join(out, v, "flow_demos.png")),
+                ("BC", os.path.join(out, v, "bc", "flow_final.png"))]
         figs += [(m.upper(), os.path.join(run_dir(v, m, s), f"flow_{tag}.png")) for m in ["dppo", "dia"]]
         line = []
         for name, src in figs:

@@ -53,6 +53,9 @@ bc_one() {  # variant
   local v=$1 d="$OUT/$1"
   mkdir -p "$d"
   [ -f "$d/demos.hdf5" ] || "$DIA" demos --task kitchen --variant "$v" --out "$d/demos.hdf5" --seed 0 > "$d/demos.txt"
+  # The demonstrations' own completion flow (replayed in the env), for the flow figure.
+  [ -f "$d/flow_demos.png" ] || "$DIA" plot-flow --dataset "$d/demos.hdf5" --out "$d/flow_demos.png" \
+    --title "$v demonstrations" > "$d/flow_demos.txt"
   if [ ! -f "$d/bc/checkpoint/final.dia" ]; then
     if [ -f "$d/bc/checkpoint/latest" ]; then
       "$DIA" pretrain --resume "$d/bc" -q > "$d/bc.log" 2>&1
