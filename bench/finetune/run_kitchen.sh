@@ -38,14 +38,7 @@ STAGE=${STAGE:-all}
 N_ITR=600  # the shipped configs' train.n_train_itr (the paper's)
 first=${SEEDS_MIXED%% *}
 mkdir -p "$OUT"
-if [ -f "$(dirname "$(dirname "$DIA")")/PROVENANCE" ]; then
-  rev=$(awk '{print substr($3, 1, 7); exit}' "$(dirname "$(dirname "$DIA")")/PROVENANCE")
-else
-  rev=$(git rev-parse --short HEAD)
-  git diff --quiet HEAD -- trainer runtime models configs || rev="$rev+uncommitted"
-fi
-log() { echo "$* $(date -u +%FT%TZ) load $(cut -d' ' -f1-3 /proc/loadavg)" >> "$OUT/study.log"; }
-provenance() { echo "$1 $rev $(date -u +%FT%TZ)" >> "$OUT/provenance.txt"; }
+. bench/finetune/study_lib.sh  # rev, log, provenance
 one_thread="train.n_threads=1 env.n_threads=1"
 task_of() { [ "$1" = mixed ] && echo kitchen_mixed || echo kitchen; }
 

@@ -33,16 +33,7 @@ JOBS=${JOBS:-2}
 METHODS=${METHODS:-"dppo dia gauss"}
 STAGE=${STAGE:-all}
 mkdir -p "$OUT"
-# The code that makes the runs: a frozen study build names its commit in BUILD/PROVENANCE
-# ("built from <sha> ..."); otherwise the checkout's, flagged when its sources differ.
-if [ -f "$(dirname "$(dirname "$DIA")")/PROVENANCE" ]; then
-  rev=$(awk '{print substr($3, 1, 7); exit}' "$(dirname "$(dirname "$DIA")")/PROVENANCE")
-else
-  rev=$(git rev-parse --short HEAD)
-  git diff --quiet HEAD -- trainer runtime models configs || rev="$rev+uncommitted"
-fi
-log() { echo "$* $(date -u +%FT%TZ) load $(cut -d' ' -f1-3 /proc/loadavg)" >> "$OUT/study.log"; }
-provenance() { echo "$1 $rev $(date -u +%FT%TZ)" >> "$OUT/provenance.txt"; }
+. bench/finetune/study_lib.sh  # rev, log, provenance
 one_thread="train.n_threads=1 env.n_threads=1"
 
 bc_one() {  # variant: demonstrations, BC (DPPO recipe), deterministic eval + paths
