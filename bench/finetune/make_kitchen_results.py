@@ -52,8 +52,8 @@ def num(r, k):
     return float("nan") if x in ("", "NaN", "nan", None) else float(x)
 
 
-def run_dir(v, m, s):
-    return os.path.join(out, v, f"{m}_s{s}")
+def run_dir(v, m, s, root=None):
+    return os.path.join(root or out, v, f"{m}_s{s}")
 
 
 def window_mean(rows, key, k):
@@ -127,43 +127,21 @@ p("Written by `bench/finetune/make_kitchen_results.py` from the run directory of
 p()
 p("Protocol: the shipped `configs/kitchen_*/ft_{dppo,dia}.yaml` (the paper's Kitchen settings, "
   "600 iterations of 40 envs x 70 decisions, DIA with the frozen Q defaults); one BC policy per "
-  "variant shared by every method and seed (DPPO's recipe; Mixed and Partial at 300 epochs, the "
-  "gradient steps of Complete's 8000 epochs). Evaluations: `dia eval` with the exploring sampler "
+  "variant shared by every method and seed (DPPO's recipe, 8000 epochs; shorter BC runs are tuning "
+  "arms, and fine-tuning from the 300-epoch BC a pilot, both reported below). Evaluations: `dia eval` with the exploring sampler "
   "(min std 0.1, the fine-tuning's), 100 episodes, seed 0, for every policy; *train* figures are "
   f"the fine-tuning's own exploring-sampler episodes (40 per iteration), averaged over the last "
   f"{WINDOW} iterations.")
 p()
 
-# 1. Progress: how far each run is.
-p("## Runs")
-p()
-p("Diverged: MuJoCo's bad-state warnings in the run's log; each ended its episode there "
-  "(models/README.md \"Kitchen\"), against the 40 episodes of every iteration. Wall time: one "
-  "trainer and one env thread per run, two runs side by side (load in `study.log` below).")
-p()
-p("| variant | run | iterations done (of 600) | commit | started (UTC) | train return / success, last 10 iterations | diverged | s/iteration (critics) |")
-p("|---|---|---|---|---|---|---|---|")
-curves = {}
-for v in VARIANTS:
-    for s in (seeds if v == "mixed" else [first]):
-        for m in ["dppo", "dia"]:
-            run = run_dir(v, m, s)
-            rows = rows_of(run)
-            if not rows:
-                continue
-            curves[(v, m, s)] = rows
-            k = len(rows) - 1
-            c, t = prov.get(os.path.relpath(run, out), ("?", "?"))
-            p(f"| {TITLE[v]} | {m.upper()} seed {s} | {len(rows)} | {c} | {t} | "
-              f"{f2(window_mean(rows, 'train_return', k))} / {f2(window_mean(rows, 'train_success', k), True)} | "
-              f"{diverged(run)} | {seconds(rows)} |")
-p()
-
 # 2. Demonstrations and BC.
 p("## Demonstrations and BC")
 p()
-p("| variant | demonstrations (dia demos) | BC: return (subtasks) | BC: full-task success | BC commit |")
-p("|---|---|---|---|---|")
+p("Demonstrations replayed: the target subtasks per episode of the dataset's own episodes "
+  "replayed in the env (`dia plot-flow --dataset`), the level BC imitates.")
+p()
+p("| variant | demonstrations (dia demos) | demonstrations replayed: target subtasks | BC: return (subtasks) | BC: full-task success | BC commit |")
+p("|---|---|---|---|---|---|")
 for v in VARIANTS:
     d = os.path.join(out, v)
     stats = ""
@@ -175,99 +153,174 @@ for v in VARIANTS:
         pass
     ev = evals_of(os.path.join(d, "bc")).get("final")
     c, _ = prov.get(os.path.join(v, "bc"), ("?", "?"))
-    p(f"| {TITLE[v]} | {stats or '–'} | {f2(ev['mean_return']) if ev else '–'} | "
+    replayed = "–"
+    try:
+        with open(os.path.join(d, "flow_demos.txt")) as f:
+            for line in f:
+                if "target subtasks completed:" in line:
+                    replayed = line.split(":")[1].split()[0]
+    except OSError:
+        pass
+    p(f"| {TITLE[v]} | {stats or '–'} | {replayed} | {f2(ev['mean_return']) if ev else '–'} | "
       f"{f2(ev['success_rate'], True) if ev else '–'} | {c} |")
 p()
 
-# 3. DPPO against DIA at the last iteration both have a checkpoint evaluated at.
-p("## DPPO against DIA")
-p()
-p("At iteration k, the largest at which both methods of a seed have a `dia eval` snapshot "
-  "(k = 600 is the paper's final iteration). Train figures at the same k.")
-p()
-p("| variant | seed | k | BC return (success) | DPPO eval return (success) | DIA eval return (success) | "
-  "DPPO train | DIA train | paper at 600: DPPO, DIA (success) |")
-p("|---|---|---|---|---|---|---|---|---|")
-flows = []
-for v in VARIANTS:
-    bc = evals_of(os.path.join(out, v, "bc")).get("final")
-    for s in (seeds if v == "mixed" else [first]):
-        e = {m: evals_of(run_dir(v, m, s)) for m in ["dppo", "dia"]}
-        common = sorted(set(e["dppo"]) & set(e["dia"]), key=snap_iter)
-        if not common:
+# 2b. BC tuning arms (OUT/bc_tuning/NAME: a BC run and its eval_final.json), if any: every arm
+# run, next to the protocol's BC above.
+tuning = os.path.join(out, "bc_tuning")
+if os.path.isdir(tuning):
+    p("BC tuning arms (not the protocol's BC; every arm run is listed):")
+    p()
+    p("| arm | epochs | final loss | return (subtasks) | full-task success | commit |")
+    p("|---|---|---|---|---|---|")
+    for name in sorted(os.listdir(tuning)):
+        d = os.path.join(tuning, name)
+        if not os.path.isdir(d):
             continue
-        tag = common[-1]
-        k = snap_iter(tag)
-        cells = []
-        for m in ["dppo", "dia"]:
-            j = e[m][tag]
-            cells.append(f"{f2(j['mean_return'])} ({f2(j['success_rate'], True)})")
-        trains = []
-        for m in ["dppo", "dia"]:
-            rows = curves.get((v, m, s), [])
-            kk = min(k, len(rows) - 1)
-            trains.append(f"{f2(window_mean(rows, 'train_return', kk))} ({f2(window_mean(rows, 'train_success', kk), True)})"
-                          if rows else "–")
-        pd, pa, sd, sa = PAPER[v]
-        paper = f"{pd:.2f}, {pa:.2f}" + (f" ({sd:.0%}, {sa:.0%})" if sd is not None else "")
-        bcs = f"{f2(bc['mean_return'])} ({f2(bc['success_rate'], True)})" if bc else "–"
-        p(f"| {TITLE[v]} | {s} | {k} | {bcs} | {cells[0]} | {cells[1]} | {trains[0]} | {trains[1]} | {paper} |")
-        if s == first:
-            flows.append((v, s, tag))
-if not flows:
-    p("| (no seed has both methods evaluated at a common iteration yet: `run_kitchen.sh` with "
-      "STAGE=snapshot makes them) | | | | | | | | |")
-p()
+        ev = evals_of(d).get("final")
+        epochs, loss = "?", "?"
+        try:
+            with open(os.path.join(d, "config.yaml")) as f:
+                for line in f:
+                    if line.strip().startswith("n_epochs:"):
+                        epochs = line.split(":")[1].strip()
+            with open(os.path.join(d, "metrics.csv")) as f:
+                loss = f"{float(list(csv.DictReader(f))[-1]['loss']):.4f}"
+        except (OSError, IndexError, KeyError, ValueError):
+            pass
+        c, _ = prov.get(os.path.join("bc_tuning", name), ("?", "?"))
+        p(f"| {name} | {epochs} | {loss} | {f2(ev['mean_return']) if ev else '–'} | "
+          f"{f2(ev['success_rate'], True) if ev else '–'} | {c} |")
+    p()
 
-# 4. Completion flows: BC, DPPO and DIA of the first seed at the compared iteration.
-if flows:
-    p("## Subtask-completion flow")
+def fine_tuning(root, title, bc_dir, tag):
+    """The runs under `root` (OUT/<variant>/<method>_s<seed>): progress, DPPO against DIA,
+    completion flows and learning curves. bc_dir(v): the BC they started from."""
+    # 1. Progress: how far each run is.
+    p(f"## {title}: runs")
     p()
-    p("The paper's figure \"Ordered subtask-completion flow\": bar k splits the episodes by the "
-      "subtask they completed k-th (* = a target; grey: fewer than k). The demonstrations "
-      "(replayed in the env, `dia plot-flow --dataset`), then BC, DPPO and DIA on the 100 "
-      "evaluation episodes above (`dia eval --flow-png`).")
+    p("Diverged: MuJoCo's bad-state warnings in the run's log; each ended its episode there "
+      "(models/README.md \"Kitchen\"), against the 40 episodes of every iteration. Wall time: one "
+      "trainer and one env thread per run, two runs side by side (load in `study.log` below).")
     p()
-    for v, s, tag in flows:
-        figs = [("demos", os.path.join(out, v, "flow_demos.png")),
-                ("BC", os.path.join(out, v, "bc", "flow_final.png"))]
-        figs += [(m.upper(), os.path.join(run_dir(v, m, s), f"flow_{tag}.png")) for m in ["dppo", "dia"]]
-        line = []
-        for name, src in figs:
-            if os.path.exists(src):
-                dst = f"kitchen_flow_{v}_{name.lower()}.png"
-                shutil.copyfile(src, os.path.join(DOCS, dst))
-                line.append(f"![{TITLE[v]} {name}]({dst})")
-        p(f"**{TITLE[v]}**, seed {s}, DPPO and DIA at {tag}:")
+    p("| variant | run | iterations done (of 600) | commit | started (UTC) | train return / success, last 10 iterations | diverged | s/iteration (critics) |")
+    p("|---|---|---|---|---|---|---|---|")
+    curves = {}
+    for v in VARIANTS:
+        for s in (seeds if v == "mixed" else [first]):
+            for m in ["dppo", "dia"]:
+                run = run_dir(v, m, s, root)
+                rows = rows_of(run)
+                if not rows:
+                    continue
+                curves[(v, m, s)] = rows
+                k = len(rows) - 1
+                c, t = prov.get(os.path.relpath(run, out), ("?", "?"))
+                p(f"| {TITLE[v]} | {m.upper()} seed {s} | {len(rows)} | {c} | {t} | "
+                  f"{f2(window_mean(rows, 'train_return', k))} / {f2(window_mean(rows, 'train_success', k), True)} | "
+                  f"{diverged(run)} | {seconds(rows)} |")
+    p()
+
+    # 3. DPPO against DIA at the last iteration both have a checkpoint evaluated at.
+    p(f"## {title}: DPPO against DIA")
+    p()
+    p("At iteration k, the largest at which both methods of a seed have a `dia eval` snapshot "
+      "(k = 600 is the paper's final iteration). Train figures at the same k.")
+    p()
+    p("| variant | seed | k | BC return (success) | DPPO eval return (success) | DIA eval return (success) | "
+      "DPPO train | DIA train | paper at 600: DPPO, DIA (success) |")
+    p("|---|---|---|---|---|---|---|---|---|")
+    flows = []
+    for v in VARIANTS:
+        bc = evals_of(bc_dir(v)).get("final")
+        for s in (seeds if v == "mixed" else [first]):
+            e = {m: evals_of(run_dir(v, m, s, root)) for m in ["dppo", "dia"]}
+            common = sorted(set(e["dppo"]) & set(e["dia"]), key=snap_iter)
+            if not common:
+                continue
+            snap = common[-1]
+            k = snap_iter(snap)
+            cells = []
+            for m in ["dppo", "dia"]:
+                j = e[m][snap]
+                cells.append(f"{f2(j['mean_return'])} ({f2(j['success_rate'], True)})")
+            trains = []
+            for m in ["dppo", "dia"]:
+                rows = curves.get((v, m, s), [])
+                kk = min(k, len(rows) - 1)
+                trains.append(f"{f2(window_mean(rows, 'train_return', kk))} ({f2(window_mean(rows, 'train_success', kk), True)})"
+                              if rows else "–")
+            pd, pa, sd, sa = PAPER[v]
+            paper = f"{pd:.2f}, {pa:.2f}" + (f" ({sd:.0%}, {sa:.0%})" if sd is not None else "")
+            bcs = f"{f2(bc['mean_return'])} ({f2(bc['success_rate'], True)})" if bc else "–"
+            p(f"| {TITLE[v]} | {s} | {k} | {bcs} | {cells[0]} | {cells[1]} | {trains[0]} | {trains[1]} | {paper} |")
+            if s == first:
+                flows.append((v, s, snap))
+    if not flows:
+        p("| (no seed has both methods evaluated at a common iteration yet: `run_kitchen.sh` with "
+          "STAGE=snapshot makes them) | | | | | | | | |")
+    p()
+
+    # 4. Completion flows: BC, DPPO and DIA of the first seed at the compared iteration.
+    if flows:
+        p(f"## {title}: subtask-completion flow")
         p()
-        p(" ".join(line))
+        p("The paper's figure \"Ordered subtask-completion flow\": bar k splits the episodes by the "
+          "subtask they completed k-th (* = a target; grey: fewer than k). The demonstrations "
+          "(replayed in the env, `dia plot-flow --dataset`), then BC, DPPO and DIA on the 100 "
+          "evaluation episodes above (`dia eval --flow-png`).")
+        p()
+        for v, s, snap in flows:
+            figs = [("demos", os.path.join(out, v, "flow_demos.png")),
+                    ("BC", os.path.join(bc_dir(v), "flow_final.png"))]
+            figs += [(m.upper(), os.path.join(run_dir(v, m, s, root), f"flow_{snap}.png")) for m in ["dppo", "dia"]]
+            line = []
+            for name, src in figs:
+                if os.path.exists(src):
+                    dst = f"kitchen{tag}_flow_{v}_{name.lower()}.png"
+                    shutil.copyfile(src, os.path.join(DOCS, dst))
+                    line.append(f"![{TITLE[v]} {name}]({dst})")
+            p(f"**{TITLE[v]}**, seed {s}, DPPO and DIA at {snap}:")
+            p()
+            p(" ".join(line))
+            p()
+
+    # 5. Learning curves: train return per iteration, every run.
+    if curves:
+        dat = os.path.join(DOCS, f"kitchen{tag}_curves.dat")
+        series = []
+        with open(dat, "w") as f:
+            for (v, m, s), rows in sorted(curves.items()):
+                f.write(f"# {v} {m} {s}\n")
+                for r in rows:
+                    f.write(f"{r['itr']} {num(r, 'train_return')} {num(r, 'train_success')}\n")
+                f.write("\n\n")
+                series.append(f"{TITLE[v]} {m.upper()} s{s}")
+        png = os.path.join(DOCS, f"kitchen{tag}_learning_curves.png")
+        plots = ", ".join(f"'{dat}' index {i} using 1:2 with lines lw 2 title '{t}'" for i, t in enumerate(series))
+        gp = ("set terminal pngcairo size 1000,500 noenhanced\n"
+              f"set output '{png}'\nset xlabel 'iteration'\nset ylabel 'train return (subtasks completed)'\n"
+              "set yrange [0:4]\nset key outside right\nset grid\n"
+              f"plot {plots}\n")
+        subprocess.run(["gnuplot"], input=gp.encode(), check=False)
+        os.remove(dat)
+        p(f"## {title}: learning curves")
+        p()
+        p("Train return (exploring sampler, 40 episodes per iteration) against the iteration, every run.")
+        p()
+        p(f"![Kitchen learning curves](kitchen{tag}_learning_curves.png)")
         p()
 
-# 5. Learning curves: train return per iteration, every run.
-if curves:
-    dat = os.path.join(DOCS, "kitchen_curves.dat")
-    series = []
-    with open(dat, "w") as f:
-        for (v, m, s), rows in sorted(curves.items()):
-            f.write(f"# {v} {m} {s}\n")
-            for r in rows:
-                f.write(f"{r['itr']} {num(r, 'train_return')} {num(r, 'train_success')}\n")
-            f.write("\n\n")
-            series.append(f"{TITLE[v]} {m.upper()} s{s}")
-    png = os.path.join(DOCS, "kitchen_learning_curves.png")
-    plots = ", ".join(f"'{dat}' index {i} using 1:2 with lines lw 2 title '{t}'" for i, t in enumerate(series))
-    gp = ("set terminal pngcairo size 1000,500 noenhanced\n"
-          f"set output '{png}'\nset xlabel 'iteration'\nset ylabel 'train return (subtasks completed)'\n"
-          "set yrange [0:4]\nset key outside right\nset grid\n"
-          f"plot {plots}\n")
-    subprocess.run(["gnuplot"], input=gp.encode(), check=False)
-    os.remove(dat)
-    p("## Learning curves")
+
+
+fine_tuning(out, "Study", lambda v: os.path.join(out, v, "bc"), "")
+pilot = os.path.join(out, "pilot_bc300")
+if os.path.isdir(pilot):
+    p("The pilot: the same fine-tuning configs started from the 300-epoch BC policies "
+      "(OUT/bc_tuning/<variant>_e300), run before the BC was found undertrained; stopped when "
+      "the protocol's BC changed, and kept as run.")
     p()
-    p("Train return (exploring sampler, 40 episodes per iteration) against the iteration, every run.")
-    p()
-    p("![Kitchen learning curves](kitchen_learning_curves.png)")
-    p()
+    fine_tuning(pilot, "Pilot (300-epoch BC)", lambda v: os.path.join(out, "bc_tuning", f"{v}_e300"), "_pilot")
 
 p("## Load")
 p()

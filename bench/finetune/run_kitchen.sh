@@ -9,20 +9,23 @@
 # train.n_train_itr, so iteration k of a stopped run is iteration k of the full one).
 #
 # BC (one policy per variant, shared by every method and seed, as in the paper): DPPO's
-# recipe (configs/kitchen_*/pretrain.yaml) with one affordable change, the same number of
-# gradient steps for every variant: Complete keeps its 8000 epochs (17 demonstrations, 14
-# minibatches each: 112k steps); Mixed and Partial (551 demonstrations, ~410 minibatches)
-# get BC_EPOCHS = 300 epochs (~123k steps), a cosine cycle of BC_EPOCHS and a 10-epoch warm-up. At
-# 8000 epochs they would take ~6 h each on this machine.
+# recipe unchanged (configs/kitchen_*/pretrain.yaml: 8000 epochs; ~4 h for Mixed or Partial
+# on one core, resumable like everything here). A shorter BC was tried first and is kept as
+# tuning arms (OUT/bc_tuning, reported beside the protocol's BC): at 300 epochs (the
+# gradient steps of Complete's 8000) Mixed's BC completed 0.23 target subtasks per episode,
+# at 1000 epochs 0.56, against 2.28 in its demonstrations, so BC was undertrained and the
+# protocol keeps DPPO's length. Fine-tuning runs made from the 300-epoch BC are a pilot
+# (OUT/pilot_bc300), reported apart.
 #
-# The study takes many sessions at the paper's length (a DIA iteration is ~80 s on one
-# core): it is resumable. Finished steps are kept (BC: checkpoint/final.dia; fine-tuning:
+# The study takes many sessions at the paper's length (a DIA iteration is ~55 s on one
+# core, beside a second run): it is resumable. Finished steps are kept (BC: checkpoint/final.dia; fine-tuning:
 # final_eval.json; evaluations: eval_*.json); an unfinished run continues with --resume.
 # make_kitchen_results.py reports every run at the iterations it has reached, and compares
 # methods only at an iteration both have reached.
 #
 # Usage: bench/finetune/run_kitchen.sh [BUILD_DIR]
-# Environment: OUT=runs/kitchen  SEEDS_MIXED="42 43 44"  JOBS=2  BC_EPOCHS=300
+# Environment: OUT=runs/kitchen  SEEDS_MIXED="42 43 44"  JOBS=2
+#   BC_VARIANTS: the variants whose BC to make (default all three).
 #   ORDER: which runs first (default: Mixed seed 42 DPPO and DIA, then the other Mixed
 #   seeds, then Complete and Partial).  STAGE=all|bc|snapshot|report: snapshot evaluates
 #   every seed's DPPO and DIA at the last iteration both have saved, then reports.
@@ -33,7 +36,6 @@ export LD_LIBRARY_PATH="$(dirname "$(dirname "$DIA")")/lib${LD_LIBRARY_PATH:+:$L
 OUT=${OUT:-runs/kitchen}
 SEEDS_MIXED=${SEEDS_MIXED:-"42 43 44"}
 JOBS=${JOBS:-2}
-BC_EPOCHS=${BC_EPOCHS:-300}
 STAGE=${STAGE:-all}
 N_ITR=600  # the shipped configs' train.n_train_itr (the paper's)
 first=${SEEDS_MIXED%% *}
@@ -53,12 +55,9 @@ bc_one() {  # variant
     if [ -f "$d/bc/checkpoint/latest" ]; then
       "$DIA" pretrain --resume "$d/bc" -q > "$d/bc.log" 2>&1
     else
-      local epochs=()
-      [ "$v" = complete ] || epochs=(train.n_epochs="$BC_EPOCHS" train.lr_scheduler.first_cycle_steps="$BC_EPOCHS"
-                                     train.lr_scheduler.warmup_steps=10)
       rm -rf "$d/bc"; provenance "$d/bc"
       "$DIA" pretrain --config "configs/kitchen_$v/pretrain.yaml" -q train_dataset_path="$d/demos.hdf5" \
-        logdir="$d/bc" train.save_model_freq=50 "${epochs[@]}" > "$d/bc.log" 2>&1
+        logdir="$d/bc" train.save_model_freq=100 > "$d/bc.log" 2>&1
     fi
     log "$d/bc done"
   fi
@@ -110,7 +109,7 @@ pool() { while [ "$(jobs -rp | wc -l)" -ge "$JOBS" ]; do sleep 2; done; }
 
 if [ "$STAGE" = all ] || [ "$STAGE" = bc ]; then
   log "start commit $rev"
-  for v in mixed complete partial; do pool; bc_one "$v" & done
+  for v in ${BC_VARIANTS:-mixed complete partial}; do pool; bc_one "$v" & done
   wait
   if [ "$STAGE" = all ]; then
     ORDER=${ORDER:-"mixed:dppo:$first mixed:dia:$first $(for s in ${SEEDS_MIXED#"$first"}; do
