@@ -67,9 +67,10 @@ extern "C" {
 /* Version of this header. Compare with dia_version() at run time: a library whose major
  * version differs from DIA_VERSION_MAJOR is not ABI compatible. A minor version adds
  * functions or appends struct fields (existing signatures never change): 0.2 added the
- * anytime act calls, 0.3 dia_session_params.threads. */
+ * anytime act calls, 0.3 dia_session_params.threads, 0.4 dia_session_params.weights (bf16
+ * weights) and the "avx512bf16" kernel path. */
 #define DIA_VERSION_MAJOR 0
-#define DIA_VERSION_MINOR 3
+#define DIA_VERSION_MINOR 4
 #define DIA_VERSION_PATCH 0
 #define DIA_VERSION_ENCODE(maj, min, pat) (((maj) << 16) | ((min) << 8) | (pat))
 #define DIA_VERSION DIA_VERSION_ENCODE(DIA_VERSION_MAJOR, DIA_VERSION_MINOR, DIA_VERSION_PATCH)
@@ -136,12 +137,16 @@ typedef struct dia_policy_info {
  * their size). */
 DIA_API dia_status dia_policy_get_info(const dia_policy* policy, dia_policy_info* info);
 
-/* Since 0.3. The kernel path the policy's sessions run: "avx512", "avx2" or "generic"
- * (a static string; NULL if policy is NULL). Chosen when the policy is loaded: the best
- * this CPU runs, or the one the environment variable DIA_ISA names (avx512|avx2|generic;
- * for tests and benchmarks). A DIA_ISA value that names no path makes the load fail with
- * DIA_ERR_INVALID_ARGUMENT, a path this CPU cannot run with DIA_ERR_UNSUPPORTED. Every
- * path computes the same bits (docs/RUNTIME.md, "ISA dispatch"). */
+/* Since 0.3. The kernel path the policy's sessions run: "avx512bf16" (since 0.4: AVX-512
+ * with AVX512_BF16), "avx512", "avx2" or "generic" (a static string; NULL if policy is
+ * NULL). Chosen when the policy is loaded: the best this CPU runs, or the one the
+ * environment variable DIA_ISA names (avx512bf16|avx512|avx2|generic; for tests and
+ * benchmarks). A DIA_ISA value that names no path makes the load fail with
+ * DIA_ERR_INVALID_ARGUMENT, a path this CPU cannot run with DIA_ERR_UNSUPPORTED. With
+ * float32 weights every path computes the same bits (docs/RUNTIME.md, "ISA dispatch"); with
+ * bf16 weights (dia_session_params.weights) generic, avx2 and avx512 compute the same bits
+ * and avx512bf16 its own (it rounds each layer's input to bf16 too; docs/RUNTIME.md, "bf16
+ * weights"). */
 DIA_API const char* dia_policy_isa(const dia_policy* policy);
 
 /* ---- Session ---------------------------------------------------------------------- */
@@ -152,7 +157,11 @@ DIA_API const char* dia_policy_isa(const dia_policy* policy);
  * returns DIA_ERR_UNSUPPORTED naming the byte otherwise. It also accepts the size of every
  * earlier version's struct (a program built against an older dia.h): 0.1 and 0.2 ended
  * after max_batch (struct_size == offsetof(dia_session_params, threads)); the fields such
- * a struct lacks take their defaults. Any other smaller size is DIA_ERR_SIZE_MISMATCH. */
+ * a struct lacks take their defaults. Any other smaller size is DIA_ERR_SIZE_MISMATCH.
+ * 0.4's `weights` took the 4 bytes of tail padding the 0.3 struct had, so the struct kept
+ * its size (32 bytes on LP64 platforms) and dia_session_default_params() still fits a
+ * 0.3 program's variable; that function has always zero-filled the whole struct, padding
+ * included, so a 0.3 program that starts from it (as documented) passes weights = 0. */
 typedef struct dia_session_params {
   size_t struct_size;     /* sizeof(dia_session_params); set by dia_session_default_params */
   uint64_t seed;          /* Philox key; default 0 */
@@ -173,12 +182,28 @@ typedef struct dia_session_params {
    * the anytime calls, and n = 1 batches always run on the calling thread alone. See the
    * real-time rules above for what a split call does; docs/RUNTIME.md has the speed-up. */
   int32_t threads;
+  /* Since 0.4 (in what was 0.3's tail padding). The format of the Linear weights this session's actors run with (a
+   * dia_weights value; docs/RUNTIME.md "bf16 weights"): DIA_WEIGHTS_CHECKPOINT (0, a
+   * zero-filled struct, the default) the checkpoint's own (float32, or bf16 for a file
+   * written by `dia_convert --weights bf16`); DIA_WEIGHTS_FP32 float32 (a bf16 file's
+   * weights widened exactly); DIA_WEIGHTS_BF16 bf16 (a float32 file's weights rounded to
+   * nearest even; the first such session of a policy packs them, later ones share them).
+   * Anything else is DIA_ERR_INVALID_ARGUMENT. Biases, LayerNorm, normalisation and every
+   * activation and accumulator stay float32. Within a mode results are deterministic as
+   * above; bf16 actions differ from float32 ones by the error docs/RUNTIME.md measures. */
+  int32_t weights;
 } dia_session_params;
+
+typedef enum dia_weights {
+  DIA_WEIGHTS_CHECKPOINT = 0,
+  DIA_WEIGHTS_FP32 = 1,
+  DIA_WEIGHTS_BF16 = 2
+} dia_weights;
 
 /* Largest dia_session_params.threads (a fixed cap, the same on every machine). */
 #define DIA_MAX_SESSION_THREADS 256
 
-/* Defaults: seed 0, deterministic 1, max_batch 1, threads 1. */
+/* Defaults: seed 0, deterministic 1, max_batch 1, threads 1, weights DIA_WEIGHTS_CHECKPOINT. */
 DIA_API dia_session_params dia_session_default_params(void);
 
 /* Makes a session for a policy. All memory the act calls need is allocated here. */

@@ -2,13 +2,16 @@
 # kernels, Policy and Session. Depends on Eigen and FlatBuffers only.
 add_subdirectory(io)
 add_subdirectory(checkpoint)
+add_subdirectory(tools)
 
 add_library(dia_runtime STATIC
   batch_split.cpp
   ddpm.cpp
   isa.cpp
   kernels.cpp
+  kernels_bf16.cpp
   kernels_avx512.cpp
+  kernels_avx512bf16.cpp
   kernels_avx2.cpp
   kernels_generic.cpp
   policy.cpp
@@ -19,6 +22,7 @@ add_library(dia_runtime STATIC
 # -march=native build still has an AVX2-only and an AVX-free path. The rest of the runtime
 # keeps DIA_SIMD_FLAGS.
 set_source_files_properties(kernels_avx512.cpp PROPERTIES COMPILE_OPTIONS "-mavx512f;-mfma")
+set_source_files_properties(kernels_avx512bf16.cpp PROPERTIES COMPILE_OPTIONS "-mavx512f;-mavx512bf16;-mfma")
 set_source_files_properties(kernels_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2;-mfma;-mno-avx512f")
 set_source_files_properties(kernels_generic.cpp PROPERTIES COMPILE_OPTIONS "-mno-avx")
 # Position independent so libdia.so (bindings/c) can link it; hidden visibility so the

@@ -23,11 +23,16 @@ bool isa_supported(Isa isa) {
       // 32-bit integer shifts); the AVX2 check covers the 256-bit code the compiler may
       // use elsewhere in that unit.
       return __builtin_cpu_supports("avx512f") && isa_supported(Isa::kAvx2);
+    case Isa::kAvx512Bf16:
+      // VDPBF16PS and VCVTNE2PS2BF16 (AVX512_BF16, e.g. Zen 4, Cooper Lake, Sapphire
+      // Rapids) on top of the AVX-512 path.
+      return __builtin_cpu_supports("avx512bf16") && isa_supported(Isa::kAvx512);
   }
   return false;
 }
 
 Isa best_isa() {
+  if (isa_supported(Isa::kAvx512Bf16)) return Isa::kAvx512Bf16;
   if (isa_supported(Isa::kAvx512)) return Isa::kAvx512;
   if (isa_supported(Isa::kAvx2)) return Isa::kAvx2;
   return Isa::kGeneric;
@@ -35,6 +40,8 @@ Isa best_isa() {
 
 const KernelSet& kernel_set(Isa isa) {
   switch (isa) {
+    case Isa::kAvx512Bf16:
+      return kAvx512Bf16Kernels;
     case Isa::kAvx512:
       return kAvx512Kernels;
     case Isa::kAvx2:
@@ -50,12 +57,14 @@ IsaChoice parse_isa(const char* value, Isa* isa, std::string* error) {
     *isa = best_isa();
     return IsaChoice::kOk;
   }
-  for (Isa c : {Isa::kAvx512, Isa::kAvx2, Isa::kGeneric}) {
+  for (Isa c : {Isa::kAvx512Bf16, Isa::kAvx512, Isa::kAvx2, Isa::kGeneric}) {
     if (std::strcmp(value, isa_name(c)) != 0) continue;
     if (!isa_supported(c)) {
       if (error)
         *error = std::string("DIA_ISA=") + value + ": this CPU does not support " +
-                 (c == Isa::kAvx512 ? "AVX-512F" : "AVX2 and FMA") +
+                 (c == Isa::kAvx512Bf16 ? "AVX-512F and AVX512_BF16"
+                  : c == Isa::kAvx512 ? "AVX-512F"
+                                      : "AVX2 and FMA") +
                  " (best available: " + isa_name(best_isa()) + ")";
       return IsaChoice::kUnsupported;
     }
@@ -64,7 +73,8 @@ IsaChoice parse_isa(const char* value, Isa* isa, std::string* error) {
   }
   if (error)
     *error = std::string("DIA_ISA='") + value +
-             "' is not a kernel path: use avx512, avx2 or generic (or unset it for the best one)";
+             "' is not a kernel path: use avx512bf16, avx512, avx2 or generic (or unset it for the "
+             "best one)";
   return IsaChoice::kUnknownName;
 }
 

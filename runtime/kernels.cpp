@@ -16,17 +16,6 @@ namespace dia::kernels {
 
 int simd_lanes() { return kernel_set(best_isa()).lanes; }
 
-AlignedFloats::AlignedFloats(size_t n) : size_(n) {
-  const size_t bytes = round_up(std::max<size_t>(n, 1) * sizeof(float), kAlignment);
-  float* p = static_cast<float*>(::operator new(bytes, std::align_val_t(kAlignment)));
-  std::memset(p, 0, bytes);
-  data_.reset(p);
-}
-
-void AlignedFloats::Free::operator()(float* p) const {
-  ::operator delete(p, std::align_val_t(kAlignment));
-}
-
 PackedLinear pack_linear(const KernelSet& ks, const LinearWeights& w, int col_begin, int cols,
                          bool with_bias) {
   const size_t P = static_cast<size_t>(ks.panel);
@@ -54,6 +43,11 @@ PackedLinear pack_linear(const KernelSet& ks, const LinearWeights& w, int col_be
 
 void linear(const PackedLinear& w, size_t n, const float* x, size_t ldx, float* y, size_t ldy,
             const float* init_shared, const float* init_sample, size_t ldi) {
+  if (w.bf16) {
+    w.kernels->linear_bf16(w.panels_bf16.data(), w.in, w.out_pad, n, x, ldx, y, ldy, init_shared,
+                           init_sample, ldi);
+    return;
+  }
   w.kernels->linear(w.panels.data(), w.in, w.out_pad, n, x, ldx, y, ldy, init_shared, init_sample,
                     ldi);
 }

@@ -15,7 +15,10 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <algorithm>
+#include <cstring>
 #include <memory>
+#include <new>
 
 #include "runtime/kernel_set.h"
 #include "runtime/model.h"
@@ -31,24 +34,32 @@ constexpr int kMaxLanes = 16;  // the widest path's lanes (a buffer of this many
 
 inline size_t round_up(size_t v, size_t m) { return (v + m - 1) / m * m; }
 
-// 64-byte aligned float array, zero-initialised. Allocation only at construction.
-class AlignedFloats {
+// 64-byte aligned array of T (float, or uint16_t for bf16 weights), zero-initialised.
+// Allocation only at construction.
+template <typename T>
+class AlignedArray {
  public:
-  AlignedFloats() = default;
-  explicit AlignedFloats(size_t n);
-  float* data() { return data_.get(); }
-  const float* data() const { return data_.get(); }
+  AlignedArray() = default;
+  explicit AlignedArray(size_t n) : size_(n) {
+    const size_t bytes = round_up(std::max<size_t>(n, 1) * sizeof(T), kAlignment);
+    T* p = static_cast<T*>(::operator new(bytes, std::align_val_t(kAlignment)));
+    std::memset(static_cast<void*>(p), 0, bytes);
+    data_.reset(p);
+  }
+  T* data() { return data_.get(); }
+  const T* data() const { return data_.get(); }
   size_t size() const { return size_; }
-  float& operator[](size_t i) { return data_[i]; }
-  float operator[](size_t i) const { return data_[i]; }
+  T& operator[](size_t i) { return data_[i]; }
+  T operator[](size_t i) const { return data_[i]; }
 
  private:
   struct Free {
-    void operator()(float* p) const;
+    void operator()(T* p) const { ::operator delete(p, std::align_val_t(kAlignment)); }
   };
-  std::unique_ptr<float[], Free> data_;
+  std::unique_ptr<T[], Free> data_;
   size_t size_ = 0;
 };
+using AlignedFloats = AlignedArray<float>;
 
 // A Linear layer's weight columns [col_begin, col_begin + in) packed into panels for one
 // kernel path: panel p holds rows p*P .. p*P+P-1 (P = kernels->panel) as [in][P]
@@ -56,6 +67,9 @@ class AlignedFloats {
 // back. The bias is padded with zeros to out_pad. The layer records the path it was packed
 // for, and linear() runs that path's kernel, so a panel layout never meets a kernel of
 // another width.
+// With bf16 weights (pack_linear_bf16, runtime/kernels_bf16.h) `panels` is empty and
+// `panels_bf16` holds the panels in the path's Bf16Layout; linear() then runs
+// KernelSet::linear_bf16.
 struct PackedLinear {
   int in = 0;
   int out = 0;
@@ -63,6 +77,8 @@ struct PackedLinear {
   const KernelSet* kernels = nullptr;
   AlignedFloats panels;
   AlignedFloats bias;  // out_pad (zeros if packed without bias)
+  bool bf16 = false;
+  AlignedArray<uint16_t> panels_bf16;
 };
 PackedLinear pack_linear(const KernelSet& ks, const LinearWeights& w, int col_begin, int cols,
                          bool with_bias);

@@ -33,11 +33,18 @@ inline V vpow2i(V n) {
   return _mm256_castsi256_ps(i);
 }
 
+inline V wload(const float* p) { return vload(p); }
+inline V wload(const unsigned short* p) {
+  const __m128i h = _mm_loadu_si128(reinterpret_cast<const __m128i*>(p));
+  return _mm256_castsi256_ps(_mm256_slli_epi32(_mm256_cvtepu16_epi32(h), 16));
+}
+
 #include "runtime/kernels_simd.inc"
 
 }  // namespace
 
-extern const KernelSet kAvx2Kernels = {Isa::kAvx2,   "avx2",     kLanes,    kPanel,
-                                       &linear_impl, &mish_impl, &relu_impl};
+extern const KernelSet kAvx2Kernels = {Isa::kAvx2,  "avx2",           kLanes,
+                                       kPanel,      &linear_impl,     &mish_impl,
+                                       &relu_impl,  &linear_bf16_impl, Bf16Layout::kRows};
 
 }  // namespace dia::kernels

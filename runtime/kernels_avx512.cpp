@@ -42,11 +42,18 @@ inline V vpow2i(V n) {
   return _mm512_castsi512_ps(i);
 }
 
+inline V wload(const float* p) { return vload(p); }
+inline V wload(const unsigned short* p) {
+  const __m256i h = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(p));
+  return _mm512_castsi512_ps(_mm512_slli_epi32(_mm512_cvtepu16_epi32(h), 16));
+}
+
 #include "runtime/kernels_simd.inc"
 
 }  // namespace
 
-extern const KernelSet kAvx512Kernels = {Isa::kAvx512, "avx512",   kLanes,    kPanel,
-                                         &linear_impl, &mish_impl, &relu_impl};
+extern const KernelSet kAvx512Kernels = {Isa::kAvx512,  "avx512",          kLanes,
+                                         kPanel,       &linear_impl,      &mish_impl,
+                                         &relu_impl,   &linear_bf16_impl, Bf16Layout::kRows};
 
 }  // namespace dia::kernels

@@ -36,11 +36,20 @@ inline V vpow2i(V n) {
   return f;
 }
 
+inline V wload(const float* p) { return *p; }
+inline V wload(const unsigned short* p) {
+  const unsigned int i = static_cast<unsigned int>(*p) << 16;
+  float f;
+  __builtin_memcpy(&f, &i, sizeof f);
+  return f;
+}
+
 #include "runtime/kernels_simd.inc"
 
 }  // namespace
 
-extern const KernelSet kGenericKernels = {Isa::kGeneric, "generic",  kLanes,    kPanel,
-                                          &linear_impl,  &mish_impl, &relu_impl};
+extern const KernelSet kGenericKernels = {Isa::kGeneric, "generic",        kLanes,
+                                          kPanel,        &linear_impl,     &mish_impl,
+                                          &relu_impl,    &linear_bf16_impl, Bf16Layout::kRows};
 
 }  // namespace dia::kernels

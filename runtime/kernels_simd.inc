@@ -4,6 +4,9 @@
 //   V                       the vector type (__m512, __m256, float)
 //   kLanes, kTileCols       floats per V; batch columns per tile (register budget)
 //   vload vstore vset1 vadd vmul vdiv vfma vmin vmax vround vpow2i
+//   wload(const float*)           = vload (a weight panel of floats)
+//   wload(const unsigned short*)  kLanes bf16 weights widened to float (bits << 16); bf16
+//                                 panels need only 2-byte alignment (kLanes * 2 bytes)
 // with the same IEEE semantics on every width: vfma is one fused multiply-add, vmin(a, b)
 // / vmax(a, b) return b when either is NaN or both are zero (as minps/maxps do), vround
 // rounds to nearest even, vpow2i(n) = 2^n for integral n in [-126, 127]. Nothing here may
@@ -41,8 +44,8 @@ inline V vrelu(V x) { return vmax(x, vset1(0.0f)); }
 
 // One panel (kPanel rows = 2 vectors) x C columns. Each output element: init, then one
 // FMA per k in increasing k.
-template <int C>
-inline void tile(const float* panel, int in, const float* const* xs, float* const* ys,
+template <int C, typename WT>
+inline void tile(const WT* panel, int in, const float* const* xs, float* const* ys,
                  const float* init_shared, const float* const* inits) {
   V a0[C], a1[C];
   for (int c = 0; c < C; ++c) {
@@ -59,8 +62,8 @@ inline void tile(const float* panel, int in, const float* const* xs, float* cons
     a1[c] = i1;
   }
   for (int k = 0; k < in; ++k) {
-    const V w0 = vload(panel + static_cast<size_t>(k) * kPanel);
-    const V w1 = vload(panel + static_cast<size_t>(k) * kPanel + kLanes);
+    const V w0 = wload(panel + static_cast<size_t>(k) * kPanel);
+    const V w1 = wload(panel + static_cast<size_t>(k) * kPanel + kLanes);
     for (int c = 0; c < C; ++c) {
       const V xb = vset1(xs[c][k]);
       a0[c] = vfma(w0, xb, a0[c]);
@@ -75,8 +78,8 @@ inline void tile(const float* panel, int in, const float* const* xs, float* cons
 
 // NP panels x 1 column: the batch-1 (matrix-vector) case, with 2*NP independent
 // accumulator chains so the FMA latency does not bound the weight stream.
-template <int NP>
-inline void multipanel(const float* panel0, size_t panel_stride, int in, const float* x, float* y,
+template <int NP, typename WT>
+inline void multipanel(const WT* panel0, size_t panel_stride, int in, const float* x, float* y,
                        const float* init_shared, const float* init) {
   V a[NP][2];
   for (int p = 0; p < NP; ++p) {
@@ -95,9 +98,9 @@ inline void multipanel(const float* panel0, size_t panel_stride, int in, const f
   for (int k = 0; k < in; ++k) {
     const V xb = vset1(x[k]);
     for (int p = 0; p < NP; ++p) {
-      const float* w = panel0 + p * panel_stride + static_cast<size_t>(k) * kPanel;
-      a[p][0] = vfma(vload(w), xb, a[p][0]);
-      a[p][1] = vfma(vload(w + kLanes), xb, a[p][1]);
+      const WT* w = panel0 + p * panel_stride + static_cast<size_t>(k) * kPanel;
+      a[p][0] = vfma(wload(w), xb, a[p][0]);
+      a[p][1] = vfma(wload(w + kLanes), xb, a[p][1]);
     }
   }
   for (int p = 0; p < NP; ++p) {
@@ -106,8 +109,8 @@ inline void multipanel(const float* panel0, size_t panel_stride, int in, const f
   }
 }
 
-template <int C>
-inline void run_tile(const float* panel, int in, size_t j0, size_t row0, const float* x,
+template <int C, typename WT>
+inline void run_tile(const WT* panel, int in, size_t j0, size_t row0, const float* x,
                      size_t ldx, float* y, size_t ldy, const float* init_shared,
                      const float* init_sample, size_t ldi) {
   const float* xs[C];
@@ -123,8 +126,8 @@ inline void run_tile(const float* panel, int in, size_t j0, size_t row0, const f
 
 // The last cols < kTileCols columns of a panel: the tile of exactly that width (so every
 // accumulator is a live column and the order per element stays the same).
-template <int C>
-inline void run_tail(size_t cols, const float* panel, int in, size_t j0, size_t row0,
+template <int C, typename WT>
+inline void run_tail(size_t cols, const WT* panel, int in, size_t j0, size_t row0,
                      const float* x, size_t ldx, float* y, size_t ldy, const float* init_shared,
                      const float* init_sample, size_t ldi) {
   if (cols == static_cast<size_t>(C)) {
@@ -135,9 +138,10 @@ inline void run_tail(size_t cols, const float* panel, int in, size_t j0, size_t 
     run_tail<C - 1>(cols, panel, in, j0, row0, x, ldx, y, ldy, init_shared, init_sample, ldi);
 }
 
-void linear_impl(const float* panels, int in, int out_pad, size_t n, const float* x, size_t ldx,
-                 float* y, size_t ldy, const float* init_shared, const float* init_sample,
-                 size_t ldi) {
+template <typename WT>
+void linear_panels(const WT* panels, int in, int out_pad, size_t n, const float* x, size_t ldx,
+                   float* y, size_t ldy, const float* init_shared, const float* init_sample,
+                   size_t ldi) {
   const size_t npanel = static_cast<size_t>(out_pad) / kPanel;
   const size_t panel_stride = static_cast<size_t>(in) * kPanel;
   if (n == 1) {
@@ -159,7 +163,7 @@ void linear_impl(const float* panels, int in, int out_pad, size_t n, const float
   // Panel-outer: a panel (in x kPanel floats) stays in L1/L2 while every column block of
   // the batch passes over it.
   for (size_t p = 0; p < npanel; ++p) {
-    const float* panel = panels + p * panel_stride;
+    const WT* panel = panels + p * panel_stride;
     const size_t row0 = p * kPanel;
     size_t j = 0;
     for (; j + kTileCols <= n; j += kTileCols)
@@ -168,6 +172,22 @@ void linear_impl(const float* panels, int in, int out_pad, size_t n, const float
       run_tail<kTileCols - 1>(n - j, panel, in, j, row0, x, ldx, y, ldy, init_shared, init_sample,
                               ldi);
   }
+}
+
+void linear_impl(const float* panels, int in, int out_pad, size_t n, const float* x, size_t ldx,
+                 float* y, size_t ldy, const float* init_shared, const float* init_sample,
+                 size_t ldi) {
+  linear_panels(panels, in, out_pad, n, x, ldx, y, ldy, init_shared, init_sample, ldi);
+}
+
+// bf16 weights, emulated (issue 13 item 3): the same loops with wload widening each bf16
+// weight to the float it denotes (a 16-bit shift, exact), so every output element is the
+// same init-then-FMA-per-k sequence as linear_impl on the widened weights: bit-identical
+// to linear_impl on panels holding bf16-rounded floats, on every width.
+void linear_bf16_impl(const unsigned short* panels, int in, int out_pad, size_t n, const float* x,
+                      size_t ldx, float* y, size_t ldy, const float* init_shared,
+                      const float* init_sample, size_t ldi) {
+  linear_panels(panels, in, out_pad, n, x, ldx, y, ldy, init_shared, init_sample, ldi);
 }
 
 void mish_impl(const float* src, float* dst, size_t count) {

@@ -38,6 +38,11 @@ struct LinearWeights {
   int32_t out = 0;
   std::vector<float> weight;  // out * in
   std::vector<float> bias;    // out
+  // Stored as bf16 (schema version 3, Linear.weight_bf16): every weight is exactly a bf16
+  // value (low 16 bits zero) and `weight` holds those values widened to float, so code that
+  // reads `weight` sees the stored model exactly. Only the actors' mlp / cond_mlp layers
+  // (all or none); checkpoint::validate enforces both rules.
+  bool bf16 = false;
 };
 
 // DPPO's MLP / ResidualMLP (SPEC 2). With residual_style the layers are

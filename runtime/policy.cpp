@@ -3,14 +3,17 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <mutex>
 #include <new>
 #include <stdexcept>
 #include <vector>
 
 #include "runtime/batch_split.h"
+#include "runtime/bf16.h"
 #include "runtime/checkpoint/checkpoint.h"
 #include "runtime/isa.h"
 #include "runtime/kernels.h"
+#include "runtime/kernels_bf16.h"
 #include "runtime/normalization.h"
 #include "runtime/rng.h"
 #include "runtime/time_embedding.h"
@@ -62,7 +65,14 @@ struct PolicyImpl {
   PolicyModel model;
   const kernels::KernelSet* ks = nullptr;  // the kernel path (runtime/isa.h), chosen at load
   StepCoefficients coef;
-  ActorPacked actor[2];
+  // The actors packed per weight format: packed[0] float32, packed[1] bf16 (issue 13 item
+  // 3). The checkpoint's own format is packed at load; the other one by the first session
+  // that asks for it (std::call_once: session creation may allocate and lock, act may
+  // not), so a policy that only ever runs one format holds one copy. Both have the same
+  // panel heights, hence the same H, A_pad and h1_pad.
+  bool stored_bf16 = false;
+  mutable ActorPacked packed[2][2];
+  mutable std::once_flag pack_once[2];
   int A = 0, O = 0;            // Ta*Da, To*Do
   int A_pad = 0, O_pad = 0;    // padded strides of x/eps and obs buffers
   int H = 0;                   // stride of hidden buffers: max out_pad over every layer
@@ -94,8 +104,15 @@ std::vector<double> time_embedding(const DiffusionMlpWeights& a, int t) {
   return lin(a.time_fc2, h);
 }
 
+// bf16: the Linear weights rounded to bf16 (kernels_bf16.h), and tb computed from the
+// bf16-rounded time columns Wt too, so that a session in bf16 mode on a float32 checkpoint
+// and one on the converted checkpoint run exactly the same numbers.
 void pack_actor(const kernels::KernelSet& ks, const DiffusionMlpWeights& a, int A, int O, int K,
-                ActorPacked& out) {
+                bool bf16, ActorPacked& out) {
+  auto pack = [&](const LinearWeights& l, int c0, int cols, bool with_bias) {
+    return bf16 ? kernels::pack_linear_bf16(ks, l, c0, cols, with_bias)
+                : kernels::pack_linear(ks, l, c0, cols, with_bias);
+  };
   const auto& L = a.mlp.layers;
   out.activation = a.mlp.activation;
   out.residual = a.mlp.residual_style;
@@ -106,16 +123,16 @@ void pack_actor(const kernels::KernelSet& ks, const DiffusionMlpWeights& a, int 
   int cond_width = O;
   if (a.cond_mlp) {
     for (const LinearWeights& l : a.cond_mlp->layers)
-      out.cond.push_back(kernels::pack_linear(ks, l, 0, l.in, true));
+      out.cond.push_back(pack(l, 0, l.in, true));
     if (!a.cond_mlp->layer_norms.empty()) out.cond_norms = &a.cond_mlp->layer_norms;
     out.cond_activation = a.cond_mlp->activation;
     cond_width = a.cond_mlp->layers.back().out;
   }
   const int d = a.time_dim;
-  out.first_x = kernels::pack_linear(ks, L[0], 0, A, /*with_bias=*/false);
-  out.first_obs = kernels::pack_linear(ks, L[0], A + d, cond_width, /*with_bias=*/false);
+  out.first_x = pack(L[0], 0, A, /*with_bias=*/false);
+  out.first_obs = pack(L[0], A + d, cond_width, /*with_bias=*/false);
   out.rest.clear();
-  for (size_t i = 1; i < L.size(); ++i) out.rest.push_back(kernels::pack_linear(ks, L[i], 0, L[i].in, true));
+  for (size_t i = 1; i < L.size(); ++i) out.rest.push_back(pack(L[i], 0, L[i].in, true));
   out.h1_pad = out.first_x.out_pad;
   out.tb = AlignedFloats(static_cast<size_t>(K) * out.h1_pad);
   const LinearWeights& w = L[0];
@@ -123,8 +140,10 @@ void pack_actor(const kernels::KernelSet& ks, const DiffusionMlpWeights& a, int 
     const std::vector<double> e = time_embedding(a, t);
     for (int r = 0; r < w.out; ++r) {
       double acc = w.bias[static_cast<size_t>(r)];
-      for (int c = 0; c < d; ++c)
-        acc += static_cast<double>(w.weight[static_cast<size_t>(r) * w.in + A + c]) * e[static_cast<size_t>(c)];
+      for (int c = 0; c < d; ++c) {
+        const float wt = w.weight[static_cast<size_t>(r) * w.in + A + c];
+        acc += static_cast<double>(bf16 ? bf16_round(wt) : wt) * e[static_cast<size_t>(c)];
+      }
       out.tb[static_cast<size_t>(t) * out.h1_pad + r] = static_cast<float>(acc);
     }
   }
@@ -132,9 +151,21 @@ void pack_actor(const kernels::KernelSet& ks, const DiffusionMlpWeights& a, int 
 
 }  // namespace
 
+// Packs (once per policy and format) and returns the actors of a weight format.
+const ActorPacked* actors_of(const PolicyImpl& P, bool bf16) {
+  const int f = bf16 ? 1 : 0;
+  std::call_once(P.pack_once[f], [&] {
+    pack_actor(*P.ks, P.model.actor_pretrained, P.A, P.O, P.K, bf16, P.packed[f][0]);
+    pack_actor(*P.ks, P.model.actor_finetuned, P.A, P.O, P.K, bf16, P.packed[f][1]);
+  });
+  return P.packed[f];
+}
+
 struct SessionImpl {
   const Policy* policy = nullptr;
   const PolicyImpl* P = nullptr;
+  const ActorPacked* actor = nullptr;  // [2]: this session's weight format's actors
+  bool bf16 = false;
   SessionOptions options;
   uint64_t seed = 0;
   uint64_t counter = 0;
@@ -163,7 +194,7 @@ struct SessionImpl {
 
   // eps[j] = actor(x[j], t, obs) for j < n; obsc[a] must hold the obs contribution.
   void forward(int a, size_t n, int t) {
-    const ActorPacked& ac = P->actor[a];
+    const ActorPacked& ac = actor[a];
     const size_t H = static_cast<size_t>(P->H), Ap = static_cast<size_t>(P->A_pad);
     kernels::linear(ac.first_x, n, x.data(), Ap, h.data(), H,
                     ac.tb.data() + static_cast<size_t>(t) * ac.h1_pad, obsc[a].data(), H);
@@ -245,7 +276,7 @@ struct SessionImpl {
   // obsc[a] = Wo obs, or Wo cond_mlp(obs) with DPPO's observation encoder (once per chain;
   // the encoder's hidden values use u and v, which forward() overwrites anyway).
   void obs_contribution(int a, size_t n) {
-    const ActorPacked& ac = P->actor[a];
+    const ActorPacked& ac = actor[a];
     const size_t H = static_cast<size_t>(P->H);
     const float* in = obs_n.data();
     size_t ld = static_cast<size_t>(P->O_pad);
@@ -469,10 +500,11 @@ std::unique_ptr<Policy> Policy::create(PolicyModel model, std::string* error, St
     I.A_pad = static_cast<int>(round_up(static_cast<size_t>(A), static_cast<size_t>(I.ks->panel)));
     I.O_pad = static_cast<int>(round_up(static_cast<size_t>(O), static_cast<size_t>(I.ks->lanes)));
     I.coef = step_coefficients(I.model.ddpm);
-    detail::pack_actor(*I.ks, I.model.actor_pretrained, A, O, K, I.actor[0]);
-    detail::pack_actor(*I.ks, I.model.actor_finetuned, A, O, K, I.actor[1]);
+    I.stored_bf16 = checkpoint::actor_weights_bf16(I.model);
+    const detail::ActorPacked* actors = detail::actors_of(I, I.stored_bf16);
     int H = 0;
-    for (const auto& ac : I.actor) {
+    for (int ai = 0; ai < 2; ++ai) {
+      const detail::ActorPacked& ac = actors[ai];
       H = std::max(H, ac.h1_pad);
       for (const auto& l : ac.rest) H = std::max(H, l.out_pad);
       for (const auto& l : ac.cond) H = std::max(H, l.out_pad);
@@ -553,10 +585,16 @@ Session::Session(const Policy& policy, const SessionOptions& options)
     throw std::invalid_argument("max_batch must be in [1, " + std::to_string(kMaxBatch) + "]");
   if (options.threads < 1 || options.threads > kMaxSessionThreads)
     throw std::invalid_argument("threads must be in [1, " + std::to_string(kMaxSessionThreads) + "]");
+  if (options.weights != WeightFormat::kCheckpoint && options.weights != WeightFormat::kFp32 &&
+      options.weights != WeightFormat::kBf16)
+    throw std::invalid_argument("weights must be kCheckpoint, kFp32 or kBf16");
   detail::SessionImpl& S = *impl_;
   const detail::PolicyImpl& P = policy.impl();
   S.policy = &policy;
   S.P = &P;
+  S.bf16 = options.weights == WeightFormat::kCheckpoint ? P.stored_bf16
+                                                         : options.weights == WeightFormat::kBf16;
+  S.actor = detail::actors_of(P, S.bf16);
   S.options = options;
   S.seed = options.seed;
   S.max_batch = static_cast<size_t>(options.max_batch);
@@ -591,6 +629,8 @@ Session::Session(const Policy& policy, const SessionOptions& options)
 Session::~Session() = default;
 
 const Policy& Session::policy() const { return *impl_->policy; }
+bool Session::weights_bf16() const { return impl_->bf16; }
+bool Policy::stored_bf16() const { return impl_->stored_bf16; }
 const SessionOptions& Session::options() const { return impl_->options; }
 void Session::reseed(uint64_t seed) {
   impl_->seed = seed;

@@ -61,6 +61,8 @@ class Policy {
 
   const PolicyModel& model() const;
   kernels::Isa isa() const;  // the kernel path its sessions run (runtime/isa.h)
+  // Whether the checkpoint stores the actors' weights as bf16 (schema version 3).
+  bool stored_bf16() const;
   const StepCoefficients& coefficients() const;
 
   int obs_dim() const;             // Do
@@ -98,6 +100,13 @@ class Policy {
 // one derived from the machine, so that a value valid on one machine is valid on all.
 constexpr int kMaxSessionThreads = 256;
 
+// The Linear weights a session's actors run with (issue 13 item 3, docs/RUNTIME.md "bf16
+// weights"). kCheckpoint (the default, 0 in the C ABI): the format the checkpoint stores.
+// kFp32: float32 (a bf16 checkpoint's weights widened, exactly). kBf16: bf16 (a float32
+// checkpoint's weights rounded to nearest even when the first such session is made).
+// Biases, LayerNorm, normalisation, the time embedding and all activations stay float32.
+enum class WeightFormat : int { kCheckpoint = 0, kFp32 = 1, kBf16 = 2 };
+
 struct SessionOptions {
   uint64_t seed = 0;          // Philox key (docs/RNG.md)
   bool deterministic = true;  // true: evaluation sampling; false: exploring (SPEC 3)
@@ -108,6 +117,7 @@ struct SessionOptions {
   // destructor; results are bit-identical to threads = 1. Single-sample calls (n = 1), the
   // anytime act, predict_noise and denoise_step always run on the calling thread.
   int threads = 1;
+  WeightFormat weights = WeightFormat::kCheckpoint;
 };
 
 class Session {
@@ -116,7 +126,9 @@ class Session {
   // the batch split's worker threads (options.threads). Throws std::bad_alloc if memory
   // runs out, std::system_error if the system refuses a thread, and std::invalid_argument
   // if max_batch < 1 or is absurdly large or threads is outside [1, kMaxSessionThreads];
-  // the C ABI turns all three into statuses. `policy` must outlive the session.
+  // the C ABI turns all three into statuses. `policy` must outlive the session. The first
+  // session of a policy in a weight format the policy has not packed yet packs it
+  // (options.weights; thread-safe, once per policy and format).
   Session(const Policy& policy, const SessionOptions& options);
   ~Session();
   Session(const Session&) = delete;
@@ -124,6 +136,7 @@ class Session {
 
   const Policy& policy() const;
   const SessionOptions& options() const;
+  bool weights_bf16() const;  // whether this session's actors run bf16 weights
 
   // n chains (1 <= n <= max_batch). obs_raw[n * obs_size] raw units, actions_raw[n *
   // action_size] raw units out, chain NULL or chain[n * chain_size] normalised (entry 0 =

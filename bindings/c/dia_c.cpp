@@ -283,6 +283,11 @@ dia_status dia_session_create(const dia_policy* policy, const dia_session_params
   // something this library cannot do. A struct from an older header is read up to its
   // size only (the caller's object may end there) and the fields it lacks get their
   // defaults: 0.1 and 0.2 ended after max_batch.
+  // 0.4's weights sits in 0.3's tail padding: the struct did not grow (dia.h), so a 0.3
+  // program's struct_size is this one's.
+  static_assert(sizeof(void*) != 8 || (offsetof(dia_session_params, weights) == 28 &&
+                                       sizeof(dia_session_params) == 32),
+                "dia_session_params must keep 0.3's size: weights fills its tail padding");
   constexpr size_t kSizeV02 = offsetof(dia_session_params, threads);
   if (params->struct_size != kSizeV02 && params->struct_size < sizeof(dia_session_params))
     return set_error(DIA_ERR_SIZE_MISMATCH,
@@ -309,9 +314,16 @@ dia_status dia_session_create(const dia_policy* policy, const dia_session_params
   if (full.threads < 1 || full.threads > DIA_MAX_SESSION_THREADS)
     return set_error(DIA_ERR_INVALID_ARGUMENT, "threads is %d, must be in [1, %d] (0 means 1)",
                      int(full.threads), DIA_MAX_SESSION_THREADS);
+  if (full.weights != DIA_WEIGHTS_CHECKPOINT && full.weights != DIA_WEIGHTS_FP32 &&
+      full.weights != DIA_WEIGHTS_BF16)
+    return set_error(DIA_ERR_INVALID_ARGUMENT,
+                     "weights is %d, must be DIA_WEIGHTS_CHECKPOINT (0), DIA_WEIGHTS_FP32 (1) or "
+                     "DIA_WEIGHTS_BF16 (2)",
+                     int(full.weights));
   try {
     dia::SessionOptions o;
     o.seed = full.seed;
+    o.weights = static_cast<dia::WeightFormat>(full.weights);
     o.deterministic = full.deterministic != 0;
     o.max_batch = full.max_batch;
     o.threads = full.threads;

@@ -24,6 +24,7 @@ add_library(dia_checkpoint STATIC
   checkpoint_seal.cpp
   checkpoint_file.cpp
   checkpoint_equal.cpp
+  checkpoint_bf16.cpp
   crc32.cpp
   ${DIA_CHECKPOINT_GENERATED})
 add_dependencies(dia_checkpoint dia_checkpoint_schema)

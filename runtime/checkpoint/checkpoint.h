@@ -22,10 +22,13 @@ namespace dia::checkpoint {
 // (fields are only ever appended, so an older file is a valid newer one with defaults).
 // Version 2 added Activation ELU..Softplus, Mlp.layer_norms, DiffusionMlp.cond_mlp and
 // Normalization.obs_scaling (DPPO's networks, `dia import-dppo`); a version-1 file reads as
-// a version-2 one without them.
-constexpr uint32_t kSchemaVersion = 2;
+// a version-2 one without them. Version 3 added Linear.weight_bf16 (bf16 actor weights,
+// `dia_convert --weights bf16`); a reader of version 2 refuses such a file as unsupported
+// ("schema_version: 3 is newer than this library's 2") instead of misreading it.
+constexpr uint32_t kSchemaVersion = 3;
 
-// The oldest schema version that holds `m`: 1 unless it uses a version-2 feature. The
+// The oldest schema version that holds `m`: 1 unless it uses a version-2 feature (2) or
+// bf16 weights (3). The
 // writer stores this, so a model without the new features is written byte for byte as
 // before and older readers still load it.
 uint32_t required_schema_version(const PolicyModel& m);
@@ -109,6 +112,17 @@ bool validate(const PolicyModel& model, std::string* error);
 // == NaN of the same bits and 0.0 != -0.0), for round-trip tests and resume checks. On
 // mismatch, *where (may be NULL) names the first differing field.
 bool models_equal(const PolicyModel& a, const PolicyModel& b, std::string* where = nullptr);
+
+// Whether the actors' Linear weights are stored as bf16 (LinearWeights::bf16; validate()
+// makes it all of them or none).
+bool actor_weights_bf16(const PolicyModel& model);
+// `dia_convert --weights bf16`: rounds every weight of both actors' mlp and cond_mlp layers
+// to the nearest bf16 (ties to even, runtime/bf16.h) and marks them bf16; biases, LayerNorms,
+// the time embedding, normalisation and critics stay float32. The model must be valid first
+// (NaN, Inf or |w| > 1e15 are refused with validate()'s message naming the weight, and the
+// model is left unchanged); a model already in bf16 is unchanged. Returns false with a
+// message if the model was invalid or a weight rounds past the magnitude bound.
+bool convert_to_bf16(PolicyModel* model, std::string* error);
 
 namespace detail {
 // For tests and tools only. serialize() without validate(), so tests can produce files that

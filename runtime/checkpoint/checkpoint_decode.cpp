@@ -6,6 +6,7 @@
 #include <string>
 #include <vector>
 
+#include "runtime/bf16.h"
 #include "runtime/checkpoint/checkpoint_internal.h"
 
 namespace dia::checkpoint {
@@ -56,6 +57,17 @@ struct Decoder {
     if (!l) return fail(error, p, "missing");
     out.in = l->in_features();
     out.out = l->out_features();
+    out.bf16 = false;
+    if (const auto* h = l->weight_bf16()) {
+      // Schema version 3: widen each bf16 to the float it denotes (exact).
+      if (l->weight() && l->weight()->size() != 0)
+        return fail(error, p + ".weight_bf16", "present together with .weight (a Linear has one)");
+      if (!budget.add(h->size(), p + ".weight_bf16", error)) return false;
+      out.bf16 = true;
+      out.weight.resize(h->size());
+      for (flatbuffers::uoffset_t i = 0; i < h->size(); ++i) out.weight[i] = bf16_to_float(h->Get(i));
+      return copy(l->bias(), out.bias, p + ".bias");
+    }
     return copy(l->weight(), out.weight, p + ".weight") && copy(l->bias(), out.bias, p + ".bias");
   }
 

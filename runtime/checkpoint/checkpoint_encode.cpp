@@ -4,6 +4,7 @@
 #include <string>
 #include <vector>
 
+#include "runtime/bf16.h"
 #include "runtime/checkpoint/checkpoint_internal.h"
 
 namespace dia::checkpoint {
@@ -19,6 +20,16 @@ flatbuffers::Offset<flatbuffers::Vector<float>> floats(Fbb& fbb, const std::vect
 }
 
 flatbuffers::Offset<fb::Linear> write_linear(Fbb& fbb, const LinearWeights& l) {
+  if (l.bf16) {
+    // Schema version 3: weight_bf16 instead of weight (validate() has checked that every
+    // value is a bf16, so the narrowing is exact).
+    std::vector<uint16_t> h(l.weight.size());
+    for (size_t i = 0; i < h.size(); ++i) h[i] = bf16_from_float(l.weight[i]);
+    fbb.ForceVectorAlignment(h.size(), sizeof(uint16_t), 32);
+    const auto wh = fbb.CreateVector(h);
+    const auto b = floats(fbb, l.bias);
+    return fb::CreateLinear(fbb, l.in, l.out, 0, b, wh);
+  }
   const auto w = floats(fbb, l.weight);
   const auto b = floats(fbb, l.bias);
   return fb::CreateLinear(fbb, l.in, l.out, w, b);
@@ -89,6 +100,7 @@ uint32_t required_schema_version(const PolicyModel& m) {
     for (const MlpWeights& h : c.q_target_heads) v2 = v2 || uses_v2(h);
     if (c.inner_value) v2 = v2 || uses_v2(*c.inner_value);
   }
+  if (actor_weights_bf16(m)) return 3;
   return v2 ? 2 : 1;
 }
 

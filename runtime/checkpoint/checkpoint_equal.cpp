@@ -32,6 +32,7 @@ bool eq_float(float a, float b, const std::string& f, Err w) {
 bool eq_linear(const LinearWeights& a, const LinearWeights& b, const std::string& p, Err w) {
   if (a.in != b.in) return differ(w, p + ".in");
   if (a.out != b.out) return differ(w, p + ".out");
+  if (a.bf16 != b.bf16) return differ(w, p + ".bf16");
   return eq_floats(a.weight, b.weight, p + ".weight", w) &&
          eq_floats(a.bias, b.bias, p + ".bias", w);
 }

@@ -72,4 +72,7 @@ size_t checksum_offset(const uint8_t* buf);
 // CRC of the buffer with the 4 checksum bytes read as zero.
 uint32_t buffer_crc(const uint8_t* buf, size_t size, size_t off);
 
+// ---- bf16 weights (checkpoint_bf16.cpp): validate()'s placement rule for LinearWeights::bf16
+bool check_bf16_placement(const PolicyModel& m, Err e);
+
 }  // namespace dia::checkpoint::internal

@@ -4,6 +4,7 @@
 #include <string>
 #include <vector>
 
+#include "runtime/bf16.h"
 #include "runtime/checkpoint/checkpoint_internal.h"
 
 namespace dia::checkpoint {
@@ -49,8 +50,16 @@ bool check_floats(const std::vector<float>& v, uint64_t want, const std::string&
 
 bool check_linear_data(const LinearWeights& l, const std::string& p, Budget& budget, Err e) {
   const uint64_t n = static_cast<uint64_t>(l.in) * static_cast<uint64_t>(l.out);
-  return check_floats(l.weight, n, p + ".weight", budget, e) &&
-         check_floats(l.bias, static_cast<uint64_t>(l.out), p + ".bias", budget, e);
+  const std::string wf = p + (l.bf16 ? ".weight_bf16" : ".weight");
+  if (!check_floats(l.weight, n, wf, budget, e) ||
+      !check_floats(l.bias, static_cast<uint64_t>(l.out), p + ".bias", budget, e))
+    return false;
+  if (l.bf16)
+    for (size_t i = 0; i < l.weight.size(); ++i)
+      if (!is_bf16_exact(l.weight[i]))
+        return fail(e, at(wf, i),
+                    fmt(l.weight[i]) + " is not a bf16 value (round with convert_to_bf16)");
+  return true;
 }
 
 // A Linear whose shape is fixed (the time-embedding layers).
@@ -299,6 +308,7 @@ bool validate(const PolicyModel& m, std::string* error) {
   if (m.actor_pretrained.cond_mlp.has_value() != m.actor_finetuned.cond_mlp.has_value())
     return fail(e, "actor_finetuned.cond_mlp",
                 "present in one actor only (actor_finetuned must have actor_pretrained's shape)");
+  if (!check_bf16_placement(m, e)) return false;
   if (m.actor_pretrained.cond_mlp &&
       !same_mlp_shape(*m.actor_pretrained.cond_mlp, *m.actor_finetuned.cond_mlp,
                       "actor_finetuned.cond_mlp", e))

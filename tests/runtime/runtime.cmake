@@ -28,7 +28,7 @@ gtest_discover_tests(dia_runtime_isa_tests TEST_PREFIX "runtime." DISCOVERY_TIME
 # for every caller (runtime/kernel_set.h). Weak data (V: e.g. the type_info UBSan emits) is
 # no code and is allowed.
 add_test(NAME runtime.isa_objects_have_no_weak_symbols
-  COMMAND sh -c "out=$(nm -A --defined-only \"$1\" 2>&1) || { echo \"$out\"; exit 1; }; echo \"$out\" | grep -q 'kernels_avx512.cpp.o:.*kAvx512Kernels' || { echo 'kAvx512Kernels not found'; exit 1; }; weak=$(echo \"$out\" | grep -E 'kernels_(avx512|avx2|generic)\\.cpp\\.o:' | awk '$2 ~ /^[Wi]$/'); [ -z \"$weak\" ] || { echo \"$weak\"; exit 1; }"
+  COMMAND sh -c "out=$(nm -A --defined-only \"$1\" 2>&1) || { echo \"$out\"; exit 1; }; echo \"$out\" | grep -q 'kernels_avx512.cpp.o:.*kAvx512Kernels' || { echo 'kAvx512Kernels not found'; exit 1; }; weak=$(echo \"$out\" | grep -E 'kernels_(avx512|avx512bf16|avx2|generic)\\.cpp\\.o:' | awk '$2 ~ /^[Wi]$/'); [ -z \"$weak\" ] || { echo \"$weak\"; exit 1; }"
           sh $<TARGET_FILE:dia_runtime>)
 
 # The C ABI through the real libdia.so: bad input, info, versions, load from file/buffer.
@@ -65,6 +65,15 @@ target_link_libraries(dia_runtime_batch_threads_tests PRIVATE dia_runtime dia_ra
 target_include_directories(dia_runtime_batch_threads_tests PRIVATE ${PROJECT_SOURCE_DIR}/include)
 gtest_discover_tests(dia_runtime_batch_threads_tests TEST_PREFIX "runtime.batch_threads." DISCOVERY_TIMEOUT 60
                      PROPERTIES TIMEOUT 60)
+
+# bf16 weights (issue 13 item 3): rounding, each path's identity, determinism, closeness to
+# float32, the converted checkpoint, the params layouts, bad files. The ABI linked
+# statically (as above) so one binary reaches the kernels, the Session and dia.h.
+add_executable(dia_runtime_bf16_tests test_runtime_bf16.cpp $<TARGET_OBJECTS:dia_c_abi>)
+target_link_libraries(dia_runtime_bf16_tests PRIVATE dia_runtime dia_random_model GTest::gtest_main
+                      dia_warnings)
+target_include_directories(dia_runtime_bf16_tests PRIVATE ${PROJECT_SOURCE_DIR}/include)
+gtest_discover_tests(dia_runtime_bf16_tests TEST_PREFIX "runtime.bf16." DISCOVERY_TIMEOUT 60)
 
 # include/dia.h as strict C99, used by a C program linked to libdia.so.
 add_executable(dia_test_c_api test_c_api.c)

@@ -310,8 +310,8 @@ TEST_F(BatchThreadsParams, DefaultsAndVersion) {
   const dia_session_params p = dia_session_default_params();
   EXPECT_EQ(p.struct_size, sizeof p);
   EXPECT_EQ(p.threads, 1);
-  EXPECT_EQ(DIA_VERSION_MINOR, 3);
-  EXPECT_GE(dia_version(), uint32_t(DIA_VERSION_ENCODE(0, 3, 0)));
+  EXPECT_EQ(DIA_VERSION_MINOR, 4);
+  EXPECT_GE(dia_version(), uint32_t(DIA_VERSION_ENCODE(0, 4, 0)));
   EXPECT_EQ(DIA_MAX_SESSION_THREADS, dia::kMaxSessionThreads);
 }
 

@@ -25,12 +25,12 @@ namespace {
 using dia::kernels::Isa;
 using dia::kernels::KernelSet;
 
-const Isa kAll[] = {Isa::kGeneric, Isa::kAvx2, Isa::kAvx512};
+const Isa kAll[] = {Isa::kGeneric, Isa::kAvx2, Isa::kAvx512, Isa::kAvx512Bf16};
 
 // The paths compared against generic: every SIMD path this CPU runs.
 std::vector<Isa> simd_paths() {
   std::vector<Isa> v;
-  for (Isa i : {Isa::kAvx2, Isa::kAvx512})
+  for (Isa i : {Isa::kAvx2, Isa::kAvx512, Isa::kAvx512Bf16})
     if (dia::kernels::isa_supported(i)) v.push_back(i);
   return v;
 }
@@ -73,6 +73,11 @@ TEST(Isa, TablesDescribeTheirPath) {
   EXPECT_EQ(dia::kernels::kernel_set(Isa::kGeneric).lanes, 1);
   EXPECT_EQ(dia::kernels::kernel_set(Isa::kAvx2).lanes, 8);
   EXPECT_EQ(dia::kernels::kernel_set(Isa::kAvx512).lanes, 16);
+  EXPECT_EQ(dia::kernels::kernel_set(Isa::kAvx512Bf16).lanes, 16);
+  // AVX512_BF16 implies the AVX-512 path (it runs that path's fp32 kernels).
+  if (dia::kernels::isa_supported(Isa::kAvx512Bf16)) {
+    EXPECT_TRUE(dia::kernels::isa_supported(Isa::kAvx512));
+  }
   EXPECT_TRUE(dia::kernels::isa_supported(Isa::kGeneric));
   EXPECT_TRUE(dia::kernels::isa_supported(dia::kernels::best_isa()));
   EXPECT_EQ(dia::kernels::simd_lanes(), dia::kernels::kernel_set(dia::kernels::best_isa()).lanes);
@@ -82,7 +87,7 @@ TEST(Isa, TablesDescribeTheirPath) {
   std::printf("\n");
 }
 
-TEST(Isa, ParseAcceptsTheThreeNamesAndRejectsOthers) {
+TEST(Isa, ParseAcceptsTheFourNamesAndRejectsOthers) {
   for (Isa i : kAll) {
     Isa got = Isa::kGeneric;
     std::string err;
@@ -102,7 +107,7 @@ TEST(Isa, ParseAcceptsTheThreeNamesAndRejectsOthers) {
         << bad;
     EXPECT_EQ(got, Isa::kAvx2);  // untouched
     EXPECT_NE(err.find(bad), std::string::npos) << err;
-    EXPECT_NE(err.find("avx512, avx2 or generic"), std::string::npos) << err;
+    EXPECT_NE(err.find("avx512bf16, avx512, avx2 or generic"), std::string::npos) << err;
   }
   Isa got = Isa::kGeneric;
   EXPECT_EQ(dia::kernels::parse_isa(nullptr, &got, nullptr), dia::kernels::IsaChoice::kOk);

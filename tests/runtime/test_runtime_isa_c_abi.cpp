@@ -43,11 +43,11 @@ TEST(IsaCAbi, PolicyIsaNamesTheForcedPathAndActsAgree) {
   ASSERT_EQ(dia_policy_load_buffer(bytes.data(), bytes.size(), &automatic), DIA_OK)
       << dia_last_error_message();
   const std::string best = dia_policy_isa(automatic);
-  EXPECT_TRUE(best == "avx512" || best == "avx2" || best == "generic") << best;
+  EXPECT_TRUE(best == "avx512bf16" || best == "avx512" || best == "avx2" || best == "generic") << best;
   dia_policy_free(automatic);
 
   std::vector<float> reference;
-  for (const char* name : {"generic", "avx2", "avx512"}) {
+  for (const char* name : {"generic", "avx2", "avx512", "avx512bf16"}) {
     setenv("DIA_ISA", name, 1);
     dia_policy* p = nullptr;
     const dia_status st = dia_policy_load_buffer(bytes.data(), bytes.size(), &p);

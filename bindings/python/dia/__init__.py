@@ -95,6 +95,7 @@ class _SessionParams(ctypes.Structure):
         ("deterministic", ctypes.c_int32),
         ("max_batch", ctypes.c_int32),
         ("threads", ctypes.c_int32),  # since dia 0.3
+        ("weights", ctypes.c_int32),  # since dia 0.4 (0 = the checkpoint's format; in 0.3's padding)
     ]
 
 
