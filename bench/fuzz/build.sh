@@ -22,6 +22,7 @@ link=(-fsanitize=fuzzer,address,undefined)
 isa_flags() {
   case $1 in
     runtime/kernels_avx512.cpp) echo "-mavx512f -mfma" ;;
+    runtime/kernels_avx512bf16.cpp) echo "-mavx512f -mavx512bf16 -mfma" ;;
     runtime/kernels_avx2.cpp) echo "-mavx2 -mfma -mno-avx512f" ;;
     runtime/kernels_generic.cpp) echo "-mno-avx" ;;
   esac
@@ -38,8 +39,9 @@ io_srcs=(runtime/io/file_io.cpp)
 checkpoint_srcs=(runtime/checkpoint/checkpoint_validate.cpp runtime/checkpoint/checkpoint_encode.cpp
                  runtime/checkpoint/checkpoint_decode.cpp runtime/checkpoint/checkpoint_seal.cpp
                  runtime/checkpoint/checkpoint_file.cpp runtime/checkpoint/checkpoint_equal.cpp
-                 runtime/checkpoint/crc32.cpp "${io_srcs[@]}")
+                 runtime/checkpoint/checkpoint_bf16.cpp runtime/checkpoint/crc32.cpp "${io_srcs[@]}")
 runtime_srcs=("${checkpoint_srcs[@]}" runtime/ddpm.cpp runtime/isa.cpp runtime/kernels.cpp
+              runtime/kernels_bf16.cpp runtime/kernels_avx512bf16.cpp
               runtime/kernels_avx512.cpp runtime/kernels_avx2.cpp runtime/kernels_generic.cpp
               runtime/policy.cpp runtime/batch_split.cpp bindings/c/dia_c.cpp)
 pids=()

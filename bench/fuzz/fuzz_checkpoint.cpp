@@ -3,7 +3,8 @@
 // would almost never get past it; when the first input byte is even and the rest passes
 // the FlatBuffers Verifier, the checksum is recomputed (detail::reseal) so the mutation
 // reaches the decoder, the semantic checks and the sampler. Odd first byte: the bytes are
-// loaded as they are (the verifier and checksum paths).
+// loaded as they are (the verifier and checksum paths). Bits 2-3 of the first byte pick the
+// session's weight format (dia_session_params.weights).
 //
 // Failure = any sanitizer report, a crash, or an act that returns DIA_OK with a non-finite
 // action (the non-finite guard of include/dia.h), which aborts.
@@ -29,6 +30,9 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   if (dia_policy_get_info(policy, &info) != DIA_OK) std::abort();
   dia_session_params p = dia_session_default_params();
   p.deterministic = data[0] & 2 ? 0 : 1;
+  // Bits 2-3: the session's weight format (issue 13 item 3), so every loaded checkpoint also
+  // runs the bf16 packing and kernels, and a bf16 file (schema 3) the float32 widening.
+  p.weights = (data[0] >> 2) % 3;  // DIA_WEIGHTS_CHECKPOINT, _FP32, _BF16
   dia_session* s = nullptr;
   if (dia_session_create(policy, &p, &s) == DIA_OK) {
     const size_t O = static_cast<size_t>(info.cond_steps) * static_cast<size_t>(info.obs_dim);

@@ -50,6 +50,17 @@ int main(int argc, char** argv) {
     put(dir + "/checkpoint/" + name + ".bin", 0, bytes);      // even: resealed
     put(dir + "/checkpoint/" + name + "_raw.bin", 1, bytes);  // odd: as is
   }
+  // A bf16 checkpoint (schema 3, Linear.weight_bf16): control byte 0 runs it in its own
+  // format (weights = (0 >> 2) % 3 = checkpoint, bf16), 4 widened to float32 ((4 >> 2) % 3
+  // = DIA_WEIGHTS_FP32), 1 as is (no reseal).
+  {
+    dia::PolicyModel m = dia::checkpoint::make_random_model(tiny, 7);
+    if (!dia::checkpoint::convert_to_bf16(&m, nullptr)) return 1;
+    const auto bytes = dia::checkpoint::serialize(m);
+    put(dir + "/checkpoint/tiny_bf16.bin", 0, bytes);
+    put(dir + "/checkpoint/tiny_bf16_as_fp32.bin", 4, bytes);  // (4 >> 2) % 3 = 1: widened
+    put(dir + "/checkpoint/tiny_bf16_raw.bin", 1, bytes);
+  }
   // A small trainer state in the format the trainer writes (DIA_FT4), from its own encoder.
   dia::finetune::TrainerState st;
   st.itr = 2;

@@ -20,3 +20,9 @@ target_link_libraries(dia_bench_isa PRIVATE dia_runtime dia_random_model dia_war
 # the same run, interleaved (issue 13 item 2; docs/RUNTIME.md "Batch split").
 add_executable(dia_bench_batch_threads bench_batch_threads.cpp)
 target_link_libraries(dia_bench_batch_threads PRIVATE dia_runtime dia_random_model dia_warnings)
+
+# bf16 weights against float32 in the same run: action error (max, RMS over 10k
+# observations, deterministic) and batch-1 / batch-50 time ratios (issue 13 item 3;
+# docs/RUNTIME.md "bf16 weights").
+add_executable(dia_bench_bf16 bench_bf16.cpp)
+target_link_libraries(dia_bench_bf16 PRIVATE dia_runtime dia_random_model dia_warnings)

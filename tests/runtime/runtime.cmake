@@ -75,6 +75,20 @@ target_link_libraries(dia_runtime_bf16_tests PRIVATE dia_runtime dia_random_mode
 target_include_directories(dia_runtime_bf16_tests PRIVATE ${PROJECT_SOURCE_DIR}/include)
 gtest_discover_tests(dia_runtime_bf16_tests TEST_PREFIX "runtime.bf16." DISCOVERY_TIMEOUT 60)
 
+# dia_convert (runtime/tools): bf16 out and float32 back, byte-identical to a second
+# conversion; bad arguments exit 2, a missing or non-.dia input exits 1 and writes nothing.
+add_test(NAME runtime.bf16.dia_convert_cli
+  COMMAND sh -c "set -e; d=$(mktemp -d); trap 'rm -rf $d' EXIT; \
+    \"$1\" --weights bf16 \"$2\" $d/b.dia; \"$1\" --weights fp32 $d/b.dia $d/f.dia; \
+    \"$1\" --weights bf16 $d/f.dia $d/b2.dia; cmp $d/b.dia $d/b2.dia; \
+    ! cmp -s \"$2\" $d/b.dia; \
+    rc=0; \"$1\" --weights fp16 \"$2\" $d/x.dia || rc=$?; [ $rc = 2 ]; \
+    rc=0; \"$1\" --weights bf16 $d/none.dia $d/x.dia || rc=$?; [ $rc = 1 ]; \
+    echo junk > $d/j.dia; rc=0; \"$1\" --weights bf16 $d/j.dia $d/x.dia || rc=$?; [ $rc = 1 ]; \
+    [ ! -e $d/x.dia ]"
+  sh $<TARGET_FILE:dia_convert> ${DIA_TEST_CKPT})
+set_tests_properties(runtime.bf16.dia_convert_cli PROPERTIES FIXTURES_REQUIRED runtime_ckpt)
+
 # include/dia.h as strict C99, used by a C program linked to libdia.so.
 add_executable(dia_test_c_api test_c_api.c)
 set_source_files_properties(test_c_api.c PROPERTIES COMPILE_OPTIONS "-std=c99;-Wall;-Wextra;-Werror;-pedantic")

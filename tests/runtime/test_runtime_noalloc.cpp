@@ -124,6 +124,30 @@ TEST_F(NoAlloc, ActBatchSplitOverTwoThreads) {
   EXPECT_EQ(n, 0);
 }
 
+// bf16 weights (issue 13 item 3): a DIA_WEIGHTS_BF16 session packs its weights in
+// dia_session_create; its act, batch and anytime calls then allocate nothing.
+TEST_F(NoAlloc, Bf16SessionActBatchAnytime) {
+  dia_session_params p = dia_session_default_params();
+  p.max_batch = 8;
+  p.deterministic = 0;
+  p.weights = DIA_WEIGHTS_BF16;
+  dia_session* s = nullptr;
+  ASSERT_EQ(dia_session_create(policy_, &p, &s), DIA_OK) << dia_last_error_message();
+  int bad = 0;
+  const long n = allocations_over(3000, [&](int i) {
+    const size_t b = size_t(1 + i % 8);
+    bad += dia_policy_act_batch(s, b, obs_.data(), b * 4, act_.data(), b * 8,
+                                (i & 1) ? chain_.data() : nullptr, (i & 1) ? b * 88 : 0) != DIA_OK;
+    bad += dia_policy_act_begin(s, obs_.data(), 4) != DIA_OK;
+    int32_t done = 0;
+    while (!done) bad += dia_policy_act_step(s, 3, &done) != DIA_OK;
+    bad += dia_policy_act_end(s, act_.data(), 8, nullptr, 0) != DIA_OK;
+  });
+  dia_session_free(s);
+  EXPECT_EQ(bad, 0);
+  EXPECT_EQ(n, 0);
+}
+
 // The anytime act (issue 13 item 4): begin, steps of 1..3 at a time, end with and without
 // the chain, a cancel now and then, all without allocating.
 TEST_F(NoAlloc, AnytimeBeginStepEndCancel) {
