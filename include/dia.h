@@ -46,7 +46,9 @@
  * Determinism
  *   The same checkpoint, seed, observations and call sequence give bit-identical actions,
  *   on any thread and from any language. The noise stream is Philox4x32-10; its layout is
- *   documented in docs/RNG.md.
+ *   documented in docs/RNG.md. With bf16 weights (dia_session_params.weights, since 0.4)
+ *   this holds within the mode and kernel path: the generic, avx2 and avx512 paths agree
+ *   with each other, avx512bf16 computes its own bits (docs/RUNTIME.md section 10).
  */
 #ifndef DIA_H_
 #define DIA_H_
