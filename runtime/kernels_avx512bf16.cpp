@@ -69,8 +69,9 @@ inline void convert_block(const float* x, int in, int b, unsigned int* pairs) {
   const int f0 = b * 2 * kBlockPairs;
   const int rem = in - f0;  // floats left, > 0
   const __mmask16 mlo = rem >= 16 ? __mmask16(0xFFFF) : __mmask16((1u << rem) - 1u);
-  const __mmask16 mhi =
-      rem >= 32 ? __mmask16(0xFFFF) : rem <= 16 ? __mmask16(0) : __mmask16((1u << (rem - 16)) - 1u);
+  const __mmask16 mhi = rem >= 32   ? __mmask16(0xFFFF)
+                        : rem <= 16 ? __mmask16(0)
+                                    : __mmask16((1u << (rem - 16)) - 1u);
   const V lo = _mm512_maskz_loadu_ps(mlo, x + f0);
   const V hi = _mm512_maskz_loadu_ps(mhi, x + f0 + 16);
   // Element e of the result is bf16(lo[e]) for e < 16, bf16(hi[e-16]) after: 32-bit lane j
@@ -230,8 +231,8 @@ void linear_dpbf16(const unsigned short* panels, int in, int out_pad, size_t n, 
 
 }  // namespace
 
-extern const KernelSet kAvx512Bf16Kernels = {
-    Isa::kAvx512Bf16, "avx512bf16", kLanes,         kPanel, &linear_impl, &mish_impl,
-    &relu_impl,       &linear_dpbf16, Bf16Layout::kPairs};
+extern const KernelSet kAvx512Bf16Kernels = {Isa::kAvx512Bf16, "avx512bf16",   kLanes,
+                                             kPanel,           &linear_impl,   &mish_impl,
+                                             &relu_impl,       &linear_dpbf16, Bf16Layout::kPairs};
 
 }  // namespace dia::kernels

@@ -68,7 +68,8 @@ std::unique_ptr<dia::Policy> make(const dia::PolicyModel& m, Isa isa) {
 }
 
 // Deterministic actions (normalised units) of n observations, batch by batch.
-std::vector<float> actions(const dia::Policy& p, WeightFormat w, const std::vector<float>& obs, size_t n) {
+std::vector<float> actions(const dia::Policy& p, WeightFormat w, const std::vector<float>& obs,
+                           size_t n) {
   dia::SessionOptions o;
   o.seed = 2024;
   o.deterministic = true;
@@ -115,7 +116,8 @@ int main(int argc, char** argv) {
     else if (a == "--save")
       save = next();
     else {
-      std::fprintf(stderr, "unknown argument %s (see the header of bench/runtime/bench_bf16.cpp)\n", a.c_str());
+      std::fprintf(stderr, "unknown argument %s (see the header of bench/runtime/bench_bf16.cpp)\n",
+                   a.c_str());
       return 2;
     }
   }
@@ -128,9 +130,10 @@ int main(int argc, char** argv) {
   const Isa emu = dia::kernels::isa_supported(Isa::kAvx512) ? Isa::kAvx512
                   : dia::kernels::isa_supported(Isa::kAvx2) ? Isa::kAvx2
                                                             : Isa::kGeneric;
-  std::printf("bf16 vs fp32: best path %s; error over %zu observations (deterministic, seed 2024); "
-              "%.2f s per mode and batch size, %d rounds\n",
-              dia::kernels::isa_name(dia::kernels::best_isa()), nobs, seconds, kRounds);
+  std::printf(
+      "bf16 vs fp32: best path %s; error over %zu observations (deterministic, seed 2024); "
+      "%.2f s per mode and batch size, %d rounds\n",
+      dia::kernels::isa_name(dia::kernels::best_isa()), nobs, seconds, kRounds);
 
   struct Named {
     std::string name;
@@ -166,13 +169,31 @@ int main(int argc, char** argv) {
   for (const Named& nm : models) {
     std::vector<Mode> modes;
     const Isa fp_isa = has_dp ? Isa::kAvx512Bf16 : emu;  // fp32 kernels: same bits on every path
-    modes.push_back({"fp32 (" + std::string(dia::kernels::isa_name(fp_isa)) + ")", fp_isa,
-                     WeightFormat::kFp32, nullptr, nullptr, nullptr, {}, {}});
-    modes.push_back({"bf16 emulated (" + std::string(dia::kernels::isa_name(emu)) + ")", emu,
-                     WeightFormat::kBf16, nullptr, nullptr, nullptr, {}, {}});
+    modes.push_back({"fp32 (" + std::string(dia::kernels::isa_name(fp_isa)) + ")",
+                     fp_isa,
+                     WeightFormat::kFp32,
+                     nullptr,
+                     nullptr,
+                     nullptr,
+                     {},
+                     {}});
+    modes.push_back({"bf16 emulated (" + std::string(dia::kernels::isa_name(emu)) + ")",
+                     emu,
+                     WeightFormat::kBf16,
+                     nullptr,
+                     nullptr,
+                     nullptr,
+                     {},
+                     {}});
     if (has_dp)
-      modes.push_back({"bf16 dpbf16 (avx512bf16)", Isa::kAvx512Bf16, WeightFormat::kBf16, nullptr,
-                       nullptr, nullptr, {}, {}});
+      modes.push_back({"bf16 dpbf16 (avx512bf16)",
+                       Isa::kAvx512Bf16,
+                       WeightFormat::kBf16,
+                       nullptr,
+                       nullptr,
+                       nullptr,
+                       {},
+                       {}});
     for (Mode& m : modes) {
       m.policy = make(nm.model, m.isa);
       dia::SessionOptions o;
@@ -217,8 +238,9 @@ int main(int argc, char** argv) {
           const double end = wall() + slice;
           do {
             const double c0 = thread_cpu();
-            const dia::Status st = batch == 1 ? m.s1->act(tobs.data(), act.data())
-                                              : m.s50->act_batch(kBatch, tobs.data(), act.data(), nullptr);
+            const dia::Status st = batch == 1
+                                       ? m.s1->act(tobs.data(), act.data())
+                                       : m.s50->act_batch(kBatch, tobs.data(), act.data(), nullptr);
             const double dc = thread_cpu() - c0;
             if (st != dia::Status::kOk) {
               std::fprintf(stderr, "act failed\n");
@@ -235,11 +257,14 @@ int main(int argc, char** argv) {
         std::snprintf(e1, sizeof e1, "%.3g", mx[k]);
         std::snprintf(e2, sizeof e2, "%.3g", rms[k]);
       }
-      std::printf("%-34s %-26s %10s %10s | %9.1f %7.3f | %11.2f %7.3f\n", nm.name.substr(0, 34).c_str(),
-                  modes[k].name.c_str(), e1, e2, t1 * 1e6, t1 / f1, t50 * 1e6, t50 / f50);
+      std::printf("%-34s %-26s %10s %10s | %9.1f %7.3f | %11.2f %7.3f\n",
+                  nm.name.substr(0, 34).c_str(), modes[k].name.c_str(), e1, e2, t1 * 1e6, t1 / f1,
+                  t50 * 1e6, t50 / f50);
       if (saved) {
         std::string key = nm.name.substr(0, nm.name.find(' '));
-        const char* mode = k == 0 ? "fp32" : modes[k].isa == Isa::kAvx512Bf16 ? "bf16dp" : "bf16emu";
+        const char* mode = k == 0                             ? "fp32"
+                           : modes[k].isa == Isa::kAvx512Bf16 ? "bf16dp"
+                                                              : "bf16emu";
         saved << key << ' ' << mode << ' ' << t1 * 1e6 << ' ' << t50 * 1e6 << '\n';
       }
     }

@@ -32,9 +32,11 @@ bool no_bf16(const MlpWeights& m, const std::string& p, Err e) {
 
 bool no_bf16(const DiffusionMlpWeights& d, const std::string& p, Err e) {
   if (d.time_fc1.bf16)
-    return fail(e, p + ".time_fc1.weight_bf16", "bf16 weights are not allowed in the time embedding");
+    return fail(e, p + ".time_fc1.weight_bf16",
+                "bf16 weights are not allowed in the time embedding");
   if (d.time_fc2.bf16)
-    return fail(e, p + ".time_fc2.weight_bf16", "bf16 weights are not allowed in the time embedding");
+    return fail(e, p + ".time_fc2.weight_bf16",
+                "bf16 weights are not allowed in the time embedding");
   return true;
 }
 
@@ -63,8 +65,9 @@ bool check_bf16_placement(const PolicyModel& m, Err e) {
   });
   if (!ok)
     return fail(e, where,
-                std::string("is ") + (want ? "float32" : "bf16") + " while actor_pretrained.mlp.layers[0] is " +
-                    (want ? "bf16" : "float32") + " (the actors' layers are bf16 all or none)");
+                std::string("is ") + (want ? "float32" : "bf16") +
+                    " while actor_pretrained.mlp.layers[0] is " + (want ? "bf16" : "float32") +
+                    " (the actors' layers are bf16 all or none)");
   if (!no_bf16(m.actor_pretrained, "actor_pretrained", e) ||
       !no_bf16(m.actor_finetuned, "actor_finetuned", e))
     return false;

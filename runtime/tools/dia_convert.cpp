@@ -67,7 +67,8 @@ int main(int argc, char** argv) {
   }
   if (weights == "bf16") {
     if (!dia::checkpoint::convert_to_bf16(&model, &error)) {
-      std::fprintf(stderr, "dia_convert: %s: cannot convert to bf16: %s\n", in.c_str(), error.c_str());
+      std::fprintf(stderr, "dia_convert: %s: cannot convert to bf16: %s\n", in.c_str(),
+                   error.c_str());
       return 1;
     }
   } else {

@@ -225,8 +225,9 @@ TEST(Bf16Kernels, Avx512Bf16MatchesTheInstructionModel) {
         const float want = dia::kernels::dpbf16_reference(wr.data(), x.data() + j * ldx, c.in,
                                                           w.bias[static_cast<size_t>(r)]);
         const float g = got[j * c.out + r];
-        ASSERT_EQ(bits(g), bits(want)) << "in " << c.in << " out " << c.out << " n " << c.n
-                                       << " sample " << j << " row " << r << ": " << g << " vs " << want;
+        ASSERT_EQ(bits(g), bits(want))
+            << "in " << c.in << " out " << c.out << " n " << c.n << " sample " << j << " row " << r
+            << ": " << g << " vs " << want;
         // |w~ x~ - w x| <= (2u + u^2) |w x| per product (u = 2^-8, bf16's unit roundoff:
         // 8 significant bits; both sides rounded),
         // plus the float32 accumulation's in * 2^-24 per |partial sum| (bounded by mag),
@@ -241,9 +242,8 @@ TEST(Bf16Kernels, Avx512Bf16MatchesTheInstructionModel) {
 // u = 2^-8 (bf16's unit roundoff), the rounding bound per weight, plus both accumulations'
 // float32 error.
 TEST(Bf16Kernels, EmulatedErrorWithinTheDerivedBound) {
-  const auto& ks = dia::kernels::kernel_set(dia::kernels::best_isa() == Isa::kAvx512Bf16
-                                                ? Isa::kAvx512
-                                                : dia::kernels::best_isa());
+  const auto& ks = dia::kernels::kernel_set(
+      dia::kernels::best_isa() == Isa::kAvx512Bf16 ? Isa::kAvx512 : dia::kernels::best_isa());
   for (const LinearCase& c : kCases) {
     const dia::LinearWeights w = random_linear(c.in, c.out, 31u + c.in, false);
     const size_t ldx = dia::kernels::round_up(static_cast<size_t>(c.in), 16) + 16;
@@ -295,8 +295,9 @@ std::vector<float> observations(const dia::Policy& p, size_t count, uint32_t see
 }
 
 // n calls of act (or one act_batch of n) with a fresh session of `weights`.
-std::vector<float> act_all(const dia::Policy& p, WeightFormat weights, const std::vector<float>& obs,
-                           size_t n, bool batch, bool deterministic = false, int threads = 1) {
+std::vector<float> act_all(const dia::Policy& p, WeightFormat weights,
+                           const std::vector<float>& obs, size_t n, bool batch,
+                           bool deterministic = false, int threads = 1) {
   dia::SessionOptions o;
   o.seed = 77;
   o.deterministic = deterministic;
@@ -403,7 +404,8 @@ TEST(Bf16Policy, DeterministicBatchSplitAnytimeAndConvertedOnEveryPath) {
 TEST(Bf16Policy, ActionsCloseToFp32) {
   auto spec = dia::checkpoint::preset_spec("avoid");
   const dia::PolicyModel m = dia::checkpoint::make_random_model(*spec, 8);
-  std::vector<Isa> paths = {dia::kernels::isa_supported(Isa::kAvx512) ? Isa::kAvx512 : Isa::kGeneric};
+  std::vector<Isa> paths = {dia::kernels::isa_supported(Isa::kAvx512) ? Isa::kAvx512
+                                                                      : Isa::kGeneric};
   if (dia::kernels::isa_supported(Isa::kAvx512Bf16)) paths.push_back(Isa::kAvx512Bf16);
   for (Isa isa : paths) {
     SCOPED_TRACE(dia::kernels::isa_name(isa));
@@ -418,7 +420,8 @@ TEST(Bf16Policy, ActionsCloseToFp32) {
       sq += d * d;
     }
     const double rms = std::sqrt(sq / double(a.size()));
-    std::printf("[%s] bf16 vs fp32 over 64 obs: max %.3g, rms %.3g\n", dia::kernels::isa_name(isa), mx, rms);
+    std::printf("[%s] bf16 vs fp32 over 64 obs: max %.3g, rms %.3g\n", dia::kernels::isa_name(isa),
+                mx, rms);
     EXPECT_GT(mx, 0.0);
     EXPECT_LT(mx, 0.05);
     EXPECT_LT(rms, 0.01);
@@ -471,12 +474,14 @@ TEST(Bf16Checkpoint, BadModelsAndFilesAreRefused) {
   // A truncated bf16 vector in a file: the validator names the field and both sizes.
   {
     dia::PolicyModel bad = conv;
-    bad.actor_finetuned.mlp.layers[2].weight.resize(bad.actor_finetuned.mlp.layers[2].weight.size() - 3);
+    bad.actor_finetuned.mlp.layers[2].weight.resize(
+        bad.actor_finetuned.mlp.layers[2].weight.size() - 3);
     const auto bytes = dia::checkpoint::detail::serialize_unchecked(bad);
     dia::PolicyModel out;
     EXPECT_EQ(dia::checkpoint::parse_with_status(bytes.data(), bytes.size(), &out, &err),
               dia::Status::kBadCheckpoint);
-    EXPECT_NE(err.find("actor_finetuned.mlp.layers[2].weight_bf16: expected"), std::string::npos) << err;
+    EXPECT_NE(err.find("actor_finetuned.mlp.layers[2].weight_bf16: expected"), std::string::npos)
+        << err;
   }
   // Mixed formats in the actors, bf16 in the time embedding or a critic, a non-bf16 value
   // marked bf16: refused by validate (and so by serialize and by the loader).
@@ -506,19 +511,22 @@ TEST(Bf16Checkpoint, BadModelsAndFilesAreRefused) {
     EXPECT_THROW(dia::checkpoint::serialize(bad), std::invalid_argument);
   }
   // NaN / Inf weights: convert refuses with the validator's message and leaves the model.
-  for (float v : {std::numeric_limits<float>::quiet_NaN(), std::numeric_limits<float>::infinity()}) {
+  for (float v :
+       {std::numeric_limits<float>::quiet_NaN(), std::numeric_limits<float>::infinity()}) {
     dia::PolicyModel bad = m;
     bad.actor_pretrained.mlp.layers[1].weight[7] = v;
     const dia::PolicyModel before = bad;
     EXPECT_FALSE(dia::checkpoint::convert_to_bf16(&bad, &err));
-    EXPECT_NE(err.find("actor_pretrained.mlp.layers[1].weight[7]: not finite"), std::string::npos) << err;
+    EXPECT_NE(err.find("actor_pretrained.mlp.layers[1].weight[7]: not finite"), std::string::npos)
+        << err;
     EXPECT_FALSE(bad.actor_pretrained.mlp.layers[1].bf16);
     std::string where;
     EXPECT_TRUE(dia::checkpoint::models_equal(bad, before, &where)) << where;
   }
   // Nothing within the magnitude bound rounds past it: the bf16 below 1e15 is 9.98e14 and
   // the midpoint to the next one (1.0028e15) is above 1e15.
-  EXPECT_LE(dia::bf16_round(dia::checkpoint::Limits::kMaxMagnitude), dia::checkpoint::Limits::kMaxMagnitude);
+  EXPECT_LE(dia::bf16_round(dia::checkpoint::Limits::kMaxMagnitude),
+            dia::checkpoint::Limits::kMaxMagnitude);
 }
 
 // ---- C ABI --------------------------------------------------------------------------------
@@ -578,7 +586,8 @@ TEST_F(Bf16CAbi, WeightsFieldAndOldLayouts) {
     z = dia_session_default_params();
     unsigned char raw[sizeof z];
     std::memcpy(raw, &z, sizeof z);
-    for (size_t i = offsetof(dia_session_params, weights); i < sizeof z; ++i) EXPECT_EQ(raw[i], 0) << i;
+    for (size_t i = offsetof(dia_session_params, weights); i < sizeof z; ++i)
+      EXPECT_EQ(raw[i], 0) << i;
   }
   // A 0.2 program (struct_size = offsetof(threads), a heap block of exactly that size so
   // ASan would see an over-read): float32 from the checkpoint.
