@@ -84,6 +84,12 @@ if(TARGET dia)
   install(TARGETS dia RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT Runtime)
 endif()
 
+# dia_convert (runtime/tools): a controller build without the trainer converts checkpoints
+# to bf16 with it (statically linked to the checkpoint code: no rpath needed).
+if(TARGET dia_convert)
+  install(TARGETS dia_convert RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT Runtime)
+endif()
+
 # The installed-package test: install this tree into a temporary prefix, build
 # examples/cmake_consumer and examples/c_pkgconfig against it, pip-install the Python
 # binding into a venv there, and check all three act identically. Not in the sanitizer

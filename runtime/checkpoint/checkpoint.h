@@ -123,6 +123,15 @@ bool actor_weights_bf16(const PolicyModel& model);
 // model is left unchanged); a model already in bf16 is unchanged. Returns false with a
 // message if the model was invalid or a weight rounds past the magnitude bound.
 bool convert_to_bf16(PolicyModel* model, std::string* error);
+// `dia_convert --weights fp32`: marks every actor weight float32 again. Exact: the values in
+// memory are already the widened bf16 values. The trainer calls it on a base policy, since it
+// trains and writes float32 whatever the file stored.
+void convert_to_fp32(PolicyModel* model);
+// Reads `in`, converts its actor weights to "bf16" or "fp32" (the two functions above) and
+// writes `out` atomically (write_file_atomic). Returns false with a message naming the file
+// and the problem; `out` is then untouched. For dia_convert and `dia convert`.
+bool convert_file(const std::string& in, const std::string& out, const std::string& weights,
+                  std::string* error);
 
 namespace detail {
 // For tests and tools only. serialize() without validate(), so tests can produce files that

@@ -103,4 +103,28 @@ bool convert_to_bf16(PolicyModel* model, std::string* error) {
   return ok;
 }
 
+void convert_to_fp32(PolicyModel* model) {
+  for_each_actor_linear(*model, [](LinearWeights& l) { l.bf16 = false; });
+}
+
+bool convert_file(const std::string& in, const std::string& out, const std::string& weights,
+                  std::string* error) {
+  Err e = error;
+  if (weights != "bf16" && weights != "fp32") return fail(e, "", "weights must be bf16 or fp32, not '" + weights + "'");
+  PolicyModel model;
+  std::string msg;
+  if (!read_file(in, &model, &msg)) return fail(e, "", in + ": " + msg);
+  if (weights == "bf16") {
+    if (!convert_to_bf16(&model, &msg)) return fail(e, "", in + ": cannot convert to bf16: " + msg);
+  } else {
+    convert_to_fp32(&model);
+  }
+  try {
+    write_file_atomic(out, model);
+  } catch (const std::exception& ex) {
+    return fail(e, "", "writing " + out + ": " + ex.what());
+  }
+  return true;
+}
+
 }  // namespace dia::checkpoint

@@ -7,15 +7,14 @@
 // normalisation, DDPM constants, critics, metadata) is kept as it is. docs/RUNTIME.md
 // "bf16 weights" says what a session does with the result.
 //
-// It lives beside the runtime rather than in the trainer's `dia` program so that a
-// controller build (-DDIA_BUILD_TRAINER=OFF) has it. IN is read and fully validated first
+// It lives beside the runtime so that a controller build (-DDIA_BUILD_TRAINER=OFF) has it;
+// the trainer's `dia convert` is the same conversion (checkpoint::convert_file). IN is read and fully validated first
 // (NaN, Inf or out-of-bound weights are refused with a message naming the weight); OUT is
 // written atomically (a temporary file renamed over it), so a failure leaves OUT as it was.
 // OUT may equal IN. Exit status 0 on success, 1 on a bad file or write failure, 2 on bad
 // arguments.
 #include <cstdio>
 #include <cstring>
-#include <exception>
 #include <string>
 
 #include "runtime/checkpoint/checkpoint.h"
@@ -59,34 +58,11 @@ int main(int argc, char** argv) {
   }
   if (in.empty() || out.empty()) return usage();
 
-  dia::PolicyModel model;
   std::string error;
-  if (!dia::checkpoint::read_file(in, &model, &error)) {
-    std::fprintf(stderr, "dia_convert: %s: %s\n", in.c_str(), error.c_str());
+  if (!dia::checkpoint::convert_file(in, out, weights, &error)) {
+    std::fprintf(stderr, "dia_convert: %s\n", error.c_str());
     return 1;
   }
-  if (weights == "bf16") {
-    if (!dia::checkpoint::convert_to_bf16(&model, &error)) {
-      std::fprintf(stderr, "dia_convert: %s: cannot convert to bf16: %s\n", in.c_str(),
-                   error.c_str());
-      return 1;
-    }
-  } else {
-    auto widen = [](dia::MlpWeights& m) {
-      for (dia::LinearWeights& l : m.layers) l.bf16 = false;  // values are already exact floats
-    };
-    for (dia::DiffusionMlpWeights* a : {&model.actor_pretrained, &model.actor_finetuned}) {
-      widen(a->mlp);
-      if (a->cond_mlp) widen(*a->cond_mlp);
-    }
-  }
-  try {
-    dia::checkpoint::write_file_atomic(out, model);
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "dia_convert: writing %s: %s\n", out.c_str(), e.what());
-    return 1;
-  }
-  std::printf("dia_convert: wrote %s (actor weights %s, schema version %u)\n", out.c_str(),
-              weights.c_str(), dia::checkpoint::required_schema_version(model));
+  std::printf("dia_convert: wrote %s (actor weights %s)\n", out.c_str(), weights.c_str());
   return 0;
 }

@@ -424,3 +424,35 @@ TEST(FinetuneLoop, NonFiniteStopsAndKeepsLastCheckpoint) {
   EXPECT_EQ(slurp("ft_run_nan/checkpoint/state_2.bin"), state_before);
   EXPECT_FALSE(fs::exists("ft_run_nan/checkpoint/policy_3.dia"));
 }
+
+// A base policy converted to bf16 (`dia convert --weights bf16`) fine-tunes as the float32
+// model with the same (rounded) weights, row for row, and the run writes float32
+// checkpoints that load (the trainer's updates make the weights non-bf16 at once).
+TEST(FinetuneLoop, Bf16BasePolicyTrainsAsItsFloat32Values) {
+  PolicyModel bf16 = fttest::small_avoid_bc();
+  std::string err;
+  ASSERT_TRUE(checkpoint::convert_to_bf16(&bf16, &err)) << err;
+  ASSERT_TRUE(checkpoint::actor_weights_bf16(bf16));
+  PolicyModel widened = bf16;
+  checkpoint::convert_to_fp32(&widened);
+  ASSERT_FALSE(checkpoint::actor_weights_bf16(widened));
+  const std::string dir = (std::filesystem::temp_directory_path() / "dia_ft_bf16_base").string();
+  const std::string yaml = small_yaml("dppo", dir);
+  const std::vector<std::string> ov = {"train.n_train_itr=1", "train.save_model_freq=1"};
+  std::vector<std::string> rows[2];
+  for (int i = 0; i < 2; ++i) {
+    std::filesystem::remove_all(dir);
+    Finetuner ft(load(yaml, ov), i == 0 ? bf16 : widened, yaml);
+    FinetuneOptions o;
+    o.progress = false;
+    o.plot = false;
+    ft.run(o);
+    for (const auto& m : ft.metrics()) rows[i].push_back(m.json_without_times());
+  }
+  ASSERT_EQ(rows[0].size(), 1u);
+  EXPECT_EQ(rows[0], rows[1]);
+  PolicyModel saved;
+  ASSERT_TRUE(checkpoint::read_file(dir + "/checkpoint/policy_1.dia", &saved, &err)) << err;
+  EXPECT_FALSE(checkpoint::actor_weights_bf16(saved));
+  std::filesystem::remove_all(dir);
+}

@@ -8,6 +8,7 @@ add_executable(dia
   kitchen_flow.cpp
   cmd_finetune.cpp
   cmd_eval.cpp
+  cmd_convert.cpp
   cmd_probe.cpp
   cmd_import_d3il.cpp
   cmd_import_dppo.cpp

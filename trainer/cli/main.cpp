@@ -20,6 +20,7 @@ int main(int argc, char** argv) {
   dia::cli::add_plot_flow_command(app);
   dia::cli::add_finetune_command(app);
   dia::cli::add_eval_command(app);
+  dia::cli::add_convert_command(app);
   dia::cli::add_probe_command(app);
   dia::cli::add_import_d3il_command(app);
   dia::cli::add_import_dppo_command(app);

@@ -10,6 +10,9 @@ void Finetuner::Impl::init(FinetuneConfig c, PolicyModel base, std::string text,
   cfg = std::move(c);
   config_text = std::move(text);
   model = std::move(base);
+  // A base policy converted to bf16 (dia convert) is trained and written in float32: its
+  // weights are already the widened values, and updates make them non-bf16 at once.
+  checkpoint::convert_to_fp32(&model);
   // The trainer normalises observations with SPEC 1's clipped map; an imported DPPO policy's
   // unclipped +1e-6 variant would make its updates see other inputs than its rollouts.
   if (model.normalization.obs_scaling != ObsScaling::kMinMaxClip)
