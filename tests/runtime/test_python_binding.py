@@ -220,6 +220,23 @@ class PythonBinding(unittest.TestCase):
             with self.assertRaises((ValueError, TypeError), msg=str(bad)):
                 dia.Session(self.policy, threads=bad)
 
+    def test_bf16_weights_session(self):
+        """issue 13 item 3: weights="bf16" is deterministic and close to float32, "fp32" on a
+        float32 file is the default session, and a bad format is refused before the C call."""
+        obs = np.stack([obs_of_call(c, 3) for c in range(4)])
+        runs = {}
+        for w in ("checkpoint", "fp32", "bf16", "bf16"):
+            with dia.Session(self.policy, seed=3, max_batch=4, weights=w) as s:
+                self.assertEqual(s.weights, w)
+                runs.setdefault(w, []).append(s.act_batch(obs))
+        np.testing.assert_array_equal(bits(runs["fp32"][0].reshape(-1)), bits(runs["checkpoint"][0].reshape(-1)))
+        np.testing.assert_array_equal(bits(runs["bf16"][0].reshape(-1)), bits(runs["bf16"][1].reshape(-1)))
+        self.assertFalse(np.array_equal(runs["bf16"][0], runs["fp32"][0]))
+        np.testing.assert_allclose(runs["bf16"][0], runs["fp32"][0], atol=0.1)
+        for bad in ("fp16", "", 2):
+            with self.assertRaises(ValueError, msg=repr(bad)):
+                dia.Session(self.policy, weights=bad)
+
     def test_reseed_and_sessions_agree(self):
         obs = obs_of_call(0, 3)
         with dia.Session(self.policy, seed=8, deterministic=False) as s1, \

@@ -370,10 +370,14 @@ class Session(_Owned):
     seed: Philox key; deterministic: evaluation sampling (True) or exploring sampling as in
     fine-tuning rollouts (False); max_batch: the largest n for act_batch; threads: how
     many threads act_batch splits a batch over (1 .. 256; the results are bit-identical to
-    threads=1, include/dia.h dia_session_params.threads)."""
+    threads=1, include/dia.h dia_session_params.threads); weights: the actors' weight
+    format, "checkpoint" (the file's own), "fp32" or "bf16" (since dia 0.4,
+    dia_session_params.weights; docs/RUNTIME.md "bf16 weights")."""
+
+    _WEIGHTS = {"checkpoint": 0, "fp32": 1, "bf16": 2}
 
     def __init__(self, policy: Policy, seed: int = 0, deterministic: bool = True,
-                 max_batch: int = 1, threads: int = 1):
+                 max_batch: int = 1, threads: int = 1, weights: str = "checkpoint"):
         self._handle = None
         self._policy = None
         if not isinstance(policy, Policy):
@@ -381,6 +385,8 @@ class Session(_Owned):
         seed = _int_in("seed", seed, 0, _UINT64_MAX)
         max_batch = _int_in("max_batch", max_batch, 1, _INT32_MAX)
         threads = _int_in("threads", threads, 1, _INT32_MAX)  # the library checks the cap
+        if weights not in Session._WEIGHTS:
+            raise ValueError(f"weights must be one of {sorted(Session._WEIGHTS)}, got {weights!r}")
         self._lib = policy._lib
         policy_handle = policy._acquire()
         try:
@@ -389,6 +395,7 @@ class Session(_Owned):
             params.deterministic = 1 if deterministic else 0
             params.max_batch = max_batch
             params.threads = threads
+            params.weights = Session._WEIGHTS[weights]
             handle = ctypes.c_void_p()
             _check(self._lib.dia_session_create(policy_handle, ctypes.byref(params),
                                                 ctypes.byref(handle)))
@@ -401,6 +408,7 @@ class Session(_Owned):
         self._handle = handle
         self.max_batch = max_batch
         self.threads = threads
+        self.weights = weights
         self.info = policy.info
 
     def close(self) -> None:
