@@ -161,6 +161,13 @@ for v in VARIANTS:
                     replayed = line.split(":")[1].split()[0]
     except OSError:
         pass
+    if not ev:  # not evaluated yet: how far its training is
+        try:
+            with open(os.path.join(d, "bc", "metrics.csv")) as f:
+                last = list(csv.DictReader(f))[-1]["epoch"]
+            c = f"{c}, training: epoch {last}"
+        except (OSError, IndexError, KeyError):
+            c = "not started"
     p(f"| {TITLE[v]} | {stats or '–'} | {replayed} | {f2(ev['mean_return']) if ev else '–'} | "
       f"{f2(ev['success_rate'], True) if ev else '–'} | {c} |")
 p()
@@ -219,6 +226,8 @@ def fine_tuning(root, title, bc_dir, tag):
                 p(f"| {TITLE[v]} | {m.upper()} seed {s} | {len(rows)} | {c} | {t} | "
                   f"{f2(window_mean(rows, 'train_return', k))} / {f2(window_mean(rows, 'train_success', k), True)} | "
                   f"{diverged(run)} | {seconds(rows)} |")
+    if not curves:
+        p("| (no fine-tuning run has started: they wait for the BC above) | | | | | | | |")
     p()
 
     # 3. DPPO against DIA at the last iteration both have a checkpoint evaluated at.
