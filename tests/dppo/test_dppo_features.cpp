@@ -18,7 +18,6 @@
 namespace dia {
 namespace {
 
-using checkpoint::kSchemaVersion;
 
 LinearWeights random_linear(int in, int out, std::mt19937& g) {
   std::uniform_real_distribution<float> u(-1.0f, 1.0f);
@@ -74,7 +73,9 @@ PolicyModel v2_model(Activation act, bool residual, uint64_t seed = 3) {
   add_v2_actor(m.actor_pretrained, A, O, 40, act, residual, g);
   add_v2_actor(m.actor_finetuned, A, O, 40, act, residual, g);
   m.normalization.obs_scaling = ObsScaling::kDppoEpsilon;
-  m.schema_version = kSchemaVersion;
+  // The writer stores the oldest version that holds the model: these features need 2 (and
+  // nothing here needs 3's bf16 weights), so 2 is what a round trip gives back.
+  m.schema_version = 2;
   return m;
 }
 
