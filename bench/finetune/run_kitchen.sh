@@ -53,7 +53,7 @@ bc_one() {  # variant
     --title "$v demonstrations" > "$d/flow_demos.txt"
   if [ ! -f "$d/bc/checkpoint/final.dia" ]; then
     if [ -f "$d/bc/checkpoint/latest" ]; then
-      "$DIA" pretrain --resume "$d/bc" -q > "$d/bc.log" 2>&1
+      "$DIA" pretrain --resume "$d/bc" -q >> "$d/bc.log" 2>&1
     else
       rm -rf "$d/bc"; provenance "$d/bc"
       "$DIA" pretrain --config "configs/kitchen_$v/pretrain.yaml" -q train_dataset_path="$d/demos.hdf5" \
