@@ -223,10 +223,12 @@ StepResult KitchenEnv::step(const float* action, std::size_t action_size) {
   for (int s = 0; s < kSubsteps; ++s) mj_step(m, d);
   mj_forward(m, d);
   ++elapsed_;
-  StepResult r;
-  if (sim_diverged(d)) {
-    // MuJoCo has already reset the data to the model's defaults: put back the state from
-    // before the step (finite, this episode's) and clear the warnings, then end the episode.
+  // A diverged step (MuJoCo has already reset the data to the model's defaults) puts back the
+  // state from before the step (finite, this episode's), clears the warnings and ends the
+  // episode with reward 0; the rest of the result is built as for any step.
+  const bool diverged = sim_diverged(d);
+  int newly = 0;
+  if (diverged) {
     std::copy(pre_qpos_.begin(), pre_qpos_.end(), d->qpos);
     std::copy(pre_qvel_.begin(), pre_qvel_.end(), d->qvel);
     std::copy(pre_act_.begin(), pre_act_.end(), d->act);
@@ -234,28 +236,20 @@ StepResult KitchenEnv::step(const float* action, std::size_t action_size) {
     d->time = pre_time;
     for (auto& w : d->warning) w.number = w.lastinfo = 0;
     mj_forward(m, d);
-    r.obs = observation();
-    r.info.diverged = true;
-    r.info.elapsed_steps = elapsed_;
-    r.info.completed = static_cast<uint32_t>(completed_mask_);
-    const auto e = eef();
-    r.info.eef_x = static_cast<float>(e[0]);
-    r.info.eef_y = static_cast<float>(e[1]);
-    r.terminated = true;
-    done_ = true;
-    return r;
+  } else {
+    update_completion(&newly);
   }
-  int newly = 0;
-  update_completion(&newly);
+  StepResult r;
   r.obs = observation();
   r.reward = newly;
-  r.info.success = targets_completed() == 4;
+  r.info.diverged = diverged;
+  r.info.success = targets_completed() == 4;  // a diverged step completes nothing
   const auto e = eef();
   r.info.eef_x = static_cast<float>(e[0]);
   r.info.eef_y = static_cast<float>(e[1]);
   r.info.elapsed_steps = elapsed_;
   r.info.completed = static_cast<uint32_t>(completed_mask_);
-  r.terminated = r.info.success;  // D4RL: TERMINATE_ON_TASK_COMPLETE
+  r.terminated = diverged || r.info.success;  // D4RL: TERMINATE_ON_TASK_COMPLETE
   r.truncated = !r.terminated && elapsed_ >= max_steps_;
   done_ = r.terminated || r.truncated;
   return r;
