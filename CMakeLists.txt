@@ -14,6 +14,7 @@ option(DIA_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer"
 option(DIA_BUILD_TRAINER "Build the trainer, the MuJoCo tasks and the dia program" ON)
 option(DIA_BUILD_TESTS "Build the GoogleTest suites" ON)
 option(DIA_BUILD_BENCH "Build the Google Benchmark programs" ON)
+option(DIA_OPENBLAS "Trainer: large matrix products through OpenBLAS (libopenblas-dev)" ON)
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)

@@ -13,6 +13,7 @@ pkgs=(
   "${runtime[@]}"
   libgtest-dev libbenchmark-dev                              # tests, bench
   libmujoco-dev libgl-dev libhdf5-dev libyaml-cpp-dev libcli11-dev  # trainer, tasks (MuJoCo's CMake config needs OpenGL)
+  libopenblas-dev                                            # trainer's large matrix products (trainer/nn/gemm.h)
   gnuplot-nox                                                # path and learning-curve plots
   python3 python3-numpy python3-flatbuffers                  # the ctypes binding; reading .dia from the schema alone
   clang-14 libclang-rt-14-dev                                # libFuzzer harnesses (bench/fuzz): GCC has no libFuzzer;

@@ -6,6 +6,8 @@ add_library(dia_trainer STATIC
   nn/networks.h
   nn/ddpm_mean.h
   nn/replicas.h
+  nn/gemm.h
+  nn/gemm.cpp
   optim/adamw.cpp
   optim/scheduler.cpp
   config/config.cpp
@@ -25,6 +27,19 @@ target_compile_definitions(dia_trainer PRIVATE DIA_VERSION_STRING="${PROJECT_VER
 # the stack (alloca; the pages stay mapped) for widths up to ~1500, which the allocation test
 # (tests/finetune, FinetuneAlloc) checks. PUBLIC: every user of the layers must agree on it.
 target_compile_definitions(dia_trainer PUBLIC EIGEN_STACK_ALLOCATION_LIMIT=2097152)
+# The large float products through OpenBLAS (trainer/nn/gemm.h says why and what it changes).
+# Only gemm.cpp sees DIA_OPENBLAS; Eigen itself is not switched to BLAS (EIGEN_USE_BLAS), so
+# no other code, the runtime's included, changes.
+if(DIA_OPENBLAS)
+  set(BLA_VENDOR OpenBLAS)
+  find_package(BLAS)
+  if(NOT BLAS_FOUND)
+    message(FATAL_ERROR "DIA_OPENBLAS is on but OpenBLAS was not found: install libopenblas-dev "
+                        "(scripts/install-deps.sh does) or configure with -DDIA_OPENBLAS=OFF")
+  endif()
+  target_compile_definitions(dia_trainer PRIVATE DIA_OPENBLAS=1)
+  target_link_libraries(dia_trainer PRIVATE ${BLAS_LIBRARIES})
+endif()
 
 add_subdirectory(finetune)
 add_subdirectory(cli)

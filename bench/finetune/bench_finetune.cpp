@@ -34,6 +34,7 @@
 #include "trainer/config/config.h"
 #include "trainer/finetune/chunk_pool.h"
 #include "trainer/finetune/finetune.h"
+#include "trainer/nn/gemm.h"
 #include "trainer/nn/networks.h"
 
 namespace {
@@ -61,7 +62,9 @@ double weights(nn::DiffusionMlp<float>& n) {
 }
 
 // SGEMM rate (FLOP/s) of Y = W X with W 512x512 and X 512 x cols, on `threads` threads at
-// once, each on its own matrices; best of 5 rounds of 10 products.
+// once, each on its own matrices; best of 5 rounds of 10 products. Through the trainer's own
+// product (trainer/nn/gemm.h: OpenBLAS in a DIA_OPENBLAS build, else Eigen), so the bound
+// is the rate of the library the trainer uses.
 double sgemm_rate(int threads, int cols) {
   finetune::ChunkPool pool(threads);
   struct Mats {
@@ -78,8 +81,7 @@ double sgemm_rate(int threads, int cols) {
     const auto t0 = Clock::now();
     auto task = [&](int i) {
       for (int r = 0; r < 10; ++r)
-        m[static_cast<size_t>(i)].Y.noalias() =
-            m[static_cast<size_t>(i)].W * m[static_cast<size_t>(i)].X;
+        nn::gemm_nn(m[static_cast<size_t>(i)].W, m[static_cast<size_t>(i)].X, m[static_cast<size_t>(i)].Y);
     };
     pool.run(threads, task);
     best = std::min(best, since(t0));
@@ -249,6 +251,7 @@ int main(int argc, char** argv) {
   std::setvbuf(stdout, nullptr, _IOLBF, 0);  // each line as it is measured (Lift takes minutes)
   const std::string src = DIA_SOURCE_DIR;
   std::printf("dia_bench_finetune: load %.2f at start, train.n_threads %d\n", load1(), threads);
+  std::printf("trainer's matrix products: %s\n", nn::blas::describe().c_str());
   const double r1 = sgemm_rate(1, kCols), r2 = sgemm_rate(2, kCols);
   std::printf("SGEMM 512x512x%d: %.1f GFLOP/s on 1 thread, %.1f GFLOP/s on 2 (x%.2f)\n", kCols,
               r1 / 1e9, r2 / 1e9, r2 / r1);

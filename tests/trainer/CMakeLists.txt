@@ -4,10 +4,14 @@
 add_executable(test_trainer
   test_nn.cpp
   test_optim.cpp
+  test_nn_gemm.cpp
   test_config.cpp
   test_dataset.cpp
 )
 target_link_libraries(test_trainer PRIVATE dia_trainer GTest::gtest_main dia_warnings)
+if(DIA_OPENBLAS)  # the build promises OpenBLAS: NnGemm checks that it is the one in use
+  target_compile_definitions(test_trainer PRIVATE DIA_TEST_EXPECT_OPENBLAS=1)
+endif()
 gtest_discover_tests(test_trainer TEST_PREFIX "trainer." DISCOVERY_TIMEOUT 60)
 
 add_executable(test_bc test_bc.cpp test_bc_resume.cpp)

@@ -11,8 +11,9 @@
 // member matrix that forward/backward overwrite, and the returned references point at
 // them (valid until the next call of the same layer). Eigen reallocates a matrix only when
 // its size changes, so a network fed the same batch width every minibatch does no heap
-// allocation after the first. Products are written with .noalias() straight into those
-// members; Eigen's GEMM packs its operands into blocks that it would heap-allocate above
+// allocation after the first. Products are written straight into those members
+// (trainer/nn/gemm.h: OpenBLAS for the large ones, else Eigen with .noalias()); Eigen's GEMM
+// packs its operands into blocks that it would heap-allocate above
 // EIGEN_STACK_ALLOCATION_LIMIT, which trainer/CMakeLists.txt raises for that reason.
 #pragma once
 
@@ -25,6 +26,7 @@
 #include "runtime/model.h"
 #include "runtime/rng.h"
 #include "runtime/time_embedding.h"
+#include "trainer/nn/gemm.h"
 #include "trainer/nn/mish_ops.h"
 
 namespace dia::nn {
@@ -111,9 +113,9 @@ class Linear {
   }
   const Mat<T>& backward(const Mat<T>& dy) {
     if (!x_in_.p) throw std::logic_error("Linear::backward before forward");
-    dW.noalias() += dy * x_in_.p->transpose();
+    gemm_nt_add(dy, *x_in_.p, dW);  // dW += dy x^T
     db += dy.rowwise().sum();
-    dx_.noalias() = W.transpose() * dy;
+    gemm_tn(W, dy, dx_);  // dx = W^T dy
     return dx_;
   }
   void zero_grad() { dW.setZero(); db.setZero(); }
@@ -160,7 +162,7 @@ class Linear {
                                   " rows, layer expects " + std::to_string(W.cols()));
   }
   const Mat<T>& affine(const Mat<T>& x) {
-    y_.noalias() = W * x;
+    gemm_nn(W, x, y_);  // y = W x
     y_.colwise() += b;
     return y_;
   }
