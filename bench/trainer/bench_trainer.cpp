@@ -1,9 +1,10 @@
 // BC training throughput (issue 3, section 5). For each configuration (Avoid: obs 4, act 2,
 // Ta 4; Lift: obs 19, act 7, Ta 4; both [512]^3 residual, time_dim 16, K 20) and batch:
 //   bc_step:   one SPEC 3 minibatch step = noise draw + actor forward + backward + AdamW;
-//   sgemm_ref: the same GEMMs that step performs (per Linear: W x, dy x^T, W^T dy) with
-//              Eigen on preallocated matrices, nothing else: the machine's SGEMM rate on
-//              these shapes.
+//   sgemm_ref: the same GEMMs that step performs (per Linear: W x, dy x^T, W^T dy) through
+//              the trainer's own products (trainer/nn/gemm.h: OpenBLAS for the large ones
+//              in a DIA_OPENBLAS build, else Eigen) on preallocated matrices, nothing else:
+//              the SGEMM rate on these shapes of the library the trainer uses.
 // Printed at the end: samples/s, GFLOP/s of both, and the fraction of the SGEMM rate the
 // training step achieves (FLOPs counted as 6 in out B per Linear, the GEMM work only).
 // Times are thread CPU time, best of 3 repetitions of each benchmark.
@@ -18,6 +19,7 @@
 
 #include "runtime/ddpm.h"
 #include "trainer/bc/bc.h"
+#include "trainer/nn/gemm.h"
 #include "trainer/nn/networks.h"
 #include "trainer/optim/adamw.h"
 
@@ -106,10 +108,10 @@ void BM_SgemmRef(benchmark::State& state) {
   const double t0 = cpu_seconds();
   int64_t n = 0;
   for (auto _ : state) {
-    for (auto& g : m) g.y.noalias() = g.W * g.x;
+    for (auto& g : m) nn::gemm_nn(g.W, g.x, g.y);
     for (auto it = m.rbegin(); it != m.rend(); ++it) {
-      it->dW.noalias() += it->y * it->x.transpose();
-      it->dx.noalias() = it->W.transpose() * it->y;
+      nn::gemm_nt_add(it->y, it->x, it->dW);
+      nn::gemm_tn(it->W, it->y, it->dx);
     }
     benchmark::ClobberMemory();
     ++n;
