@@ -57,7 +57,7 @@ TEST(NnGemm, EveryFormMatchesADoubleProduct) {
 
 // Products at or under the threshold, and every product in a build without OpenBLAS, are
 // Eigen's expressions: their bits are the ones the trainer had before gemm.h.
-TEST(NnGemm, ProductsEigenKeepsAreEigensBits) {
+TEST(NnGemm, SmallProductsKeepEigensBits) {
   for (const Shape s : kShapes) {
     if (nn::blas::routes(s.m, s.n, s.k)) continue;
     const MatF W = MatF::Random(s.m, s.k), x = MatF::Random(s.k, s.n);

@@ -1,7 +1,7 @@
 // The trainer's matrix products: the three of a Linear layer (trainer/nn/layers.h), y = W x,
 // dW += dy x^T and dx = W^T dy. In a DIA_OPENBLAS build (the default) float products above
 // kBlasMinMnk multiply-adds go to OpenBLAS's sgemm, on the calling thread: on this
-// project's 2-core Xeon it runs the trainer's shapes at 1.4-1.6x Eigen's rate (its AVX-512
+// project's 2-core Xeon it runs the trainer's shapes at 1.36-1.59x Eigen's rate (its AVX-512
 // kernels; Eigen's are AVX2 in a portable build, and Eigen's AVX-512 GEMM was no faster:
 // docs/TRAINER.md, "Fine-tuning speed"). Smaller products, double products (the gradient
 // checks) and builds without OpenBLAS keep Eigen's expressions, so their bits are what they
