@@ -17,4 +17,10 @@ if(DIA_BUILD_TRAINER)
            WORKING_DIRECTORY ${_demo_dir})
   set_tests_properties(cli.demo PROPERTIES TIMEOUT 600
     PASS_REGULAR_EXPRESSION "behaviour cloning : return.*after DIA         : return.*deterministic +50 chains")
+  # An override of the method shows in the labels (2 iterations: only the labels are checked).
+  add_test(NAME cli.demo_dppo_labels COMMAND $<TARGET_FILE:dia> demo --out ${_demo_dir}/runs/demo_dppo --calls 5
+           method=dppo train.n_train_itr=2 WORKING_DIRECTORY ${_demo_dir})
+  set_tests_properties(cli.demo_dppo_labels PROPERTIES TIMEOUT 600
+    PASS_REGULAR_EXPRESSION "DPPO fine-tuning demo.*after DPPO        : return"
+    FAIL_REGULAR_EXPRESSION "after DIA")
 endif()

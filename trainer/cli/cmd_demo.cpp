@@ -27,6 +27,7 @@
 #include "runtime/checkpoint/checkpoint.h"
 #include "runtime/checkpoint/random_model.h"
 #include "trainer/cli/commands.h"
+#include "trainer/config/config.h"
 #include "trainer/finetune/finetune.h"
 #include "trainer/finetune/run_dir.h"
 
@@ -220,9 +221,15 @@ std::string run_finetune_demo(const FinetuneDemoOptions& opt) {
     ft_return = number_after("mean_return");
     ft_success = number_after("success_rate");
   }
-  std::printf("\nDIA fine-tuning demo on Avoid M1 (deterministic evaluation, 50 episodes):\n");
+  // The method the run used (`dia demo method=dppo` runs DPPO), read back from the config
+  // the run wrote, so the labels say what was run.
+  const std::string method =
+      config::Config::from_file((fs::path(run_dir) / "config.yaml").string(), {}).get_string("method", "dia",
+                                                                                            {"dia", "dppo"});
+  const std::string name = method == "dppo" ? "DPPO" : "DIA";
+  std::printf("\n%s fine-tuning demo on Avoid M1 (deterministic evaluation, 50 episodes):\n", name.c_str());
   std::printf("  behaviour cloning : return %7.2f, success %.2f\n", bc_return, bc_success);
-  std::printf("  after DIA         : return %7.2f, success %.2f\n", ft_return, ft_success);
+  std::printf("  after %-4s        : return %7.2f, success %.2f\n", name.c_str(), ft_return, ft_success);
   std::printf("  run directory     : %s (metrics.csv, metrics.jsonl, learning_curve.png, critics.png)\n", run_dir.c_str());
   std::printf("  fine-tuned policy : %s\n", checkpoint_path.c_str());
   std::printf("  paths plot        : dia eval --checkpoint %s --task avoid --deterministic --paths-png paths.png\n\n",
