@@ -11,13 +11,15 @@
 // paper's shape (runtime/checkpoint/random_model.h presets), which costs what a trained one
 // costs.
 //
-// Each stage's time is the minimum over --repeat measured iterations of one run (Avoid:
-// iterations 1..R after the critic-only iteration 0; Lift: one), since on a shared machine
-// a single iteration's stage times move by 20% between identical runs. The last lines
+// Each stage's time is the minimum over --repeat measured iterations of one run,
+// iterations 1..R after an unmeasured iteration 0 (Avoid's trains only the critics, N_warm
+// 1; Lift's first-touches every workspace, which costs a few percent more), since on a
+// shared machine a single iteration's stage times move by 20% between identical runs.
+// --lift-repeat R sets Lift's R apart (default 1: a Lift iteration takes a minute). The last lines
 // compare DIA with DPPO twice: measured, and at the bound, which is the ratio DIA's
 // critics allow at best (their FLOPs are counted from the config's Q and V_k settings).
 //
-// Usage: dia_bench_finetune [--lift] [--threads N] [--repeat R]
+// Usage: dia_bench_finetune [--lift] [--threads N] [--repeat R] [--lift-repeat R]
 #include <stdlib.h>
 
 #include <algorithm>
@@ -215,7 +217,7 @@ void print(const char* name, const Run& r) {
   std::printf("  %-11s %10s %10s %8s\n", "stage", "measured_s", "bound_s", "ratio");
   double tb = 0, tm = 0;
   for (int i = 0; i < 4; ++i) {
-    if (t[i] < 1e-6 && r.bound(i) == 0) continue;
+    if (t[i] < 1e-3 && r.bound(i) == 0) continue;  // a stage the method does not have
     std::printf("  %-11s %10.3f %10.3f %8.2f\n", names[i], t[i], r.bound(i),
                 r.bound(i) > 0 ? t[i] / r.bound(i) : 0.0);
     tb += r.bound(i);
@@ -231,7 +233,7 @@ void print(const char* name, const Run& r) {
 
 int main(int argc, char** argv) {
   bool lift = false;
-  int threads = 2, repeat = 3;
+  int threads = 2, repeat = 3, lift_repeat = 1;
   for (int i = 1; i < argc; ++i) {
     if (!std::strcmp(argv[i], "--lift")) {
       lift = true;
@@ -239,13 +241,15 @@ int main(int argc, char** argv) {
       threads = std::atoi(argv[++i]);
     } else if (!std::strcmp(argv[i], "--repeat") && i + 1 < argc) {
       repeat = std::atoi(argv[++i]);
+    } else if (!std::strcmp(argv[i], "--lift-repeat") && i + 1 < argc) {
+      lift_repeat = std::atoi(argv[++i]);
     } else {
-      std::fprintf(stderr, "usage: %s [--lift] [--threads N] [--repeat R]\n", argv[0]);
+      std::fprintf(stderr, "usage: %s [--lift] [--threads N] [--repeat R] [--lift-repeat R]\n", argv[0]);
       return 2;
     }
   }
-  if (threads < 1 || threads > 64 || repeat < 1 || repeat > 100) {
-    std::fprintf(stderr, "%s: --threads must be in [1, 64] and --repeat in [1, 100]\n", argv[0]);
+  if (threads < 1 || threads > 64 || repeat < 1 || repeat > 100 || lift_repeat < 1 || lift_repeat > 100) {
+    std::fprintf(stderr, "%s: --threads must be in [1, 64], --repeat and --lift-repeat in [1, 100]\n", argv[0]);
     return 2;
   }
   std::setvbuf(stdout, nullptr, _IOLBF, 0);  // each line as it is measured (Lift takes minutes)
@@ -263,12 +267,11 @@ int main(int argc, char** argv) {
     const std::string dir = src + "/configs/" + (task == "avoid" ? "avoid_m1" : "lift");
     const std::vector<std::string> thr = {"train.n_threads=" + std::to_string(threads),
                                           "env.n_threads=" + std::to_string(threads)};
-    // Avoid: the second iteration (the first trains only the critics, N_warm 1; its
-    // workspaces are sized there). Lift: one iteration with the actor trained from it,
-    // since a Lift iteration takes minutes.
+    // Iterations 1..R, after iteration 0 (Avoid's first trains only the critics, N_warm 1;
+    // the workspaces are sized there). Lift trains its actor from iteration 0.
     std::vector<std::string> ex = thr;
-    const int first = task == "avoid" ? 1 : 0;
-    const int itrs = task == "avoid" ? 1 + repeat : 1;
+    const int first = 1;
+    const int itrs = 1 + (task == "avoid" ? repeat : lift_repeat);
     if (task == "lift") ex.push_back("train.n_critic_warmup_itr=0");
     const Run dppo = run_one(task, dir + "/ft_dppo.yaml", ex, first, itrs, e1);
     print((task + " DPPO").c_str(), dppo);

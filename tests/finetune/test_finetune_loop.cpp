@@ -17,6 +17,7 @@
 #include "trainer/finetune/metrics.h"
 #include "trainer/finetune/run_state.h"
 #include "trainer/finetune/trainer_state.h"
+#include "trainer/nn/replicas.h"
 
 using namespace dia;
 using namespace dia::finetune;
@@ -125,6 +126,29 @@ TEST(FinetuneLoop, MetricRowsIndependentOfTrainerThreadCount) {
     const auto one = run_rows(yaml, {"train.n_threads=1"});
     const auto two = run_rows(yaml, {"train.n_threads=2"});
     ASSERT_EQ(one.size(), 3u);
+    ASSERT_EQ(one.size(), two.size());
+    for (size_t i = 0; i < one.size(); ++i) EXPECT_EQ(one[i], two[i]) << method << " row " << i;
+    std::filesystem::remove_all(dir);
+  }
+}
+
+// The same with minibatches wide enough (4,000 decisions x K_ft 5 = 20,000 columns) for the
+// actor and V_k to take more than nn::kChunks chunks (nn::chunks_for: 8).
+TEST(FinetuneLoop, MetricRowsIndependentOfTrainerThreadCountWithManyChunks) {
+  ASSERT_EQ(nn::chunks_for(4000, 5), 2 * nn::kChunks);
+  const std::vector<std::string> wide = {"env.n_envs=40", "train.n_steps=100", "train.batch_size=4000",
+                                         "train.n_train_itr=2", "train.update_epochs=2"};
+  for (const std::string method : {"dppo", "dia"}) {
+    const std::string dir = (std::filesystem::temp_directory_path() / ("dia_ft_wide_" + method)).string();
+    const std::string yaml = small_yaml(method, dir, method == "dia" ? "  alpha: 0.5\n" : "");
+    auto with = [&](const std::string& threads) {
+      auto ov = wide;
+      ov.push_back(threads);
+      return run_rows(yaml, ov);
+    };
+    const auto one = with("train.n_threads=1");
+    const auto two = with("train.n_threads=2");
+    ASSERT_EQ(one.size(), 2u);
     ASSERT_EQ(one.size(), two.size());
     for (size_t i = 0; i < one.size(); ++i) EXPECT_EQ(one[i], two[i]) << method << " row " << i;
     std::filesystem::remove_all(dir);

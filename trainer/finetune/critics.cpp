@@ -103,7 +103,11 @@ void Critics::set_eval_widths(int v, int q, int vk_decisions, int positions) {
 
 nn::Replicas<nn::DiffusionMlp<float>>& Critics::vk_replicas() {
   if (!has_dia) throw std::logic_error("Critics::vk_replicas: no V_k (method dppo)");
-  if (!vk_replicas_) vk_replicas_ = std::make_unique<nn::Replicas<nn::DiffusionMlp<float>>>(vk, nn::kChunks);
+  // The V_k update's minibatch (vk_decisions_ decisions x vk_positions_ columns) in the
+  // chunks chunks_for gives it; kChunks when the widths are not set.
+  if (!vk_replicas_)
+    vk_replicas_ = std::make_unique<nn::Replicas<nn::DiffusionMlp<float>>>(
+        vk, vk_decisions_ > 0 ? nn::chunks_for(vk_decisions_, vk_positions_) : nn::kChunks);
   return *vk_replicas_;
 }
 

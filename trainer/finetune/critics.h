@@ -53,7 +53,7 @@ struct Critics {
   void vk_of(const MatF& obs, const MatF& x, const std::vector<int>& k, std::vector<float>& out);
   std::vector<float> vk_of(const MatF& obs, const MatF& x, const std::vector<int>& k);
   // Columns per evaluation chunk: V and the Q heads (decisions), V_k (vk_decisions x
-  // positions columns, split like the V_k update's minibatch into nn::kChunks chunks of
+  // positions columns, split like the V_k update's minibatch into nn::chunks_for's chunks of
   // whole decisions, run on `pool` through vk_replicas()). Unset: chunks of up to 4096
   // columns through vk itself.
   void set_eval_widths(int v, int q, int vk_decisions, int positions);

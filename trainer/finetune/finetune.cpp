@@ -46,7 +46,10 @@ void Finetuner::Impl::init(FinetuneConfig c, PolicyModel base, std::string text,
   ac.weight_decay = cfg.actor_weight_decay;
   actor_opt = optim::AdamW(actor.params(), ac);
   pool = std::make_unique<ChunkPool>(cfg.train_n_threads);
-  chunked_actor = std::make_unique<ChunkedActor>(actor);
+  // The update's minibatch of decisions, K columns each, in fixed chunks of a few thousand
+  // columns (trainer/nn/replicas.h, chunks_for).
+  chunked_actor = std::make_unique<ChunkedActor>(
+      actor, nn::chunks_for(std::min(cfg.decisions_per_minibatch(), cfg.n_steps * cfg.n_envs), K));
   critics = Critics::create(cfg, model.dims, cfg.seed, saved);
   {
     // The critics evaluate in chunks of the widths their updates train at (one workspace

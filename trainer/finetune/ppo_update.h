@@ -51,10 +51,11 @@ struct ActorChunk {
   std::vector<float> lp;
 };
 
-// actor_logprobs and the policy-gradient backward over a batch split into nn::kChunks
-// fixed chunks, chunk c through replica c of the actor (trainer/nn/replicas.h). The caller
-// fills the chunks (contiguous ranges of its decisions, so the concatenation in chunk order
-// is the batch's (decision, k) order); the results are the same bits for any thread count.
+// actor_logprobs and the policy-gradient backward over a batch split into n_chunks fixed
+// chunks (the trainer passes nn::chunks_for of its minibatch), chunk c through replica c of
+// the actor (trainer/nn/replicas.h). The caller fills the chunks (contiguous ranges of its
+// decisions, so the concatenation in chunk order is the batch's (decision, k) order); the
+// results are the same bits for any thread count.
 // Holds pointers into the actor: build it after the actor has its final place.
 class ChunkedActor {
  public:

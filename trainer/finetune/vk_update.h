@@ -1,8 +1,9 @@
 // The inner value's regression (SPEC 6.2) on one iteration's chains: V_k(s_t, x_{t,k}, k)
 // toward its targets, loss = mean over decisions of the sum over chain positions of the
-// squared error. Each minibatch of decisions is split into nn::kChunks fixed chunks of
-// whole decisions, chunk c through V_k's replica c on the trainer's threads, the chunks'
-// gradients summed in chunk order: the same bits for any thread count (issue 10).
+// squared error. Each minibatch of decisions is split into fixed chunks of whole decisions
+// (nn::chunks_for: kChunks, more for wide minibatches), chunk c through V_k's replica c on
+// the trainer's threads, the chunks' gradients summed in chunk order: the same bits for any
+// thread count (issue 10).
 #pragma once
 
 #include <cstdint>

@@ -17,6 +17,33 @@ namespace dia::nn {
 // Four rather than two so that a second busy core (other processes) unbalances less.
 constexpr int kChunks = 4;
 
+// At most about this many columns per chunk, once a batch is wide enough: a narrower
+// chunk's activations stay in the caches between a layer's product and its elementwise
+// passes (bias, Mish, their backward), which otherwise stream every layer's output through
+// memory several times. Measured (issue 10): the PPO step's actor side on Lift's minibatch
+// (7,500 decisions x K_ft 10, the 512-wide actor) took 1.32-1.38 s in 4 chunks and
+// 1.27-1.28 s in 20 on 2 threads (2.65 -> 2.56 s on one); one thread's forward + backward
+// of a 256-wide residual MLP (V_k's, the Q heads' shape) ran at 69 GFLOP/s on 18,750
+// columns per call and at 83 on 4,096. Narrower chunks gained little more for the actor
+// and cost memory: every chunk's replica holds the network's weights and gradients
+// (Lift's actor: 4.6 MB each, 20 replicas).
+constexpr int kChunkColumns = 4096;
+
+// The fixed chunk count of a batch of `items` items (decisions) of `cols_per_item` columns
+// each: kChunks, or the smallest multiple of kChunks whose chunks have at most about
+// kChunkColumns columns (a chunk holds whole items), but never more chunks than items
+// rounded up to kChunks. A function of the batch's shape alone, never of the thread count:
+// the chunks, and with them the results' bits, are the same on any machine. Batches of up
+// to kChunks * kChunkColumns columns (Avoid's 6,250) keep kChunks chunks.
+inline int chunks_for(int items, int cols_per_item) {
+  if (items < 1 || cols_per_item < 1) return kChunks;
+  const long long cols = static_cast<long long>(items) * cols_per_item;
+  const long long per_group = static_cast<long long>(kChunks) * kChunkColumns;
+  const long long groups = (cols + per_group - 1) / per_group;
+  const long long item_groups = (items + kChunks - 1) / kChunks;
+  return kChunks * static_cast<int>(std::max(1LL, std::min(groups, item_groups)));
+}
+
 // Chunk c of n items split into n_chunks contiguous ranges whose sizes differ by <= 1.
 struct Range {
   int begin = 0, size = 0;
