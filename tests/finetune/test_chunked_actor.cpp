@@ -12,6 +12,7 @@
 #include "runtime/ddpm.h"
 #include "runtime/rng.h"
 #include "trainer/finetune/chunk_pool.h"
+#include "step_batch_util.h"
 #include "trainer/finetune/ppo_update.h"
 
 using namespace dia;
@@ -74,18 +75,7 @@ struct ChunkCase {
     spec.action_dim = Da;
     spec.act_steps = 3;
     PhiloxStream rng(5, 0);
-    b.X.resize(A, M * K);
-    b.XN.resize(A, M * K);
-    b.OBS.resize(O, M * K);
-    b.t.resize(M * K);
-    for (int c = 0; c < M * K; ++c) {
-      for (int i = 0; i < A; ++i) {
-        b.X(i, c) = 0.5f * rng.normal();
-        b.XN(i, c) = 0.05f * rng.normal();
-      }
-      for (int i = 0; i < O; ++i) b.OBS(i, c) = rng.normal();
-      b.t[c] = K - 1 - c % K;
-    }
+    b = fttest::random_step_batch(A, O, K, M, rng);
     adv.resize(M * K);
     old.resize(M * K);
     for (auto& a : adv) a = rng.normal();

@@ -7,6 +7,7 @@
 
 #include "runtime/ddpm.h"
 #include "runtime/rng.h"
+#include "step_batch_util.h"
 #include "trainer/finetune/ppo_update.h"
 
 using namespace dia;
@@ -40,19 +41,7 @@ TEST(PpoUpdate, PolicyLossGradientMatchesFiniteDifferences) {
   spec.action_dim = Da;
   spec.act_steps = 3;
 
-  StepBatch b;
-  b.X.resize(A, M * K);
-  b.XN.resize(A, M * K);
-  b.OBS.resize(O, M * K);
-  b.t.resize(M * K);
-  for (int c = 0; c < M * K; ++c) {
-    for (int i = 0; i < A; ++i) {
-      b.X(i, c) = 0.5f * rng.normal();
-      b.XN(i, c) = 0.05f * rng.normal();  // near mu: most log densities inside the clamp
-    }
-    for (int i = 0; i < O; ++i) b.OBS(i, c) = rng.normal();
-    b.t[c] = K - 1 - c % K;
-  }
+  const StepBatch b = fttest::random_step_batch(A, O, K, M, rng);
   std::vector<float> adv(M * K), old(M * K);
   for (auto& a : adv) a = rng.normal();
   // old log-probs a little off the current ones so that some ratios are clipped.
