@@ -15,8 +15,8 @@
 // iterations 1..R after an unmeasured iteration 0 (Avoid's trains only the critics, N_warm
 // 1; Lift's first-touches every workspace, which costs a few percent more), since on a
 // shared machine a single iteration's stage times move by 20% between identical runs.
-// --lift-repeat R sets Lift's R apart (default 1: a Lift iteration takes a minute). The last lines
-// compare DIA with DPPO twice: measured, and at the bound, which is the ratio DIA's
+// --lift-repeat R sets Lift's R apart (default 1: a Lift iteration takes a minute). The
+// last lines compare DIA with DPPO twice: measured, and at the bound, which is the ratio DIA's
 // critics allow at best (their FLOPs are counted from the config's Q and V_k settings).
 //
 // Usage: dia_bench_finetune [--lift] [--threads N] [--repeat R] [--lift-repeat R]

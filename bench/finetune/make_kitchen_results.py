@@ -128,7 +128,10 @@ p()
 p("Protocol: the shipped `configs/kitchen_*/ft_{dppo,dia}.yaml` (the paper's Kitchen settings, "
   "600 iterations of 40 envs x 70 decisions, DIA with the frozen Q defaults); one BC policy per "
   "variant shared by every method and seed (DPPO's recipe, 8000 epochs; shorter BC runs are tuning "
-  "arms, and fine-tuning from the 300-epoch BC a pilot, both reported below). Evaluations: `dia eval` with the exploring sampler "
+  "arms, and fine-tuning from the 300-epoch BC a pilot, both reported below). The study goes in "
+  "milestones (`STOP_AT`, fixed on 2026-12-17 before any Mixed or Partial run had started, for "
+  "compute alone): every run pauses at iteration 200, the primary comparison, until all variants "
+  "and seeds have reached it; then every run continues to 600. Evaluations: `dia eval` with the exploring sampler "
   "(min std 0.1, the fine-tuning's), 100 episodes, seed 0, for every policy; *train* figures are "
   f"the fine-tuning's own exploring-sampler episodes (40 per iteration), averaged over the last "
   f"{WINDOW} iterations.")

@@ -17,8 +17,14 @@
 # protocol keeps DPPO's length. Fine-tuning runs made from the 300-epoch BC are a pilot
 # (OUT/pilot_bc300), reported apart.
 #
-# The study takes many sessions at the paper's length (a DIA iteration is ~55 s on one
-# core, beside a second run): it is resumable. Finished steps are kept (BC: checkpoint/final.dia; fine-tuning:
+# The study takes many sessions at the paper's length (a DIA iteration is ~34 s on one
+# core, beside a second run): it is resumable, and it goes in milestones. STOP_AT (default
+# 200, fixed on 2026-12-17 before any Mixed or Partial run had started, for compute alone:
+# 600 iterations of every run need ~10 sessions of 3 h, 200 ~4) pauses each fine-tuning run
+# once it has saved iteration STOP_AT, so that every variant and seed reaches the milestone
+# before any run goes past it; the milestone is the study's primary comparison, and
+# STOP_AT=600 then continues every run to the paper's length. A paused run is the same run
+# (the schedules do not depend on train.n_train_itr; resuming continues it exactly). Finished steps are kept (BC: checkpoint/final.dia; fine-tuning:
 # final_eval.json; evaluations: eval_*.json); an unfinished run continues with --resume.
 # make_kitchen_results.py reports every run at the iterations it has reached, and compares
 # methods only at an iteration both have reached.
@@ -29,6 +35,7 @@
 #   ORDER: which runs first (default: Mixed seed 42 DPPO and DIA, then the other Mixed
 #   seeds, then Complete and Partial).  STAGE=all|bc|snapshot|report: snapshot evaluates
 #   every seed's DPPO and DIA at the last iteration both have saved, then reports.
+#   STOP_AT: the milestone iteration (a multiple of 5, at most 600; default 200).
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 DIA="$(cd "${1:-build}" && pwd)/bin/dia"
@@ -38,6 +45,11 @@ SEEDS_MIXED=${SEEDS_MIXED:-"42 43 44"}
 JOBS=${JOBS:-2}
 STAGE=${STAGE:-all}
 N_ITR=600  # the shipped configs' train.n_train_itr (the paper's)
+STOP_AT=${STOP_AT:-200}
+if ! [[ "$STOP_AT" =~ ^[0-9]+$ ]] || [ $((STOP_AT % 5)) -ne 0 ] || [ "$STOP_AT" -lt 5 ] || [ "$STOP_AT" -gt "$N_ITR" ]; then
+  echo "run_kitchen.sh: STOP_AT must be a multiple of 5 in [5, $N_ITR], got '$STOP_AT'" >&2
+  exit 2
+fi
 first=${SEEDS_MIXED%% *}
 mkdir -p "$OUT"
 . bench/finetune/study_lib.sh  # rev, log, provenance
@@ -75,16 +87,38 @@ evaluate() {  # variant checkpoint dir tag
   mv "$3/eval_$4.json.tmp" "$3/eval_$4.json"
 }
 
+# The last iteration a run has saved (0 if none).
+saved_itr() { [ -f "$1/checkpoint/latest" ] && cat "$1/checkpoint/latest" || echo 0; }
 ft_one() {  # variant method seed
   local v=$1 m=$2 s=$3
-  local run="$OUT/$v/${m}_s$s"
+  local run="$OUT/$v/${m}_s$s" pid stopped=0
   if [ ! -f "$run/final_eval.json" ]; then
+    [ "$STOP_AT" -lt "$N_ITR" ] && [ "$(saved_itr "$run")" -ge "$STOP_AT" ] && return 0  # at the milestone
     if [ -f "$run/checkpoint/latest" ]; then
-      "$DIA" finetune --resume "$run" -q >> "$run.log" 2>&1
+      "$DIA" finetune --resume "$run" -q >> "$run.log" 2>&1 &
     else
       rm -rf "$run"; provenance "$run"
       "$DIA" finetune --config "configs/kitchen_$v/ft_$m.yaml" -q --no-plot logdir="$run" seed="$s" \
-        base_policy_path="$OUT/$v/bc/checkpoint/final.dia" train.save_model_freq=5 $one_thread > "$run.log" 2>&1
+        base_policy_path="$OUT/$v/bc/checkpoint/final.dia" train.save_model_freq=5 $one_thread > "$run.log" 2>&1 &
+    fi
+    pid=$!
+    # Pause at the milestone: its checkpoint is written atomically before the next
+    # iteration starts, so stopping the process then loses only that iteration's start.
+    while kill -0 "$pid" 2>/dev/null; do
+      if [ "$STOP_AT" -lt "$N_ITR" ] && [ "$(saved_itr "$run")" -ge "$STOP_AT" ]; then
+        kill -TERM "$pid" 2>/dev/null || true
+        stopped=1
+        break
+      fi
+      sleep 5
+    done
+    if wait "$pid"; then :; elif [ "$stopped" = 0 ]; then
+      log "$run failed"
+      return 1
+    fi
+    if [ "$stopped" = 1 ]; then
+      log "$run paused at iteration $(saved_itr "$run") (STOP_AT $STOP_AT)"
+      return 0
     fi
     log "$run done"
   fi

@@ -32,9 +32,9 @@ constexpr int kChunkColumns = 4096;
 // The fixed chunk count of a batch of `items` items (decisions) of `cols_per_item` columns
 // each: kChunks, or the smallest multiple of kChunks whose chunks have at most about
 // kChunkColumns columns (a chunk holds whole items), but never more chunks than items
-// rounded up to kChunks. A function of the batch's shape alone, never of the thread count:
-// the chunks, and with them the results' bits, are the same on any machine. Batches of up
-// to kChunks * kChunkColumns columns (Avoid's 6,250) keep kChunks chunks.
+// rounded up to kChunks. A function of the batch's shape alone, never of the thread count,
+// so the results' bits do not depend on it either. Batches of up to kChunks *
+// kChunkColumns columns (Avoid's 6,250) keep kChunks chunks.
 inline int chunks_for(int items, int cols_per_item) {
   if (items < 1 || cols_per_item < 1) return kChunks;
   const long long cols = static_cast<long long>(items) * cols_per_item;
