@@ -36,6 +36,8 @@
 #   seeds, then Complete and Partial).  STAGE=all|bc|snapshot|report: snapshot evaluates
 #   every seed's DPPO and DIA at the last iteration both have saved, then reports.
 #   STOP_AT: the milestone iteration (a multiple of 5, at most 600; default 200).
+#   STOP_POLL_S (seconds between milestone checks, default 5) and REPORT=0 (no report at
+#   the end) are for tests/finetune/kitchen_runner_cli.sh.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 DIA="$(cd "${1:-build}" && pwd)/bin/dia"
@@ -110,7 +112,7 @@ ft_one() {  # variant method seed
         stopped=1
         break
       fi
-      sleep 5
+      sleep "${STOP_POLL_S:-5}"
     done
     if wait "$pid"; then :; elif [ "$stopped" = 0 ]; then
       log "$run failed"
@@ -161,6 +163,7 @@ if [ "$STAGE" = snapshot ]; then
   done
   wait
 fi
+[ "${REPORT:-1}" = 0 ] && exit 0
 python3 bench/finetune/make_kitchen_results.py "$OUT" "$SEEDS_MIXED" > docs/results/kitchen.md.tmp
 mv docs/results/kitchen.md.tmp docs/results/kitchen.md
 echo "wrote docs/results/kitchen.md"

@@ -43,6 +43,9 @@ if(TARGET dia AND TARGET dia_finetune)
   add_test(NAME finetune.KitchenConfigsCli
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/kitchen_cli.sh $<TARGET_FILE:dia> ${PROJECT_SOURCE_DIR})
   set_tests_properties(finetune.KitchenConfigsCli PROPERTIES TIMEOUT 600)
+  add_test(NAME finetune.KitchenRunnerMilestonesCli
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/kitchen_runner_cli.sh ${PROJECT_SOURCE_DIR})
+  set_tests_properties(finetune.KitchenRunnerMilestonesCli PROPERTIES TIMEOUT 120)
   add_test(NAME finetune.ConvertCli
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/convert_cli.sh $<TARGET_FILE:dia> $<TARGET_FILE:dia_convert>
                    $<TARGET_FILE:make_random_checkpoint>)
