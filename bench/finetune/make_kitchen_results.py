@@ -26,6 +26,7 @@ TITLE = {"mixed": "Mixed", "partial": "Partial", "complete": "Complete"}
 PAPER = {"complete": (3.99, 3.97, None, None), "partial": (3.30, 3.79, None, None),
          "mixed": (3.00, 3.71, 0.0, 0.69)}
 N_ITR = 600
+MILESTONE = 200  # run_kitchen.sh's STOP_AT default: the study's primary comparison
 WINDOW = 10  # train-mode figures: mean over the last WINDOW iterations up to the compared one
 DOCS = os.path.join("docs", "results")
 os.makedirs(DOCS, exist_ok=True)
@@ -130,8 +131,8 @@ p("Protocol: the shipped `configs/kitchen_*/ft_{dppo,dia}.yaml` (the paper's Kit
   "variant shared by every method and seed (DPPO's recipe, 8000 epochs; shorter BC runs are tuning "
   "arms, and fine-tuning from the 300-epoch BC a pilot, both reported below). The study goes in "
   "milestones (`STOP_AT`, fixed on 2026-12-17 before any Mixed or Partial run had started, for "
-  "compute alone): every run pauses at iteration 200, the primary comparison, until all variants "
-  "and seeds have reached it; then every run continues to 600. Evaluations: `dia eval` with the exploring sampler "
+  f"compute alone): every run pauses at iteration {MILESTONE}, the primary comparison, until all "
+  f"variants and seeds have reached it; then every run continues to {N_ITR}. Evaluations: `dia eval` with the exploring sampler "
   "(min std 0.1, the fine-tuning's), 100 episodes, seed 0, for every policy; *train* figures are "
   f"the fine-tuning's own exploring-sampler episodes (40 per iteration), averaged over the last "
   f"{WINDOW} iterations.")

@@ -24,8 +24,9 @@
 # once it has saved iteration STOP_AT, so that every variant and seed reaches the milestone
 # before any run goes past it; the milestone is the study's primary comparison, and
 # STOP_AT=600 then continues every run to the paper's length. A paused run is the same run
-# (the schedules do not depend on train.n_train_itr; resuming continues it exactly). Finished steps are kept (BC: checkpoint/final.dia; fine-tuning:
-# final_eval.json; evaluations: eval_*.json); an unfinished run continues with --resume.
+# (the schedules do not depend on train.n_train_itr; resuming continues it exactly).
+# Finished steps are kept (BC: checkpoint/final.dia; fine-tuning: final_eval.json;
+# evaluations: eval_*.json); an unfinished run continues with --resume.
 # make_kitchen_results.py reports every run at the iterations it has reached, and compares
 # methods only at an iteration both have reached.
 #
@@ -114,14 +115,12 @@ ft_one() {  # variant method seed
       fi
       sleep "${STOP_POLL_S:-5}"
     done
-    if wait "$pid"; then :; elif [ "$stopped" = 0 ]; then
-      log "$run failed"
-      return 1
-    fi
     if [ "$stopped" = 1 ]; then
+      wait "$pid" || true  # its exit status is the TERM's
       log "$run paused at iteration $(saved_itr "$run") (STOP_AT $STOP_AT)"
       return 0
     fi
+    wait "$pid" || { log "$run failed"; return 1; }
     log "$run done"
   fi
   evaluate "$v" "$run/checkpoint/policy_$N_ITR.dia" "$run" final

@@ -11,8 +11,8 @@
 
 #include "runtime/ddpm.h"
 #include "runtime/rng.h"
-#include "trainer/finetune/chunk_pool.h"
 #include "step_batch_util.h"
+#include "trainer/finetune/chunk_pool.h"
 #include "trainer/finetune/ppo_update.h"
 
 using namespace dia;
