@@ -1,10 +1,14 @@
 # DIA fine-tuning on Kitchen Partial: `dia finetune --config configs/kitchen_partial/ft_dia.yaml`.
-# Layout: configs/lift/ft_dia.yaml (DPPO's robomimic fine-tuning config). Values from the
-# paper's tables (Kitchen column): K 20, K_ft 10, Ta 4, To 1, 40 envs, 70 decisions per env
-# per iteration (one 280-step episode), 600 iterations, no critic warm-up, gamma 0.99,
-# denoising discount 0.99, clip 0.01 / 0.01 / rate 3, actor lr 1e-4, critic lr 1e-3,
-# minibatch 5600 decisions, 10 update epochs, min sampling std 0.1, critics [256]^3, and for
-# DIA 10 Q heads, Q lr 1e-3 (Partial's own value), V_k 10 epochs, alpha 0.5.
+# Layout: configs/lift/ft_dia.yaml. Values from the paper's tables (Kitchen column): K 20, K_ft
+# 10, Ta 4, To 1, 40 envs, 70 decisions per env per iteration (280 steps), 600 iterations, no
+# critic warm-up, gamma 0.99, denoising discount 0.99, clip 0.01 / 0.01 / rate 3, actor lr
+# 1e-4, critic lr 1e-3, minibatch 5600 decisions, 10 update epochs, min sampling std 0.1,
+# critics [256]^3, and for DIA 10 Q heads, Q lr 1e-3 (Partial's own value), V_k 10 epochs,
+# alpha 0.5.
+# Where the paper is silent, DPPO's own Kitchen fine-tuning config
+# (cfg/gym/finetune/kitchen-*-v0/ft_ppo_diffusion_mlp.yaml): the actor lr stays at 1e-4 after
+# its warm-up (min_lr 1e-4), and envs are not reset at each iteration
+# (reset_at_iteration false: an episode that ends early starts the next, which carries on).
 # The env "kitchen": an episode ends early once the four targets are complete (D4RL), and the
 # reward counts newly completed target subtasks, so the return is "subtasks completed".
 # No best_reward_threshold_for_success: success is full-task success (all four targets), the
@@ -30,7 +34,7 @@ env:
   name: kitchen
   n_threads: 2
   max_episode_steps: 280
-  reset_at_iteration: true
+  reset_at_iteration: false
 
 train:
   n_train_itr: 600
@@ -42,7 +46,7 @@ train:
   actor_lr_scheduler:
     first_cycle_steps: 1000
     warmup_steps: 10
-    min_lr: 1e-5
+    min_lr: 1e-4
   critic_lr: 1e-3
   critic_weight_decay: 0
   critic_lr_scheduler:
