@@ -127,9 +127,10 @@ p("Written by `bench/finetune/make_kitchen_results.py` from the run directory of
   "completed (0-4); success = full-task success (all four targets).**")
 p()
 p("Protocol: the shipped `configs/kitchen_*/ft_{dppo,dia}.yaml` (the paper's Kitchen settings, "
-  "600 iterations of 40 envs x 70 decisions, DIA with the frozen Q defaults); one BC policy per "
-  "variant shared by every method and seed (DPPO's recipe, 8000 epochs; shorter BC runs are tuning "
-  "arms, and fine-tuning from the 300-epoch BC a pilot, both reported below). The study goes in "
+  "600 iterations of 40 envs x 70 decisions, DIA with the frozen Q defaults; where the paper is "
+  "silent, DPPO's own Kitchen configs: actor lr 1e-4 throughout, envs not reset at each "
+  "iteration); one BC policy per variant shared by every method and seed (DPPO's own Kitchen "
+  "pre-training: 3000 epochs, lr 1e-3 on one cosine cycle to 1e-4). The study goes in "
   "milestones (`STOP_AT`, fixed on 2026-12-17 before any Mixed or Partial run had started, for "
   f"compute alone): every run pauses at iteration {MILESTONE}, the primary comparison, until all "
   f"variants and seeds have reached it; then every run continues to {N_ITR}. Evaluations: `dia eval` with the exploring sampler "
@@ -137,6 +138,15 @@ p("Protocol: the shipped `configs/kitchen_*/ft_{dppo,dia}.yaml` (the paper's Kit
   f"the fine-tuning's own exploring-sampler episodes (40 per iteration), averaged over the last "
   f"{WINDOW} iterations.")
 p()
+if os.path.exists(os.path.join(DOCS, "kitchen_protocol1.md")):
+    p("An earlier protocol, with BC after DPPO's robomimic recipe (8000 epochs at lr 1e-4) and "
+      "fine-tuning with an actor lr decaying to 1e-5 and envs reset at each iteration, reached "
+      "the milestone on Mixed seed 42 only before its machine, and with it its run directory, "
+      "was gone; it is kept as run, apart from this study, in "
+      "[kitchen_protocol1.md](kitchen_protocol1.md). Its BC completed 1.33 of Mixed's targets "
+      "against 2.28 in the demonstrations; the protocol changed to DPPO's own Kitchen configs, "
+      "which the first one had missed, before any run of this one started.")
+    p()
 
 # 2. Demonstrations and BC.
 p("## Demonstrations and BC")
@@ -355,6 +365,9 @@ p()
 p("- **Embodiment** (models/README.md \"Kitchen\"): a floating two-finger gripper with a 4-D "
   "action (position deltas and grip) for D4RL's 7-DoF Franka with 9 joint velocities; a 29-D "
   "observation for D4RL's 60; no hinge cabinet (no target set uses it).")
+p("- **Actor**: DPPO's Kitchen actor first encodes the observation with an MLP "
+  "(`cond_mlp_dims: [128, 32]`); dia's trainer has no trainable observation encoder, so the "
+  "29-D observation enters the [256]^3 MLP directly, as in dia's other tasks.")
 orders = demo_orders("mixed")
 bc = evals_of(os.path.join(out, "mixed", "bc")).get("final")
 dppo = latest_success("mixed", "dppo")

@@ -3,6 +3,9 @@
 directory (bench/finetune/run_results.sh).
 
 Usage: make_results.py OUT "m1 m2 m3" SEED [SEED ...]
+       make_results.py --kitchen-only < docs/RESULTS.md   (stdout: the same, its Kitchen
+       section rewritten from docs/results/kitchen.md; for when the Avoid study's run directory
+       is not on this machine)
 Every figure printed here is read from the run files; nothing is typed in by hand except the
 paper's numbers (its Avoid table), which are labelled as the paper's.
 """
@@ -15,13 +18,38 @@ import statistics
 import subprocess
 import sys
 
+DOCS = os.path.join("docs", "results")
+KITCHEN_HEADING = "## Kitchen:"
+
+
+def kitchen_section():
+    """docs/results/kitchen.md (bench/finetune/run_kitchen.sh, make_kitchen_results.py), one
+    heading level down and with its image paths from docs/, so that RESULTS.md holds every study."""
+    kitchen = os.path.join(DOCS, "kitchen.md")
+    if not os.path.exists(kitchen):
+        return []
+    with open(kitchen) as f:
+        return [("#" + line if line.startswith("#") else line).replace("](kitchen_", "](results/kitchen_")
+                for line in f.read().splitlines()]
+
+
+if len(sys.argv) == 2 and sys.argv[1] == "--kitchen-only":
+    lines = sys.stdin.read().splitlines()
+    cut = next((i for i, line in enumerate(lines) if line.startswith(KITCHEN_HEADING)), None)
+    if cut is None:
+        sys.exit(f"make_results.py --kitchen-only: no '{KITCHEN_HEADING}' section in the input")
+    print("\n".join(lines[:cut] + kitchen_section()))
+    sys.exit(0)
+if len(sys.argv) < 4:
+    sys.exit(__doc__)
 out, variants, seeds = sys.argv[1], sys.argv[2].split(), sys.argv[3:]
+if not os.path.isdir(out):
+    sys.exit(f"make_results.py: {out}: no such run directory")
 PAPER = {"m1": (94.5, 99.4), "m2": (93.6, 98.9), "m3": (94.6, 96.9)}  # DPPO, DIA (paper's table)
 LABEL = {"bc": "BC", "dppo": "DPPO", "dia": "DIA", "gauss": "DIA, Gaussian deltas (control)"}
 LAST = 5  # train-mode return: mean over the last LAST iterations of each run
 # Student's t quantile (0.975) for n - 1 degrees of freedom, n = 2..10.
 T975 = {1: 12.706, 2: 4.303, 3: 3.182, 4: 2.776, 5: 2.571, 6: 2.447, 7: 2.365, 8: 2.306, 9: 2.262}
-DOCS = os.path.join("docs", "results")
 os.makedirs(DOCS, exist_ok=True)
 
 
@@ -376,12 +404,6 @@ else:
           f"{statistics.mean(ftimes['dppo']):.2f} s, DIA {statistics.mean(ftimes['dia']):.2f} s per iteration, "
           f"ratio {statistics.mean(ftimes['dia']) / statistics.mean(ftimes['dppo']):.2f}.\n")
 
-# The Kitchen study (issue 14) has its own run directory and generator
-# (bench/finetune/run_kitchen.sh, make_kitchen_results.py -> docs/results/kitchen.md); its
-# section goes here, one heading level down, so that RESULTS.md holds every study.
-kitchen = os.path.join(DOCS, "kitchen.md")
-if os.path.exists(kitchen):
-    with open(kitchen) as f:
-        for line in f.read().splitlines():
-            line = "#" + line if line.startswith("#") else line
-            P(line.replace("](kitchen_", "](results/kitchen_"))
+# The Kitchen study (issue 14) has its own run directory and generator; its section goes last.
+for line in kitchen_section():
+    P(line)

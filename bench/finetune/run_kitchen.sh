@@ -8,16 +8,13 @@
 # (FinetuneLoop.ThreadCountDoesNotChangeResults; the learning-rate schedules do not depend on
 # train.n_train_itr, so iteration k of a stopped run is iteration k of the full one).
 #
-# BC (one policy per variant, shared by every method and seed, as in the paper): DPPO's
-# recipe unchanged (configs/kitchen_*/pretrain.yaml: 8000 epochs; ~4 h for Mixed or Partial
-# on one core, resumable like everything here). A shorter BC was tried first and is kept as
-# tuning arms (OUT/bc_tuning, reported beside the protocol's BC): at 300 epochs (the
-# gradient steps of Complete's 8000) Mixed's BC completed 0.23 target subtasks per episode,
-# at 1000 epochs 0.56, against 2.28 in its demonstrations, so BC was undertrained and the
-# protocol keeps DPPO's length. Fine-tuning runs made from the 300-epoch BC are a pilot
-# (OUT/pilot_bc300), reported apart.
+# BC (one policy per variant, shared by every method and seed, as in the paper): DPPO's own
+# Kitchen pre-training (configs/kitchen_*/pretrain.yaml: 3000 epochs at lr 1e-3; ~2 h for
+# Mixed or Partial on one core, resumable like everything here). An earlier protocol (BC after
+# DPPO's robomimic recipe, 8000 epochs at lr 1e-4, with tuning arms and a pilot) lost its run
+# directory with its machine; its figures are kept in docs/results/kitchen_protocol1.md.
 #
-# The study takes many sessions at the paper's length (a DIA iteration is ~34 s on one
+# The study takes many sessions at the paper's length (a DIA iteration is ~38 s on one
 # core, beside a second run): it is resumable, and it goes in milestones. STOP_AT (default
 # 200, fixed on 2026-12-17 before any Mixed or Partial run had started, for compute alone:
 # 600 iterations of every run need ~10 sessions of 3 h, 200 ~4) pauses each fine-tuning run
@@ -26,7 +23,11 @@
 # STOP_AT=600 then continues every run to the paper's length. A paused run is the same run
 # (the schedules do not depend on train.n_train_itr; resuming continues it exactly).
 # Finished steps are kept (BC: checkpoint/final.dia; fine-tuning: final_eval.json;
-# evaluations: eval_*.json); an unfinished run continues with --resume.
+# evaluations: eval_*.json, a run at the milestone evaluated as it pauses); an unfinished run
+# continues with --resume. A session's machine does not outlive it: STAGE=archive copies the
+# results and the BC's resume state into ARCHIVE (tracked in git), and STAGE=restore brings
+# them back into OUT on the next machine (bench/finetune/study_archive.py says what is kept;
+# a fine-tuning run below the milestone is not, and starts afresh).
 # make_kitchen_results.py reports every run at the iterations it has reached, and compares
 # methods only at an iteration both have reached.
 #
@@ -35,8 +36,9 @@
 #   BC_VARIANTS: the variants whose BC to make (default all three).
 #   ORDER: which runs first (default: Mixed seed 42 DPPO and DIA, then the other DIA runs,
 #   Mixed, Partial, Complete, then the other DPPO runs in the same order).
-#   STAGE=all|bc|snapshot|report: snapshot evaluates every seed's DPPO and DIA at the last
-#   iteration both have saved, then reports.
+#   STAGE=all|bc|snapshot|report|archive|restore: snapshot evaluates every seed's DPPO and DIA
+#   at the last iteration both have saved, then reports; archive and restore as above.
+#   ARCHIVE: the tracked copy (default bench/results/kitchen).
 #   STOP_AT: the milestone iteration (a multiple of 5, at most 600; default 200).
 #   STOP_POLL_S (seconds between milestone checks, default 5) and REPORT=0 (no report at
 #   the end) are for tests/finetune/kitchen_runner_cli.sh.
@@ -91,7 +93,10 @@ ft_one() {  # variant method seed
   local v=$1 m=$2 s=$3
   local run="$OUT/$v/${m}_s$s" pid stopped=0
   if [ ! -f "$run/final_eval.json" ]; then
-    [ "$STOP_AT" -lt "$N_ITR" ] && [ "$(saved_itr "$run")" -ge "$STOP_AT" ] && return 0  # at the milestone
+    if [ "$STOP_AT" -lt "$N_ITR" ] && [ "$(saved_itr "$run")" -ge "$STOP_AT" ]; then  # at the milestone
+      milestone_eval "$v" "$run"
+      return 0
+    fi
     if [ -f "$run/checkpoint/latest" ]; then
       "$DIA" finetune --resume "$run" -q >> "$run.log" 2>&1 &
     else
@@ -113,12 +118,21 @@ ft_one() {  # variant method seed
     if [ "$stopped" = 1 ]; then
       wait "$pid" || true  # its exit status is the TERM's
       log "$run paused at iteration $(saved_itr "$run") (STOP_AT $STOP_AT)"
+      milestone_eval "$v" "$run"
       return 0
     fi
     wait "$pid" || { log "$run failed"; return 1; }
     log "$run done"
   fi
   evaluate "$v" "$run/checkpoint/policy_$N_ITR.dia" "$run" final
+}
+
+# A run at the milestone is evaluated there while its checkpoint is on this machine (the
+# archive does not keep fine-tuning checkpoints).
+milestone_eval() {  # variant run
+  local p="$2/checkpoint/policy_$STOP_AT.dia"
+  [ -f "$p" ] && evaluate "$1" "$p" "$2" "itr$STOP_AT"
+  return 0
 }
 
 # A stopped study (the session ended) is compared where both methods of a seed have got to:
@@ -160,6 +174,15 @@ if [ "$STAGE" = snapshot ]; then
     for s in $([ "$v" = mixed ] && echo "$SEEDS_MIXED" || echo "$first"); do pool; snapshot "$v" "$s" & done
   done
   wait
+fi
+ARCHIVE=${ARCHIVE:-bench/results/kitchen}
+if [ "$STAGE" = archive ]; then
+  python3 bench/finetune/study_archive.py archive "$OUT" "$ARCHIVE" --milestone "$STOP_AT"
+  exit 0
+fi
+if [ "$STAGE" = restore ]; then
+  python3 bench/finetune/study_archive.py restore "$ARCHIVE" "$OUT"
+  exit 0
 fi
 [ "${REPORT:-1}" = 0 ] && exit 0
 python3 bench/finetune/make_kitchen_results.py "$OUT" "$SEEDS_MIXED" > docs/results/kitchen.md.tmp

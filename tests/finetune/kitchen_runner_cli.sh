@@ -3,8 +3,10 @@
 # whose `finetune` saves checkpoint/latest every 5 one-second "iterations" (atomically, as
 # dia does) and records how it was started. Asserts that every run pauses at the milestone
 # and no later, that a rerun at the same milestone starts nothing, that a higher milestone
-# resumes each run (--resume) from where it paused, that a bad STOP_AT is refused, and that
-# no stand-in process is left running.
+# resumes each run (--resume) from where it paused, that a run is evaluated as it pauses, that
+# a bad STOP_AT is refused, and that no stand-in process is left running. Then STAGE=archive and
+# STAGE=restore (bench/finetune/study_archive.py): what the archive keeps and leaves out, that
+# it is replaced whole, and that a study restored on a "new machine" starts nothing again.
 # Usage: kitchen_runner_cli.sh SOURCE_DIR
 set -euo pipefail
 src=$1
@@ -18,18 +20,25 @@ case $cmd in
   finetune)
     if [ "$1" = --resume ]; then run=$2; else
       for a in "$@"; do case $a in logdir=*) run=${a#logdir=};; esac; done
-      mkdir -p "$run/checkpoint"; echo 0 > "$run/checkpoint/latest"
+      mkdir -p "$run/checkpoint"; echo 0 > "$run/checkpoint/latest"; echo "seed: 42" > "$run/config.yaml"
     fi
     echo "$cmd $*" >> "$run/starts.txt"
     i=$(cat "$run/checkpoint/latest")
     while [ "$i" -lt 600 ]; do
       sleep 1; i=$((i + 1))
       if [ $((i % 5)) = 0 ]; then
-        touch "$run/checkpoint/policy_$i.dia"
+        touch "$run/checkpoint/policy_$i.dia" "$run/checkpoint/state_$i.bin"
+        echo "{\"itr\": $i}" >> "$run/metrics.jsonl"
         echo $i > "$run/checkpoint/latest.tmp" && mv "$run/checkpoint/latest.tmp" "$run/checkpoint/latest"
       fi
     done
     echo '{}' > "$run/final_eval.json";;
+  eval)
+    while [ $# -gt 0 ]; do
+      case $1 in --json) json=$2;; --flow-png) png=$2;; --checkpoint) ck=$2;; esac; shift
+    done
+    [ -f "$ck" ] || { echo "stand-in dia eval: no $ck" >&2; exit 1; }
+    echo '{}' > "$json"; touch "$png";;
   *) echo "stand-in dia: $cmd is not part of this test" >&2; exit 1;;
 esac
 EOF
@@ -38,6 +47,7 @@ echo "built from 0000000 (the test's stand-in)" > "$work/build/PROVENANCE"  # th
 out=$work/out
 mkdir -p "$out/complete/bc/checkpoint"
 touch "$out/complete/demos.hdf5" "$out/complete/flow_demos.png" "$out/complete/bc/checkpoint/final.dia"
+echo "seed: 42" > "$out/complete/bc/config.yaml"
 echo '{}' > "$out/complete/bc/eval_final.json"
 
 runner() {  # STOP_AT
@@ -51,6 +61,7 @@ runner 5
 for m in dppo dia; do
   [ "$(latest $m)" = 5 ] || fail "$m paused at $(latest $m), not at the milestone 5"
   grep -q "complete/${m}_s42 paused at iteration 5 (STOP_AT 5)" "$out/study.log" || fail "no pause logged for $m"
+  [ -f "$out/complete/${m}_s42/eval_itr5.json" ] || fail "$m was not evaluated at the milestone"
   [ ! -f "$out/complete/${m}_s42/final_eval.json" ] || fail "$m ran to the end"
 done
 
@@ -65,11 +76,61 @@ runner 10
 for m in dppo dia; do
   [ "$(latest $m)" = 10 ] || fail "$m paused at $(latest $m), not at the milestone 10"
   tail -1 "$out/complete/${m}_s42/starts.txt" | grep -q -- "--resume" || fail "$m was not resumed"
+  [ -f "$out/complete/${m}_s42/eval_itr10.json" ] || fail "$m was not evaluated at the milestone 10"
 done
 
 if runner 7 2> "$work/bad.err"; then fail "STOP_AT=7 was accepted"; fi
 grep -q "STOP_AT must be a multiple of 5" "$work/bad.err" || fail "no clear message for STOP_AT=7: $(cat "$work/bad.err")"
 
+# The archive. Beside the two runs at the milestone: a BC still training (its latest resume
+# pair is kept, an older one is not) and a DIA run below the milestone (left out, log too).
+mkdir -p "$out/mixed/bc/checkpoint" "$out/mixed/dia_s42/checkpoint"
+echo "seed: 42" > "$out/mixed/bc/config.yaml"
+touch "$out/mixed/demos.hdf5" "$out/mixed/bc/checkpoint/"{state_100.dia,bc_state_100.bin,state_0.dia,bc_state_0.bin}
+echo 100 > "$out/mixed/bc/checkpoint/latest"
+echo 5 > "$out/mixed/dia_s42/checkpoint/latest"
+echo '{"itr": 5}' > "$out/mixed/dia_s42/metrics.jsonl"
+touch "$out/mixed/dia_s42.log" "$out/mixed/dia_s42/checkpoint/policy_5.dia"
+arch=$work/archive
+archive() { OUT=$out STAGE=archive ARCHIVE=$arch STOP_AT=10 bash "$src/bench/finetune/run_kitchen.sh" "$work/build"; }
+archive > "$work/archive.out"
+grep -q "left out mixed/dia_s42" "$work/archive.out" || fail "archive did not say it left out mixed/dia_s42"
+for f in complete/bc/checkpoint/final.dia complete/bc/config.yaml complete/bc/eval_final.json \
+    complete/flow_demos.png mixed/bc/checkpoint/latest mixed/bc/checkpoint/state_100.dia \
+    mixed/bc/checkpoint/bc_state_100.bin study.log provenance.txt; do
+  [ -f "$arch/$f" ] || fail "the archive lacks $f"
+done
+for m in dppo dia; do
+  for f in config.yaml metrics.jsonl eval_itr10.json checkpoint/latest; do
+    [ -f "$arch/complete/${m}_s42/$f" ] || fail "the archive lacks complete/${m}_s42/$f"
+  done
+  [ "$(cat "$arch/complete/${m}_s42/checkpoint/latest")" = 10 ] || fail "archived latest of $m is not 10"
+done
+left=$(cd "$arch" && find . -name '*.hdf5' -o -name 'policy_*' -o -name 'state_*.bin' -o -name '*_0.*' -o -path '*mixed/dia_s42*')
+[ -z "$left" ] || fail "the archive keeps what it should leave out: $left"
+touch "$arch/stale_file"
+archive > /dev/null
+[ ! -e "$arch/stale_file" ] && [ ! -e "$arch.tmp" ] && [ ! -e "$arch.old" ] || fail "the archive was not replaced whole"
+
+# A new machine: restore into an empty OUT (the datasets made again), rerun at the milestone.
+out2=$work/out2
+mkdir -p "$out2/complete"
+echo "kept" > "$out2/study.log"
+OUT=$out2 STAGE=restore ARCHIVE=$arch bash "$src/bench/finetune/run_kitchen.sh" "$work/build" > "$work/restore.out"
+grep -q "restored" "$work/restore.out" || fail "restore said nothing"
+[ "$(cat "$out2/study.log")" = kept ] || fail "restore overwrote a file OUT already had"
+[ -f "$out2/mixed/bc/checkpoint/bc_state_100.bin" ] || fail "restore did not bring back the BC's resume state"
+touch "$out2/complete/demos.hdf5"
+OUT=$out2 STOP_AT=10 STOP_POLL_S=0.2 REPORT=0 BC_VARIANTS=complete \
+  ORDER="complete:dppo:42 complete:dia:42" bash "$src/bench/finetune/run_kitchen.sh" "$work/build"
+for m in dppo dia; do
+  [ "$(wc -l < "$out2/complete/${m}_s42/starts.txt")" = 2 ] || fail "the restored study started $m again"
+done
+if OUT=$out2 STAGE=restore ARCHIVE=$work/nothing bash "$src/bench/finetune/run_kitchen.sh" "$work/build" 2> "$work/bad.err"; then
+  fail "restore from a missing archive succeeded"
+fi
+grep -q "no such archive" "$work/bad.err" || fail "no clear message for a missing archive: $(cat "$work/bad.err")"
+
 sleep 0.5
 if pgrep -f "$work/build/bin/dia" > /dev/null; then fail "a stand-in dia is still running"; fi
-echo "run_kitchen.sh milestones: ok"
+echo "run_kitchen.sh milestones, archive and restore: ok"
