@@ -144,6 +144,9 @@ snapshot() {  # variant seed
     l=$(cat "$OUT/$v/${m}_s$s/checkpoint/latest")
     [ "$l" -lt "$k" ] && k=$l
   done
+  for m in dppo dia; do  # a restored run has its evaluations but not its checkpoints
+    [ -f "$OUT/$v/${m}_s$s/eval_itr$k.json" ] || [ -f "$OUT/$v/${m}_s$s/checkpoint/policy_$k.dia" ] || return 0
+  done
   for m in dppo dia; do
     evaluate "$v" "$OUT/$v/${m}_s$s/checkpoint/policy_$k.dia" "$OUT/$v/${m}_s$s" "itr$k"
   done

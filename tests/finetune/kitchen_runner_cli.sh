@@ -126,6 +126,13 @@ OUT=$out2 STOP_AT=10 STOP_POLL_S=0.2 REPORT=0 BC_VARIANTS=complete \
 for m in dppo dia; do
   [ "$(wc -l < "$out2/complete/${m}_s42/starts.txt")" = 2 ] || fail "the restored study started $m again"
 done
+# A snapshot of the restored study: the evaluations are there, the checkpoints are not. Mixed
+# seed 42: DPPO restored at the milestone, DIA under way here at 5; no DPPO policy_5 to evaluate.
+mkdir -p "$out2/mixed/dppo_s42/checkpoint" "$out2/mixed/dia_s42/checkpoint"
+echo 10 > "$out2/mixed/dppo_s42/checkpoint/latest"; echo '{}' > "$out2/mixed/dppo_s42/eval_itr10.json"
+echo 5 > "$out2/mixed/dia_s42/checkpoint/latest"; touch "$out2/mixed/dia_s42/checkpoint/policy_5.dia"
+OUT=$out2 STAGE=snapshot REPORT=0 SEEDS_MIXED=42 bash "$src/bench/finetune/run_kitchen.sh" "$work/build" 2> "$work/snap.err"
+[ ! -s "$work/snap.err" ] || fail "a snapshot of the restored study complained: $(cat "$work/snap.err")"
 if OUT=$out2 STAGE=restore ARCHIVE=$work/nothing bash "$src/bench/finetune/run_kitchen.sh" "$work/build" 2> "$work/bad.err"; then
   fail "restore from a missing archive succeeded"
 fi
