@@ -38,7 +38,9 @@
 #   Mixed, Partial, Complete, then the other DPPO runs in the same order).
 #   STAGE=all|bc|snapshot|report|archive|restore: snapshot evaluates every seed's DPPO and DIA
 #   at the last iteration both have saved, then reports; archive and restore as above.
-#   ARCHIVE: the tracked copy (default bench/results/kitchen).
+#   ARCHIVE: the tracked copy (default bench/results/kitchen). FT_STATES=1: the archive also
+#   keeps the fine-tuning runs below the milestone, with their latest checkpoints (~29 MB per
+#   DIA run), so that they continue after a restore instead of starting afresh.
 #   STOP_AT: the milestone iteration (a multiple of 5, at most 600; default 200).
 #   STOP_POLL_S (seconds between milestone checks, default 5) and REPORT=0 (no report at
 #   the end) are for tests/finetune/kitchen_runner_cli.sh.
@@ -180,7 +182,8 @@ if [ "$STAGE" = snapshot ]; then
 fi
 ARCHIVE=${ARCHIVE:-bench/results/kitchen}
 if [ "$STAGE" = archive ]; then
-  python3 bench/finetune/study_archive.py archive "$OUT" "$ARCHIVE" --milestone "$STOP_AT"
+  python3 bench/finetune/study_archive.py archive "$OUT" "$ARCHIVE" --milestone "$STOP_AT" \
+    $([ "${FT_STATES:-0}" = 1 ] && echo --finetune-states)
   exit 0
 fi
 if [ "$STAGE" = restore ]; then

@@ -5,7 +5,7 @@ A session's machine does not outlive it, and a study's run directory (runs/..., 
 checkpoints are hundreds of MB) goes with it. This copies what the reports read, and what an
 unfinished BC needs to continue, into a tracked directory, and copies it back on a new machine.
 
-  study_archive.py archive OUT ARCHIVE --milestone K
+  study_archive.py archive OUT ARCHIVE --milestone K [--finetune-states]
   study_archive.py restore ARCHIVE OUT
 
 archive keeps:
@@ -18,6 +18,9 @@ archive keeps:
   Not its checkpoints (~29 MB per DIA save): continuing past the milestone on another machine
   needs them, and a run below the milestone is left out entirely, so that it starts afresh
   there (every run is deterministic for its seed, so a restart repeats the same numbers).
+  With --finetune-states, a run below the milestone is kept too, with its latest resume pair
+  (policy_N.dia and state_N.bin), so that it continues there: for when a session ends with
+  hours of a run done, at ~29 MB per DIA run in git.
 Demonstration datasets are left out too: `dia demos --seed 0` writes the same data again.
 
 The archive is replaced atomically (written beside it, then renamed). restore copies into OUT
@@ -45,8 +48,8 @@ def small_files(d):
             if os.path.isfile(os.path.join(d, n)) and (n.endswith(SMALL) or n == ".dia_run")]
 
 
-def select(out, milestone):
-    """Paths (relative to out) to archive."""
+def select(out, milestone, finetune_states=False):
+    """Paths (relative to out) to archive, and the fine-tuning runs left out."""
     keep, skipped_runs = [], []
     for root, dirs, _ in os.walk(out):
         dirs.sort()
@@ -60,9 +63,13 @@ def select(out, milestone):
             tag = latest(root)
             done = os.path.isfile(os.path.join(root, "final_eval.json"))
             if not done and not (tag and tag.isdigit() and int(tag) >= milestone):
-                skipped_runs.append(rel)
-                dirs[:] = []
-                continue
+                ck = os.path.join(rel, "checkpoint")
+                pair = [os.path.join(ck, f"policy_{tag}.dia"), os.path.join(ck, f"state_{tag}.bin")]
+                if not (finetune_states and tag and all(os.path.isfile(os.path.join(out, p)) for p in pair)):
+                    skipped_runs.append(rel)
+                    dirs[:] = []
+                    continue
+                files += pair
             keep += files + ([os.path.join(rel, "checkpoint", "latest")] if tag else [])
             dirs[:] = []
         elif is_bc:
@@ -83,8 +90,8 @@ def select(out, milestone):
     return keep, skipped_runs
 
 
-def archive(out, dest, milestone):
-    keep, skipped = select(out, milestone)
+def archive(out, dest, milestone, finetune_states):
+    keep, skipped = select(out, milestone, finetune_states)
     tmp = dest.rstrip("/") + ".tmp"
     shutil.rmtree(tmp, ignore_errors=True)
     for rel in keep:
@@ -125,6 +132,8 @@ def main():
     a.add_argument("out")
     a.add_argument("dest")
     a.add_argument("--milestone", type=int, required=True)
+    a.add_argument("--finetune-states", action="store_true",
+                   help="also keep the runs below the milestone, with their latest resume pair")
     r = sub.add_parser("restore")
     r.add_argument("src")
     r.add_argument("out")
@@ -134,7 +143,7 @@ def main():
             sys.exit(f"study_archive.py: {args.out}: no such run directory")
         if args.milestone < 1:
             sys.exit("study_archive.py: --milestone must be positive")
-        archive(args.out, args.dest, args.milestone)
+        archive(args.out, args.dest, args.milestone, args.finetune_states)
     else:
         if not os.path.isdir(args.src):
             sys.exit(f"study_archive.py: {args.src}: no such archive")
