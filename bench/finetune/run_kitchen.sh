@@ -14,8 +14,9 @@
 # DPPO's robomimic recipe, 8000 epochs at lr 1e-4, with tuning arms and a pilot) lost its run
 # directory with its machine; its figures are kept in docs/results/kitchen_protocol1.md.
 #
-# The study takes many sessions at the paper's length (a DIA iteration is ~38 s on one
-# core, beside a second run): it is resumable, and it goes in milestones. STOP_AT (default
+# The study takes many sessions at the paper's length (in the first protocol's Mixed runs an
+# iteration took ~51 s for DIA and ~35 s for DPPO, one core each, side by side: ~24 core-hours
+# to bring all ten runs to iteration 200): it is resumable, and it goes in milestones. STOP_AT (default
 # 200, fixed on 2026-12-17 before any Mixed or Partial run had started, for compute alone:
 # 600 iterations of every run need ~10 sessions of 3 h, 200 ~4) pauses each fine-tuning run
 # once it has saved iteration STOP_AT, so that every variant and seed reaches the milestone
