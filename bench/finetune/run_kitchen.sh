@@ -43,6 +43,7 @@
 #   keeps the fine-tuning runs below the milestone, with their latest checkpoints (~29 MB per
 #   DIA run), so that they continue after a restore instead of starting afresh.
 #   STOP_AT: the milestone iteration (a multiple of 5, at most 600; default 200).
+#   STUDY_COMMIT: the commit whose code makes every run (default: this study's, 7bfaeb2).
 #   STOP_POLL_S (seconds between milestone checks, default 5) and REPORT=0 (no report at
 #   the end) are for tests/finetune/kitchen_runner_cli.sh.
 set -euo pipefail
@@ -57,6 +58,23 @@ if ! [[ "$STOP_AT" =~ ^[0-9]+$ ]] || [ $((STOP_AT % 5)) -ne 0 ] || [ "$STOP_AT" 
 fi
 first=${SEEDS_MIXED%% *}
 . bench/finetune/study_lib.sh "${1:-build}"  # DIA, JOBS, STAGE, one_thread, rev, log, provenance
+# The code every run of the study is made with: a study spans sessions and machines, and its
+# runs must not mix builds. A frozen build (BUILD/PROVENANCE) must name this commit; a checkout
+# build must have the same trainer, runtime, models and configs (committed or not). To change
+# them mid-study is to start a new study: set a new STUDY_COMMIT and new runs.
+STUDY_COMMIT=${STUDY_COMMIT:-7bfaeb2}
+if [ "$STAGE" = all ] || [ "$STAGE" = bc ] || [ "$STAGE" = snapshot ]; then
+  if [ -f "$study_build_dir/PROVENANCE" ]; then
+    [ "$rev" = "${STUDY_COMMIT:0:7}" ] || {
+      echo "run_kitchen.sh: the build is of $rev, the study's runs are of $STUDY_COMMIT" >&2; exit 2; }
+  elif ! git diff --quiet "$STUDY_COMMIT" -- trainer runtime models configs include; then
+    echo "run_kitchen.sh: trainer/, runtime/, models/, configs/ or include/ differ from the study's $STUDY_COMMIT" \
+      "(git diff $STUDY_COMMIT --stat -- trainer runtime models configs include)" >&2
+    exit 2
+  else
+    rev=${STUDY_COMMIT:0:7}  # the runs' code is that commit's, whatever the checkout's HEAD
+  fi
+fi
 task_of() { [ "$1" = mixed ] && echo kitchen_mixed || echo kitchen; }
 
 bc_one() {  # variant

@@ -4,7 +4,7 @@
 # dia does) and records how it was started. Asserts that every run pauses at the milestone
 # and no later, that a rerun at the same milestone starts nothing, that a higher milestone
 # resumes each run (--resume) from where it paused, that a run is evaluated as it pauses, that
-# a bad STOP_AT is refused, and that no stand-in process is left running. Then STAGE=archive and
+# a bad STOP_AT and a build of another commit than STUDY_COMMIT are refused, and that no stand-in process is left running. Then STAGE=archive and
 # STAGE=restore (bench/finetune/study_archive.py): what the archive keeps and leaves out, that
 # it is replaced whole, and that a study restored on a "new machine" starts nothing again.
 # Usage: kitchen_runner_cli.sh SOURCE_DIR
@@ -44,6 +44,7 @@ esac
 EOF
 chmod +x "$work/build/bin/dia"
 echo "built from 0000000 (the test's stand-in)" > "$work/build/PROVENANCE"  # the runner's rev, without git
+export STUDY_COMMIT=0000000  # the stand-in build's
 out=$work/out
 mkdir -p "$out/complete/bc/checkpoint"
 touch "$out/complete/demos.hdf5" "$out/complete/flow_demos.png" "$out/complete/bc/checkpoint/final.dia"
@@ -79,6 +80,8 @@ for m in dppo dia; do
   [ -f "$out/complete/${m}_s42/eval_itr10.json" ] || fail "$m was not evaluated at the milestone 10"
 done
 
+if STUDY_COMMIT=1111111 runner 5 2> "$work/bad.err"; then fail "a build of another commit was accepted"; fi
+grep -q "the build is of 0000000, the study's runs are of 1111111" "$work/bad.err" || fail "no clear message for another build: $(cat "$work/bad.err")"
 if runner 7 2> "$work/bad.err"; then fail "STOP_AT=7 was accepted"; fi
 grep -q "STOP_AT must be a multiple of 5" "$work/bad.err" || fail "no clear message for STOP_AT=7: $(cat "$work/bad.err")"
 
