@@ -60,16 +60,16 @@ first=${SEEDS_MIXED%% *}
 . bench/finetune/study_lib.sh "${1:-build}"  # DIA, JOBS, STAGE, one_thread, rev, log, provenance
 # The code every run of the study is made with: a study spans sessions and machines, and its
 # runs must not mix builds. A frozen build (BUILD/PROVENANCE) must name this commit; a checkout
-# build must have the same trainer, runtime, models and configs (committed or not). To change
+# build must have the same trainer, runtime, models and Kitchen configs (committed or not). To change
 # them mid-study is to start a new study: set a new STUDY_COMMIT and new runs.
 STUDY_COMMIT=${STUDY_COMMIT:-7bfaeb2}
 if [ "$STAGE" = all ] || [ "$STAGE" = bc ] || [ "$STAGE" = snapshot ]; then
   if [ -f "$study_build_dir/PROVENANCE" ]; then
     [ "$rev" = "${STUDY_COMMIT:0:7}" ] || {
       echo "run_kitchen.sh: the build is of $rev, the study's runs are of $STUDY_COMMIT" >&2; exit 2; }
-  elif ! git diff --quiet "$STUDY_COMMIT" -- trainer runtime models configs include; then
-    echo "run_kitchen.sh: trainer/, runtime/, models/, configs/ or include/ differ from the study's $STUDY_COMMIT" \
-      "(git diff $STUDY_COMMIT --stat -- trainer runtime models configs include)" >&2
+  elif ! git diff --quiet "$STUDY_COMMIT" -- trainer runtime models include 'configs/kitchen_*'; then
+    echo "run_kitchen.sh: trainer/, runtime/, models/, include/ or configs/kitchen_* differ from the study's $STUDY_COMMIT" \
+      "(git diff $STUDY_COMMIT --stat -- trainer runtime models include 'configs/kitchen_*')" >&2
     exit 2
   else
     rev=${STUDY_COMMIT:0:7}  # the runs' code is that commit's, whatever the checkout's HEAD
