@@ -34,7 +34,8 @@
 #
 # Usage: bench/finetune/run_kitchen.sh [BUILD_DIR]
 # Environment: OUT=runs/kitchen  SEEDS_MIXED="42 43 44"  JOBS=2
-#   BC_VARIANTS: the variants whose BC to make (default all three).
+#   BC_VARIANTS: the variants whose BC to make (default all three); a fine-tuning run of
+#   another variant needs that variant's BC policy already in OUT.
 #   ORDER: which runs first (default: Mixed seed 42 DPPO and DIA, then the other DIA runs,
 #   Mixed, Partial, Complete, then the other DPPO runs in the same order).
 #   STAGE=all|bc|snapshot|report|archive|restore: snapshot evaluates every seed's DPPO and DIA
@@ -97,6 +98,24 @@ bc_one() {  # variant
   evaluate "$v" "$d/bc/checkpoint/final.dia" "$d/bc" final
 }
 
+BC_VARIANTS=${BC_VARIANTS:-mixed complete partial}
+# One BC as a pool job; a failure leaves OUT/V/bc.failed for the fine-tuning runs waiting on it.
+bc_job() {  # variant
+  local pid
+  bc_one "$1" &
+  pid=$!
+  wait "$pid" || { log "$OUT/$1/bc failed"; touch "$OUT/$1/bc.failed"; return 1; }
+}
+wait_for_bc() {  # variant
+  while [ ! -f "$OUT/$1/bc/checkpoint/final.dia" ]; do
+    if [ -f "$OUT/$1/bc.failed" ] || [[ " $BC_VARIANTS " != *" $1 "* ]]; then
+      log "$OUT/$1: no BC policy (its BC failed, or BC_VARIANTS does not make it)"
+      return 1
+    fi
+    sleep "${STOP_POLL_S:-5}"
+  done
+}
+
 # Exploring sampler (the fine-tuning's, min std 0.1), 100 episodes, seed 0 for every policy:
 # return = subtasks completed, success_rate = full-task success (models/README.md "Kitchen");
 # plus the completion-flow plot of the same 100 episodes.
@@ -121,6 +140,7 @@ ft_one() {  # variant method seed
     if [ -f "$run/checkpoint/latest" ]; then
       "$DIA" finetune --resume "$run" -q >> "$run.log" 2>&1 &
     else
+      wait_for_bc "$v" || return 1
       rm -rf "$run"; provenance "$run"
       "$DIA" finetune --config "configs/kitchen_$v/ft_$m.yaml" -q --no-plot logdir="$run" seed="$s" \
         base_policy_path="$OUT/$v/bc/checkpoint/final.dia" train.save_model_freq=5 $one_thread > "$run.log" 2>&1 &
@@ -173,15 +193,18 @@ snapshot() {  # variant seed
   done
 }
 
-pool() { while [ "$(jobs -rp | wc -l)" -ge "$JOBS" ]; do sleep 2; done; }
+pool() { while [ "$(jobs -rp | wc -l)" -ge "$JOBS" ]; do sleep 1; done; }
 
 if [ "$STAGE" = all ] || [ "$STAGE" = bc ]; then
   log "start commit $rev"
-  for v in ${BC_VARIANTS:-mixed complete partial}; do pool; bc_one "$v" & done
-  wait
+  # BC and fine-tuning share the pool: a variant's fine-tuning starts once its own BC is done
+  # (wait_for_bc), not once every BC is.
+  for v in $BC_VARIANTS; do rm -f "$OUT/$v/bc.failed"; pool; bc_job "$v" & done
+  [ "$STAGE" = bc ] && wait
   if [ "$STAGE" = all ]; then
-    # After the first Mixed pair, longest first (a DIA run takes ~2.7x a DPPO run's time), so
-    # that the last runs of a milestone are short ones and no core idles for long at its end.
+    # After the first Mixed pair, longest first (a DIA run took ~1.5x a DPPO run's time on Mixed
+    # and ~2.7x on Complete in the first protocol), so that the last runs of a milestone are
+    # short ones and no core idles for long at its end.
     others=${SEEDS_MIXED#"$first"}
     ORDER=${ORDER:-"mixed:dppo:$first mixed:dia:$first $(for s in $others; do echo "mixed:dia:$s"; done)
       partial:dia:$first complete:dia:$first $(for s in $others; do echo "mixed:dppo:$s"; done)

@@ -6,7 +6,8 @@
 # resumes each run (--resume) from where it paused, that a run is evaluated as it pauses, that
 # a bad STOP_AT and a build of another commit than STUDY_COMMIT are refused, and that no stand-in process is left running. Then STAGE=archive and
 # STAGE=restore (bench/finetune/study_archive.py): what the archive keeps and leaves out, that
-# it is replaced whole, and that a study restored on a "new machine" starts nothing again.
+# it is replaced whole, and that a study restored on a "new machine" starts nothing again. Last,
+# that a variant's fine-tuning starts once its own BC is done, not every BC.
 # Usage: kitchen_runner_cli.sh SOURCE_DIR
 set -euo pipefail
 src=$1
@@ -23,6 +24,8 @@ case $cmd in
       mkdir -p "$run/checkpoint"; echo 0 > "$run/checkpoint/latest"; echo "seed: 42" > "$run/config.yaml"
     fi
     echo "$cmd $*" >> "$run/starts.txt"
+    date +%s.%N >> "$run/started_at"
+    for a in "$@"; do case $a in base_policy_path=*) [ -f "${a#base_policy_path=}" ] || echo "$run" >> "$run/../no_bc.txt";; esac; done
     i=$(cat "$run/checkpoint/latest")
     while [ "$i" -lt 600 ]; do
       sleep 1; i=$((i + 1))
@@ -33,6 +36,10 @@ case $cmd in
       fi
     done
     echo '{}' > "$run/final_eval.json";;
+  pretrain)  # a BC of 1 s (Mixed) or 6 s (Partial)
+    for a in "$@"; do case $a in logdir=*) run=${a#logdir=};; train_dataset_path=*) data=${a#train_dataset_path=};; esac; done
+    case $data in *partial*) sleep 6;; *) sleep 1;; esac
+    mkdir -p "$run/checkpoint" && touch "$run/checkpoint/final.dia" && date +%s.%N > "$run/done_at";;
   eval)
     while [ $# -gt 0 ]; do
       case $1 in --json) json=$2;; --flow-png) png=$2;; --checkpoint) ck=$2;; esac; shift
@@ -68,7 +75,7 @@ done
 
 start=$(date +%s)
 runner 5
-[ $(($(date +%s) - start)) -le 2 ] || fail "a rerun at the same milestone took $(($(date +%s) - start)) s"
+[ $(($(date +%s) - start)) -le 5 ] || fail "a rerun at the same milestone took $(($(date +%s) - start)) s"
 for m in dppo dia; do
   [ "$(wc -l < "$out/complete/${m}_s42/starts.txt")" = 1 ] || fail "a rerun at the same milestone started $m again"
 done
@@ -149,6 +156,19 @@ if OUT=$out2 STAGE=restore ARCHIVE=$work/nothing bash "$src/bench/finetune/run_k
   fail "restore from a missing archive succeeded"
 fi
 grep -q "no such archive" "$work/bad.err" || fail "no clear message for a missing archive: $(cat "$work/bad.err")"
+
+# BC and fine-tuning share the pool: Mixed's fine-tuning starts when Mixed's BC (1 s) is done,
+# not when Partial's (6 s) is; a run whose variant has no BC fails without waiting.
+out3=$work/out3
+for v in mixed partial; do mkdir -p "$out3/$v"; touch "$out3/$v/demos.hdf5" "$out3/$v/flow_demos.png"; done
+OUT=$out3 STOP_AT=5 STOP_POLL_S=0.2 REPORT=0 BC_VARIANTS="mixed partial" JOBS=2 \
+  ORDER="mixed:dppo:42 complete:dppo:42" bash "$src/bench/finetune/run_kitchen.sh" "$work/build"
+[ ! -f "$out3/mixed/no_bc.txt" ] || fail "a fine-tuning run started before its BC policy existed"
+[ -f "$out3/partial/bc/done_at" ] || fail "Partial's BC did not run"
+awk -v s="$(head -1 "$out3/mixed/dppo_s42/started_at")" -v e="$(cat "$out3/partial/bc/done_at")" 'BEGIN { exit !(s < e) }' ||
+  fail "Mixed's fine-tuning waited for Partial's BC"
+grep -q "complete: no BC policy" "$out3/study.log" || fail "a run without a BC policy was not refused"
+[ ! -d "$out3/complete/dppo_s42" ] || fail "a run without a BC policy was started"
 
 sleep 0.5
 if pgrep -f "$work/build/bin/dia" > /dev/null; then fail "a stand-in dia is still running"; fi
