@@ -71,13 +71,20 @@ def f2(x, pct=False):
 
 
 def provenance():
+    """{run path relative to the study's directory: (commit, start time)}. The file names each
+    run by the directory it had then, which a restored study's (bench/results) is not: the
+    relative path starts at the first component that names a variant or a pilot directory."""
     lines = {}
+    roots = set(VARIANTS) | {"bc_tuning", "pilot_bc300"}
     try:
         with open(os.path.join(out, "provenance.txt")) as f:
             for line in f:
                 p = line.split()
                 if len(p) >= 3:
-                    lines[os.path.relpath(p[0], out)] = (p[1], p[2])
+                    parts = os.path.normpath(p[0]).split(os.sep)
+                    i = next((k for k, c in enumerate(parts) if c in roots), None)
+                    key = os.path.join(*parts[i:]) if i is not None else os.path.relpath(p[0], out)
+                    lines[key] = (p[1], p[2])
     except OSError:
         pass
     return lines
