@@ -65,16 +65,7 @@ first=${SEEDS_MIXED%% *}
 # them mid-study is to start a new study: set a new STUDY_COMMIT and new runs.
 STUDY_COMMIT=${STUDY_COMMIT:-7bfaeb2}
 if [ "$STAGE" = all ] || [ "$STAGE" = bc ] || [ "$STAGE" = snapshot ]; then
-  if [ -f "$study_build_dir/PROVENANCE" ]; then
-    [ "$rev" = "${STUDY_COMMIT:0:7}" ] || {
-      echo "run_kitchen.sh: the build is of $rev, the study's runs are of $STUDY_COMMIT" >&2; exit 2; }
-  elif ! git diff --quiet "$STUDY_COMMIT" -- trainer runtime models include 'configs/kitchen_*'; then
-    echo "run_kitchen.sh: trainer/, runtime/, models/, include/ or configs/kitchen_* differ from the study's $STUDY_COMMIT" \
-      "(git diff $STUDY_COMMIT --stat -- trainer runtime models include 'configs/kitchen_*')" >&2
-    exit 2
-  else
-    rev=${STUDY_COMMIT:0:7}  # the runs' code is that commit's, whatever the checkout's HEAD
-  fi
+  require_code "$STUDY_COMMIT" trainer runtime models include 'configs/kitchen_*'
 fi
 task_of() { [ "$1" = mixed ] && echo kitchen_mixed || echo kitchen; }
 

@@ -42,6 +42,12 @@ def latest(run):
         return None
 
 
+def resume_pair(out, ck, names):
+    """The paths ck/name of a checkpoint's files if all are in out, else None."""
+    pair = [os.path.join(ck, n) for n in names]
+    return pair if all(os.path.isfile(os.path.join(out, p)) for p in pair) else None
+
+
 def small_files(d):
     """The small files directly in d (not in its subdirectories)."""
     return [n for n in sorted(os.listdir(d))
@@ -63,9 +69,9 @@ def select(out, milestone, finetune_states=False):
             tag = latest(root)
             done = os.path.isfile(os.path.join(root, "final_eval.json"))
             if not done and not (tag and tag.isdigit() and int(tag) >= milestone):
-                ck = os.path.join(rel, "checkpoint")
-                pair = [os.path.join(ck, f"policy_{tag}.dia"), os.path.join(ck, f"state_{tag}.bin")]
-                if not (finetune_states and tag and all(os.path.isfile(os.path.join(out, p)) for p in pair)):
+                pair = finetune_states and tag and resume_pair(
+                    out, os.path.join(rel, "checkpoint"), [f"policy_{tag}.dia", f"state_{tag}.bin"])
+                if not pair:
                     skipped_runs.append(rel)
                     dirs[:] = []
                     continue
@@ -77,10 +83,8 @@ def select(out, milestone, finetune_states=False):
             ck = os.path.join(rel, "checkpoint")
             if os.path.isfile(os.path.join(out, ck, "final.dia")):
                 keep.append(os.path.join(ck, "final.dia"))
-            elif (tag := latest(root)):
-                pair = [os.path.join(ck, f"state_{tag}.dia"), os.path.join(ck, f"bc_state_{tag}.bin")]
-                if all(os.path.isfile(os.path.join(out, p)) for p in pair):
-                    keep += pair + [os.path.join(ck, "latest")]
+            elif (tag := latest(root)) and (pair := resume_pair(out, ck, [f"state_{tag}.dia", f"bc_state_{tag}.bin"])):
+                keep += pair + [os.path.join(ck, "latest")]
             dirs[:] = []
         else:
             keep += files

@@ -9,6 +9,10 @@
 #   rev          the code that makes the runs: a frozen study build names its commit in
 #                BUILD/PROVENANCE ("built from <sha> ..."); otherwise the checkout's, flagged
 #                "+uncommitted" when its sources differ.
+#   require_code COMMIT PATHSPEC...
+#                exits 2 unless the runs' code is COMMIT's: a frozen build must name it, a
+#                checkout build must match it in PATHSPEC (committed or not); then rev=COMMIT.
+#                For a study that spans sessions and machines, so that its runs do not mix code.
 #   log MSG      appends MSG, the time and the load average to OUT/study.log.
 #   provenance D appends run directory D, rev and the time to OUT/provenance.txt.
 DIA="$(cd "$1" && pwd)/bin/dia"
@@ -24,5 +28,15 @@ else
   rev=$(git rev-parse --short HEAD)
   git diff --quiet HEAD -- trainer runtime models configs || rev="$rev+uncommitted"
 fi
+require_code() {  # commit pathspec...
+  local commit=${1:0:7}; shift
+  if [ -f "$study_build_dir/PROVENANCE" ]; then
+    [ "$rev" = "$commit" ] || { echo "${0##*/}: the build is of $rev, the study's runs are of $commit" >&2; exit 2; }
+  elif ! git diff --quiet "$commit" -- "$@"; then
+    echo "${0##*/}: $* differ from the study's $commit (git diff $commit --stat -- $*)" >&2
+    exit 2
+  fi
+  rev=$commit  # the runs' code is that commit's, whatever the checkout's HEAD
+}
 log() { echo "$* $(date -u +%FT%TZ) load $(cut -d' ' -f1-3 /proc/loadavg)" >> "$OUT/study.log"; }
 provenance() { echo "$1 $rev $(date -u +%FT%TZ)" >> "$OUT/provenance.txt"; }
