@@ -57,11 +57,39 @@ def run_dir(v, m, s, root=None):
     return os.path.join(root or out, v, f"{m}_s{s}")
 
 
-def window_mean(rows, key, k):
-    """Mean of `key` over iterations k-WINDOW+1..k (rows are iterations 0, 1, ...)."""
-    xs = [num(r, key) for r in rows[max(0, k - WINDOW + 1):k + 1]]
-    xs = [x for x in xs if not math.isnan(x)]
-    return statistics.mean(xs) if xs else float("nan")
+def window_pooled(rows, k):
+    """The train episodes of iterations k-WINDOW+1..k pooled: (return, success, episodes).
+    A row's train figures are means over its `train_episodes`, the episodes that started and
+    ended in that iteration (DPPO's semantics, docs/FINETUNE.md "Metrics"). With
+    env.reset_at_iteration false, an env whose episode ended early (all four targets, or a bad
+    state) is out of step with the iterations from then on, and its episodes straddle them: the
+    count falls as the policy improves, so the figures are weighted by it."""
+    n = ret = succ = 0.0
+    for r in rows[max(0, k - WINDOW + 1):k + 1]:
+        e = num(r, "train_episodes")
+        if math.isnan(e) or e <= 0:
+            continue
+        n += e
+        ret += e * num(r, "train_return")
+        succ += e * num(r, "train_success")
+    return (ret / n, succ / n, int(n)) if n else (float("nan"), float("nan"), 0)
+
+
+def train_cell(rows, k):
+    """'return / success (n ep.)' of the pooled train episodes up to iteration k."""
+    if not rows:
+        return "–"
+    r, s, n = window_pooled(rows, k)
+    return f"{f2(r)} / {f2(s, True)} ({n} ep.)"
+
+
+def last_eval(rows):
+    """'return / success at k' of the last periodic deterministic evaluation."""
+    ev = [r for r in rows if not math.isnan(num(r, "eval_return"))]
+    if not ev:
+        return "–"
+    r = ev[-1]
+    return f"{f2(num(r, 'eval_return'))} / {f2(num(r, 'eval_success'), True)} at {r['itr']}"
 
 
 def f2(x, pct=False):
@@ -141,9 +169,14 @@ p("Protocol: the shipped `configs/kitchen_*/ft_{dppo,dia}.yaml` (the paper's Kit
   "milestones (`STOP_AT`, fixed on 2026-12-17 before any Mixed or Partial run had started, for "
   f"compute alone): every run pauses at iteration {MILESTONE}, the primary comparison, until all "
   f"variants and seeds have reached it; then every run continues to {N_ITR}. Evaluations: `dia eval` with the exploring sampler "
-  "(min std 0.1, the fine-tuning's), 100 episodes, seed 0, for every policy; *train* figures are "
-  f"the fine-tuning's own exploring-sampler episodes (40 per iteration), averaged over the last "
-  f"{WINDOW} iterations.")
+  "(min std 0.1, the fine-tuning's), 100 episodes, seed 0, for every policy. During fine-tuning, every run also evaluates itself "
+  "every 10 iterations (`train.val_freq`): 40 episodes from the same start states, deterministic "
+  "sampler, before that iteration's update (the *eval* curve). *Train* figures are the "
+  "fine-tuning's own exploring-sampler episodes that started and ended in an iteration (DPPO's "
+  f"semantics), pooled over the last {WINDOW} iterations, with their number: since envs are not "
+  "reset at each iteration, an env whose episode ends early (all four targets done, or a bad "
+  "state) is out of step with the iterations from then on, so fewer episodes count as the "
+  "policy improves, from 40 per iteration at the start.")
 p()
 if os.path.exists(os.path.join(DOCS, "kitchen_protocol1.md")):
     p("An earlier protocol, with BC after DPPO's robomimic recipe (8000 epochs at lr 1e-4) and "
@@ -228,11 +261,12 @@ def fine_tuning(root, title, bc_dir, tag):
     p(f"## {title}: runs")
     p()
     p("Diverged: MuJoCo's bad-state warnings in the run's log; each ended its episode there "
-      "(models/README.md \"Kitchen\"), against the 40 episodes of every iteration. Wall time: one "
+      "(models/README.md \"Kitchen\"), against 40 envs x 280 steps per iteration. Wall time: one "
       "trainer and one env thread per run, two runs side by side (load in `study.log` below).")
     p()
-    p("| variant | run | iterations done (of 600) | commit | started (UTC) | train return / success, last 10 iterations | diverged | s/iteration (critics) |")
-    p("|---|---|---|---|---|---|---|---|")
+    p("| variant | run | iterations done (of 600) | commit | started (UTC) | train return / success, last 10 iterations (episodes) | "
+      "last eval (deterministic, 40 episodes): return / success | diverged | s/iteration (critics) |")
+    p("|---|---|---|---|---|---|---|---|---|")
     curves = {}
     for v in VARIANTS:
         for s in (seeds if v == "mixed" else [first]):
@@ -245,17 +279,17 @@ def fine_tuning(root, title, bc_dir, tag):
                 k = len(rows) - 1
                 c, t = prov.get(os.path.relpath(run, out), ("?", "?"))
                 p(f"| {TITLE[v]} | {m.upper()} seed {s} | {len(rows)} | {c} | {t} | "
-                  f"{f2(window_mean(rows, 'train_return', k))} / {f2(window_mean(rows, 'train_success', k), True)} | "
+                  f"{train_cell(rows, k)} | {last_eval(rows)} | "
                   f"{diverged(run)} | {seconds(rows)} |")
     if not curves:
-        p("| (no fine-tuning run has started: they wait for the BC above) | | | | | | | |")
+        p("| (no fine-tuning run has started: they wait for the BC above) | | | | | | | | |")
     p()
 
     # 3. DPPO against DIA at the last iteration both have a checkpoint evaluated at.
     p(f"## {title}: DPPO against DIA")
     p()
     p("At iteration k, the largest at which both methods of a seed have a `dia eval` snapshot "
-      "(k = 600 is the paper's final iteration). Train figures at the same k.")
+      "(k = 600 is the paper's final iteration). Train figures: pooled over iterations k-9..k, as above.")
     p()
     p("| variant | seed | k | BC return (success) | DPPO eval return (success) | DIA eval return (success) | "
       "DPPO train | DIA train | paper at 600: DPPO, DIA (success) |")
@@ -278,8 +312,7 @@ def fine_tuning(root, title, bc_dir, tag):
             for m in ["dppo", "dia"]:
                 rows = curves.get((v, m, s), [])
                 kk = min(k, len(rows) - 1)
-                trains.append(f"{f2(window_mean(rows, 'train_return', kk))} ({f2(window_mean(rows, 'train_success', kk), True)})"
-                              if rows else "–")
+                trains.append(train_cell(rows, kk))
             pd, pa, sd, sa = PAPER[v]
             paper = f"{pd:.2f}, {pa:.2f}" + (f" ({sd:.0%}, {sa:.0%})" if sd is not None else "")
             bcs = f"{f2(bc['mean_return'])} ({f2(bc['success_rate'], True)})" if bc else "–"
@@ -315,28 +348,43 @@ def fine_tuning(root, title, bc_dir, tag):
             p(" ".join(line))
             p()
 
-    # 5. Learning curves: train return per iteration, every run.
+    # 5. Learning curves: the periodic deterministic evaluation, and the pooled train episodes.
     if curves:
         dat = os.path.join(DOCS, f"kitchen{tag}_curves.dat")
         series = []
         with open(dat, "w") as f:
             for (v, m, s), rows in sorted(curves.items()):
-                f.write(f"# {v} {m} {s}\n")
-                for r in rows:
-                    f.write(f"{r['itr']} {num(r, 'train_return')} {num(r, 'train_success')}\n")
+                f.write(f"# {v} {m} {s}: itr eval_return train_return_pooled train_episodes_pooled\n")
+                for i, r in enumerate(rows):
+                    tr, _, n = window_pooled(rows, i)
+                    f.write(f"{r['itr']} {num(r, 'eval_return')} {tr} {n}\n")
                 f.write("\n\n")
                 series.append(f"{TITLE[v]} {m.upper()} s{s}")
         png = os.path.join(DOCS, f"kitchen{tag}_learning_curves.png")
-        plots = ", ".join(f"'{dat}' index {i} using 1:2 with lines lw 2 title '{t}'" for i, t in enumerate(series))
-        gp = ("set terminal pngcairo size 1000,500 noenhanced\n"
-              f"set output '{png}'\nset xlabel 'iteration'\nset ylabel 'train return (subtasks completed)'\n"
-              "set yrange [0:4]\nset key outside right\nset grid\n"
-              f"plot {plots}\n")
+        xmax = max(len(rows) for rows in curves.values())  # both panels on one axis
+        # `set datafile missing NaN` skips the rows without an evaluation, so the eval points
+        # (every val_freq iterations) are joined into one line.
+        evals = ", ".join(f"'{dat}' index {i} using 1:2 with linespoints lw 2 pt 7 ps 0.6 "
+                          f"lc {i + 1} title '{t}'" for i, t in enumerate(series))
+        trains = ", ".join(f"'{dat}' index {i} using 1:3 with lines lw 2 lc {i + 1} title '{t}'"
+                           for i, t in enumerate(series))
+        gp = ("set terminal pngcairo size 1000,800 noenhanced\n"
+              f"set output '{png}'\nset multiplot layout 2,1\nset xlabel 'iteration'\n"
+              f"set xrange [0:{xmax}]\nset yrange [0:4]\nset key outside right\nset grid\nset datafile missing NaN\n"
+              "set title 'eval: deterministic, 40 episodes from the same start states, every 10 iterations'\n"
+              "set ylabel 'eval return (subtasks)'\n"
+              f"plot {evals}\n"
+              f"set title 'train: exploring-sampler episodes of the last {WINDOW} iterations, pooled'\n"
+              "set ylabel 'train return (subtasks)'\n"
+              f"plot {trains}\nunset multiplot\n")
         subprocess.run(["gnuplot"], input=gp.encode(), check=False)
         os.remove(dat)
         p(f"## {title}: learning curves")
         p()
-        p("Train return (exploring sampler, 40 episodes per iteration) against the iteration, every run.")
+        p("Return (target subtasks completed) against the iteration, every run: above, the run's own "
+          "deterministic evaluation every 10 iterations (40 episodes); below, its exploring-sampler "
+          f"training episodes pooled over the last {WINDOW} iterations (fewer as the runs go on, see "
+          "the protocol; the runs table gives their number).")
         p()
         p(f"![Kitchen learning curves](kitchen{tag}_learning_curves.png)")
         p()

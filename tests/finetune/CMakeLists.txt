@@ -49,6 +49,9 @@ if(TARGET dia AND TARGET dia_finetune)
   add_test(NAME finetune.ResultsKitchenOnlyCli
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/results_kitchen_only.sh ${PROJECT_SOURCE_DIR})
   set_tests_properties(finetune.ResultsKitchenOnlyCli PROPERTIES TIMEOUT 60)
+  add_test(NAME finetune.KitchenResultsCli
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/kitchen_results.sh ${PROJECT_SOURCE_DIR})
+  set_tests_properties(finetune.KitchenResultsCli PROPERTIES TIMEOUT 60)
   add_test(NAME finetune.ConvertCli
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/convert_cli.sh $<TARGET_FILE:dia> $<TARGET_FILE:dia_convert>
                    $<TARGET_FILE:make_random_checkpoint>)

@@ -1,0 +1,44 @@
+#!/usr/bin/env bash
+# bench/finetune/make_kitchen_results.py on a made-up study directory: the train figures pool
+# the episodes of the last 10 iterations weighted by train_episodes (with
+# env.reset_at_iteration false the count falls towards 0, and a plain mean over iterations would
+# give a 2-episode iteration the weight of a 40-episode one), iterations without episodes are
+# skipped, the count is printed, the last periodic evaluation is reported, and the learning-curve
+# figure is written.
+# Usage: kitchen_results.sh SOURCE_DIR
+set -euo pipefail
+src=$1
+work=$(mktemp -d)
+trap 'rm -rf "$work"' EXIT
+fail() { echo "FAIL: $*" >&2; exit 1; }
+cd "$work"
+mkdir -p docs/results
+for m in dppo dia; do
+  d=study/mixed/${m}_s42
+  mkdir -p "$d"
+  {
+    echo "itr,train_return,train_success,train_episodes,eval_return,eval_success,t_total,t_eval,t_critics"
+    # Iteration 0 falls outside the window of iteration 10; 9 has no episode (NaN, as the
+    # trainer writes it); 10 has 2 full-task successes. Pooled over 1..10: (8*40*1 + 2*4) / 322.
+    echo "0,3.0,0,40,2.05,0.025,30,5,10"
+    for i in 1 2 3 4 5 6 7 8; do echo "$i,1.0,0,40,NaN,NaN,30,0,10"; done
+    echo "9,NaN,NaN,0,NaN,NaN,30,0,10"
+    echo "10,4.0,1,2,3.4,0.4,30,5,10"
+  } > "$d/metrics.csv"
+  echo '{"episodes": 100, "mean_return": 3.1, "success_rate": 0.3}' > "$d/eval_itr10.json"
+done
+python3 "$src/bench/finetune/make_kitchen_results.py" study "42 43 44" > kitchen.md
+row=$(grep '^| Mixed | DPPO seed 42 |' kitchen.md) || fail "no runs-table row for Mixed DPPO seed 42"
+case "$row" in
+  *"| 1.02 / 1% (322 ep.) |"*) ;;
+  *) fail "train figures not pooled by episodes (want 1.02 / 1% (322 ep.)): $row" ;;
+esac
+case "$row" in
+  *"| 3.40 / 40% at 10 |"*) ;;
+  *) fail "last periodic evaluation not reported (want 3.40 / 40% at 10): $row" ;;
+esac
+cmp=$(grep '^| Mixed | 42 | 10 |' kitchen.md) || fail "no DPPO-against-DIA row at k = 10"
+[ "$(grep -o '1.02 / 1% (322 ep.)' <<< "$cmp" | wc -l)" = 2 ] || fail "comparison row's train figures: $cmp"
+[ -s docs/results/kitchen_learning_curves.png ] || fail "no learning-curve figure"
+grep -q 'kitchen_learning_curves.png' kitchen.md || fail "learning-curve figure not linked"
+echo "kitchen_results: ok"
