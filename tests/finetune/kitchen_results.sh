@@ -6,13 +6,7 @@
 # skipped, the count is printed, the last periodic evaluation is reported, and the learning-curve
 # figure is written.
 # Usage: kitchen_results.sh SOURCE_DIR
-set -euo pipefail
-src=$1
-work=$(mktemp -d)
-trap 'rm -rf "$work"' EXIT
-fail() { echo "FAIL: $*" >&2; exit 1; }
-cd "$work"
-mkdir -p docs/results
+. "$(dirname "$0")/report_scratch.sh" "$1"
 for m in dppo dia; do
   d=study/mixed/${m}_s42
   mkdir -p "$d"

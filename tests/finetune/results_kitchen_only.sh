@@ -5,13 +5,7 @@
 # directory. Also: a RESULTS.md without a Kitchen section, and a missing run directory in the
 # full mode, get a clear error and rc != 0.
 # Usage: results_kitchen_only.sh SOURCE_DIR
-set -euo pipefail
-src=$1
-work=$(mktemp -d)
-trap 'rm -rf "$work"' EXIT
-fail() { echo "FAIL: $*" >&2; exit 1; }
-cd "$work"
-mkdir -p docs/results
+. "$(dirname "$0")/report_scratch.sh" "$1"
 printf '# Results\n\n## The Avoid table\n\n| a | b |\n\n## Kitchen: old\n\nold text\n' > docs/RESULTS.md
 printf '# Kitchen: new\n\nnew text ![f](kitchen_flow_mixed_dia.png) [p](kitchen_protocol1.md)\n\n## Study\n' \
   > docs/results/kitchen.md
