@@ -41,8 +41,9 @@
 #   STAGE=all|bc|snapshot|report|archive|restore: snapshot evaluates every seed's DPPO and DIA
 #   at the last iteration both have saved, then reports; archive and restore as above.
 #   ARCHIVE: the tracked copy (default bench/results/kitchen). FT_STATES=1: the archive also
-#   keeps the fine-tuning runs below the milestone, with their latest checkpoints (~29 MB per
-#   DIA run), so that they continue after a restore instead of starting afresh.
+#   keeps every unfinished fine-tuning run's latest resume pair (~29 MB per DIA run), with the
+#   runs below the milestone, so that after a restore they continue instead of starting
+#   afresh, and the runs at the milestone can go on to the final iteration.
 #   STOP_AT: the milestone iteration (a multiple of 5, at most 600; default 200).
 #   STUDY_COMMIT: the commit whose code makes every run (default: this study's, 7bfaeb2).
 #   STOP_POLL_S (seconds between milestone checks, default 5) and REPORT=0 (no report at

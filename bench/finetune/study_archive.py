@@ -18,9 +18,11 @@ archive keeps:
   Not its checkpoints (~29 MB per DIA save): continuing past the milestone on another machine
   needs them, and a run below the milestone is left out entirely, so that it starts afresh
   there (every run is deterministic for its seed, so a restart repeats the same numbers).
-  With --finetune-states, a run below the milestone is kept too, with its latest resume pair
-  (policy_N.dia and state_N.bin), so that it continues there: for when a session ends with
-  hours of a run done, at ~29 MB per DIA run in git.
+  With --finetune-states, every unfinished run keeps its latest resume pair (policy_N.dia and
+  state_N.bin), and a run below the milestone is kept too, so that each continues there: a
+  run below the milestone from where it was, a run at the milestone on to the final
+  iteration. For when a session ends with hours of runs done, at ~29 MB per DIA run in git
+  (~4.4 MB per DPPO run); a pair at the milestone does not change until its run goes on.
 Demonstration datasets are left out too: `dia demos --seed 0` writes the same data again.
 
 The archive is replaced atomically (written beside it, then renamed). restore copies into OUT
@@ -68,14 +70,14 @@ def select(out, milestone, finetune_states=False):
         if is_ft:
             tag = latest(root)
             done = os.path.isfile(os.path.join(root, "final_eval.json"))
-            if not done and not (tag and tag.isdigit() and int(tag) >= milestone):
-                pair = finetune_states and tag and resume_pair(
-                    out, os.path.join(rel, "checkpoint"), [f"policy_{tag}.dia", f"state_{tag}.bin"])
-                if not pair:
-                    skipped_runs.append(rel)
-                    dirs[:] = []
-                    continue
-                files += pair
+            at_milestone = bool(tag and tag.isdigit() and int(tag) >= milestone)
+            pair = not done and finetune_states and tag and resume_pair(
+                out, os.path.join(rel, "checkpoint"), [f"policy_{tag}.dia", f"state_{tag}.bin"])
+            if not done and not at_milestone and not pair:
+                skipped_runs.append(rel)
+                dirs[:] = []
+                continue
+            files += pair or []
             keep += files + ([os.path.join(rel, "checkpoint", "latest")] if tag else [])
             dirs[:] = []
         elif is_bc:

@@ -119,7 +119,8 @@ for m in dppo dia; do
 done
 left=$(cd "$arch" && find . -name '*.hdf5' -o -name 'policy_*' -o -name 'state_*.bin' -o -name '*_0.*' -o -path '*mixed/dia_s42*')
 [ -z "$left" ] || fail "the archive keeps what it should leave out: $left"
-# FT_STATES=1: the run below the milestone is kept, with its latest resume pair only.
+# FT_STATES=1: the run below the milestone is kept, with its latest resume pair only, and
+# the runs at the milestone keep theirs, so that they can go on to the final iteration.
 touch "$out/mixed/dia_s42/checkpoint/state_5.bin" "$out/mixed/dia_s42/checkpoint/"{policy,state}_0.{dia,bin}
 OUT=$out STAGE=archive ARCHIVE=$work/archive_ft STOP_AT=10 FT_STATES=1 \
   bash "$src/bench/finetune/run_kitchen.sh" "$work/build" > "$work/archive_ft.out"
@@ -127,6 +128,11 @@ for f in latest policy_5.dia state_5.bin; do
   [ -f "$work/archive_ft/mixed/dia_s42/checkpoint/$f" ] || fail "FT_STATES=1: the archive lacks mixed/dia_s42/checkpoint/$f"
 done
 [ -f "$work/archive_ft/mixed/dia_s42.log" ] || fail "FT_STATES=1: the archive lacks the run's log"
+for m in dppo dia; do
+  for f in policy_10.dia state_10.bin; do
+    [ -f "$work/archive_ft/complete/${m}_s42/checkpoint/$f" ] || fail "FT_STATES=1: the archive lacks complete/${m}_s42/checkpoint/$f"
+  done
+done
 [ -z "$(find "$work/archive_ft" -name '*_0.*')" ] || fail "FT_STATES=1: the archive keeps an older checkpoint"
 touch "$arch/stale_file"
 archive > /dev/null
