@@ -63,7 +63,9 @@ def window_pooled(rows, k):
     ended in that iteration (DPPO's semantics, docs/FINETUNE.md "Metrics"). With
     env.reset_at_iteration false, an env whose episode ended early (all four targets, or a bad
     state) is out of step with the iterations from then on, and its episodes straddle them: the
-    count falls as the policy improves, so the figures are weighted by it."""
+    count falls as the policy improves, so the figures are weighted by it. Since a full
+    episode (280 steps) is as long as an iteration, an env out of step completes a counted
+    episode only if it ends early: the pooled figures are biased towards success."""
     n = ret = succ = 0.0
     for r in rows[max(0, k - WINDOW + 1):k + 1]:
         e = num(r, "train_episodes")
@@ -176,7 +178,11 @@ p("Protocol: the shipped `configs/kitchen_*/ft_{dppo,dia}.yaml` (the paper's Kit
   f"semantics), pooled over the last {WINDOW} iterations, with their number: since envs are not "
   "reset at each iteration, an env whose episode ends early (all four targets done, or a bad "
   "state) is out of step with the iterations from then on, so fewer episodes count as the "
-  "policy improves, from 40 per iteration at the start.")
+  "policy improves, from 40 per iteration at the start. And those that count are biased towards "
+  "success: an iteration is 70 decisions x 4 steps, the 280 steps of a full episode, so an env out "
+  "of step completes a counted episode only if it ends early, which a failure does not (only a "
+  "bad state ends one early). Late in a run the *train* figures are therefore close to 100% by "
+  "construction; the *eval* curve and the `dia eval` figures are the ones to compare.")
 p()
 if os.path.exists(os.path.join(DOCS, "kitchen_protocol1.md")):
     p("An earlier protocol, with BC after DPPO's robomimic recipe (8000 epochs at lr 1e-4) and "

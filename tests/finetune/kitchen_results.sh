@@ -33,6 +33,7 @@ case "$row" in
 esac
 cmp=$(grep '^| Mixed | 42 | 10 |' kitchen.md) || fail "no DPPO-against-DIA row at k = 10"
 [ "$(grep -o '1.02 / 1% (322 ep.)' <<< "$cmp" | wc -l)" = 2 ] || fail "comparison row's train figures: $cmp"
+grep -q 'biased towards success' kitchen.md || fail "the protocol does not say the train figures are biased towards success"
 [ -s docs/results/kitchen_learning_curves.png ] || fail "no learning-curve figure"
 grep -q 'kitchen_learning_curves.png' kitchen.md || fail "learning-curve figure not linked"
 echo "kitchen_results: ok"
