@@ -100,6 +100,15 @@ def f2(x, pct=False):
     return f"{100 * x:.0f}%" if pct else f"{x:.2f}"
 
 
+def seed_mean(figures):
+    """The mean over seeds of (return, success) pairs, each with its standard deviation over
+    the seeds: the spread between seeds, which one seed's 100 episodes cannot show."""
+    r = [x for x, _ in figures]
+    sr = [y for _, y in figures]
+    return (f"{statistics.mean(r):.2f} ± {statistics.stdev(r):.2f} "
+            f"({100 * statistics.mean(sr):.0f}% ± {100 * statistics.stdev(sr):.0f})")
+
+
 def provenance():
     """{run path relative to the study's directory: (commit, start time)}. The file names each
     run by the directory it had then, which a restored study's (bench/results) is not: the
@@ -295,7 +304,9 @@ def fine_tuning(root, title, bc_dir, tag):
     p(f"## {title}: DPPO against DIA")
     p()
     p("At iteration k, the largest at which both methods of a seed have a `dia eval` snapshot "
-      "(k = 600 is the paper's final iteration). Train figures: pooled over iterations k-9..k, as above.")
+      "(k = 600 is the paper's final iteration). Train figures: pooled over iterations k-9..k, as above. "
+      "Where several seeds are compared at the same k, a row gives their mean, ± the standard "
+      "deviation over the seeds.")
     p()
     p("| variant | seed | k | BC return (success) | DPPO eval return (success) | DIA eval return (success) | "
       "DPPO train | DIA train | paper at 600: DPPO, DIA (success) |")
@@ -303,6 +314,10 @@ def fine_tuning(root, title, bc_dir, tag):
     flows = []
     for v in VARIANTS:
         bc = evals_of(bc_dir(v)).get("final")
+        bcs = f"{f2(bc['mean_return'])} ({f2(bc['success_rate'], True)})" if bc else "–"
+        pd, pa, sd, sa = PAPER[v]
+        paper = f"{pd:.2f}, {pa:.2f}" + (f" ({sd:.0%}, {sa:.0%})" if sd is not None else "")
+        by_k = {}  # k -> the seeds compared there: [(seed, {method: (return, success)})]
         for s in (seeds if v == "mixed" else [first]):
             e = {m: evals_of(run_dir(v, m, s, root)) for m in ["dppo", "dia"]}
             common = sorted(set(e["dppo"]) & set(e["dia"]), key=snap_iter)
@@ -319,12 +334,16 @@ def fine_tuning(root, title, bc_dir, tag):
                 rows = curves.get((v, m, s), [])
                 kk = min(k, len(rows) - 1)
                 trains.append(train_cell(rows, kk))
-            pd, pa, sd, sa = PAPER[v]
-            paper = f"{pd:.2f}, {pa:.2f}" + (f" ({sd:.0%}, {sa:.0%})" if sd is not None else "")
-            bcs = f"{f2(bc['mean_return'])} ({f2(bc['success_rate'], True)})" if bc else "–"
             p(f"| {TITLE[v]} | {s} | {k} | {bcs} | {cells[0]} | {cells[1]} | {trains[0]} | {trains[1]} | {paper} |")
+            by_k.setdefault(k, []).append((s, {m: (e[m][snap]["mean_return"], e[m][snap]["success_rate"])
+                                               for m in ["dppo", "dia"]}))
             if s == first:
                 flows.append((v, s, snap))
+        for k, compared in sorted(by_k.items()):
+            if len(compared) > 1:
+                cells = [seed_mean([c[m] for _, c in compared]) for m in ["dppo", "dia"]]
+                names = ", ".join(s for s, _ in compared)
+                p(f"| {TITLE[v]} | **mean of seeds {names}** | {k} | {bcs} | {cells[0]} | {cells[1]} | – | – | {paper} |")
     if not flows:
         p("| (no seed has both methods evaluated at a common iteration yet: `run_kitchen.sh` with "
           "STAGE=snapshot makes them) | | | | | | | | |")

@@ -3,8 +3,8 @@
 # the episodes of the last 10 iterations weighted by train_episodes (with
 # env.reset_at_iteration false the count falls towards 0, and a plain mean over iterations would
 # give a 2-episode iteration the weight of a 40-episode one), iterations without episodes are
-# skipped, the count is printed, the last periodic evaluation is reported, and the learning-curve
-# figure is written.
+# skipped, the count is printed, the last periodic evaluation is reported, seeds compared at the
+# same iteration get a mean row with their spread, and the learning-curve figure is written.
 # Usage: kitchen_results.sh SOURCE_DIR
 . "$(dirname "$0")/report_scratch.sh" "$1"
 for m in dppo dia; do
@@ -21,6 +21,12 @@ for m in dppo dia; do
   } > "$d/metrics.csv"
   echo '{"episodes": 100, "mean_return": 3.1, "success_rate": 0.3}' > "$d/eval_itr10.json"
 done
+# Seed 43 is compared at the same k: a row gives the two seeds' mean and their spread.
+# Seed 44 has no snapshot and is left out of it.
+for m in dppo dia; do mkdir -p study/mixed/${m}_s43 study/mixed/${m}_s44; done
+echo '{"episodes": 100, "mean_return": 3.3, "success_rate": 0.5}' > study/mixed/dppo_s43/eval_itr10.json
+echo '{"episodes": 100, "mean_return": 3.5, "success_rate": 0.7}' > study/mixed/dia_s43/eval_itr10.json
+echo '{"episodes": 100, "mean_return": 1.0, "success_rate": 0.0}' > study/mixed/dia_s44/eval_itr10.json
 python3 "$src/bench/finetune/make_kitchen_results.py" study "42 43 44" > kitchen.md
 row=$(grep '^| Mixed | DPPO seed 42 |' kitchen.md) || fail "no runs-table row for Mixed DPPO seed 42"
 case "$row" in
@@ -33,6 +39,12 @@ case "$row" in
 esac
 cmp=$(grep '^| Mixed | 42 | 10 |' kitchen.md) || fail "no DPPO-against-DIA row at k = 10"
 [ "$(grep -o '1.02 / 1% (322 ep.)' <<< "$cmp" | wc -l)" = 2 ] || fail "comparison row's train figures: $cmp"
+mean=$(grep '^| Mixed | \*\*mean of seeds 42, 43\*\* | 10 |' kitchen.md) || fail "no seed-mean row for seeds 42, 43 at k = 10"
+case "$mean" in
+  *"| 3.20 ± 0.14 (40% ± 14) | 3.30 ± 0.28 (50% ± 28) |"*) ;;
+  *) fail "seed means (want DPPO 3.20 ± 0.14 (40% ± 14), DIA 3.30 ± 0.28 (50% ± 28)): $mean" ;;
+esac
+grep -q '^| Mixed | 44 |' kitchen.md && fail "seed 44 has no DPPO snapshot but has a comparison row"
 grep -q 'biased towards success' kitchen.md || fail "the protocol does not say the train figures are biased towards success"
 [ -s docs/results/kitchen_learning_curves.png ] || fail "no learning-curve figure"
 grep -q 'kitchen_learning_curves.png' kitchen.md || fail "learning-curve figure not linked"
