@@ -374,39 +374,52 @@ def fine_tuning(root, title, bc_dir, tag):
             p()
 
     # 5. Learning curves: the periodic deterministic evaluation, and the pooled train episodes.
+    # One column per variant (their returns are not comparable across variants), one colour
+    # family per method (blue DPPO, red DIA) and one shade per seed, so that ten runs stay legible.
     if curves:
         dat = os.path.join(DOCS, f"kitchen{tag}_curves.dat")
-        series = []
+        index = {}  # (v, m, s) -> its data block in dat
         with open(dat, "w") as f:
-            for (v, m, s), rows in sorted(curves.items()):
-                f.write(f"# {v} {m} {s}: itr eval_return train_return_pooled train_episodes_pooled\n")
+            for key, rows in sorted(curves.items()):
+                f.write("# {} {} {}: itr eval_return train_return_pooled train_episodes_pooled\n".format(*key))
                 for i, r in enumerate(rows):
                     tr, _, n = window_pooled(rows, i)
                     f.write(f"{r['itr']} {num(r, 'eval_return')} {tr} {n}\n")
                 f.write("\n\n")
-                series.append(f"{TITLE[v]} {m.upper()} s{s}")
+                index[key] = len(index)
         png = os.path.join(DOCS, f"kitchen{tag}_learning_curves.png")
-        xmax = max(len(rows) for rows in curves.values())  # both panels on one axis
+        shown = [v for v in VARIANTS if any(k[0] == v for k in curves)]
+        xmax = max(len(rows) for rows in curves.values())  # every panel on one axis
+        shades = {"dppo": ["#08306b", "#2171b5", "#6baed6"], "dia": ["#67000d", "#cb181d", "#fb6a4a"]}
+        seed_order = {s: i for i, s in enumerate(seeds)}
+
+        def plot(v, col):
+            lines = []
+            for (vv, m, s), i in sorted(index.items(), key=lambda kv: (kv[0][1], seed_order[kv[0][2]])):
+                if vv == v:
+                    style = "linespoints pt 7 ps 0.5" if col == 2 else "lines"
+                    shade = shades[m][seed_order[s] % len(shades[m])]
+                    lines.append(f"'{dat}' index {i} using 1:{col} with {style} lw 2 "
+                                 f"lc rgb '{shade}' title '{m.upper()} s{s}'")
+            return "plot " + ", ".join(lines) + "\n"
         # `set datafile missing NaN` skips the rows without an evaluation, so the eval points
         # (every val_freq iterations) are joined into one line.
-        evals = ", ".join(f"'{dat}' index {i} using 1:2 with linespoints lw 2 pt 7 ps 0.6 "
-                          f"lc {i + 1} title '{t}'" for i, t in enumerate(series))
-        trains = ", ".join(f"'{dat}' index {i} using 1:3 with lines lw 2 lc {i + 1} title '{t}'"
-                           for i, t in enumerate(series))
-        gp = ("set terminal pngcairo size 1000,800 noenhanced\n"
-              f"set output '{png}'\nset multiplot layout 2,1\nset xlabel 'iteration'\n"
-              f"set xrange [0:{xmax}]\nset yrange [0:4]\nset key outside right\nset grid\nset datafile missing NaN\n"
-              "set title 'eval: deterministic, 40 episodes from the same start states, every 10 iterations'\n"
-              "set ylabel 'eval return (subtasks)'\n"
-              f"plot {evals}\n"
-              f"set title 'train: exploring-sampler episodes of the last {WINDOW} iterations, pooled'\n"
-              "set ylabel 'train return (subtasks)'\n"
-              f"plot {trains}\nunset multiplot\n")
+        gp = ("set terminal pngcairo size " + str(max(640, 480 * len(shown))) + ",800 noenhanced\n"
+              f"set output '{png}'\nset multiplot layout 2,{len(shown)} columnsfirst\n"
+              f"set xlabel 'iteration'\nset xrange [0:{xmax}]\nset yrange [0:4]\n"
+              "set key bottom right\nset grid\nset datafile missing NaN\n")
+        for v in shown:
+            gp += (f"set title '{TITLE[v]}: eval, deterministic (40 episodes)'\n"
+                   "set ylabel 'eval return (subtasks)'\n" + plot(v, 2) +
+                   f"set title '{TITLE[v]}: train, exploring (last {WINDOW} iterations pooled)'\n"
+                   "set ylabel 'train return (subtasks)'\n" + plot(v, 3))
+        gp += "unset multiplot\n"
         subprocess.run(["gnuplot"], input=gp.encode(), check=False)
         os.remove(dat)
         p(f"## {title}: learning curves")
         p()
-        p("Return (target subtasks completed) against the iteration, every run: above, the run's own "
+        p("Return (target subtasks completed) against the iteration, every run, one column per variant "
+          "(blues DPPO, reds DIA, one shade per seed): above, the run's own "
           "deterministic evaluation every 10 iterations (40 episodes); below, its exploring-sampler "
           f"training episodes pooled over the last {WINDOW} iterations (fewer as the runs go on, see "
           "the protocol; the runs table gives their number).")

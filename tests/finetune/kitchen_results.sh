@@ -4,7 +4,8 @@
 # env.reset_at_iteration false the count falls towards 0, and a plain mean over iterations would
 # give a 2-episode iteration the weight of a 40-episode one), iterations without episodes are
 # skipped, the count is printed, the last periodic evaluation is reported, seeds compared at the
-# same iteration get a mean row with their spread, and the learning-curve figure is written.
+# same iteration get a mean row with their spread, and the learning-curve figure is written
+# with a column per variant.
 # Usage: kitchen_results.sh SOURCE_DIR
 . "$(dirname "$0")/report_scratch.sh" "$1"
 for m in dppo dia; do
@@ -27,6 +28,8 @@ for m in dppo dia; do mkdir -p study/mixed/${m}_s43 study/mixed/${m}_s44; done
 echo '{"episodes": 100, "mean_return": 3.3, "success_rate": 0.5}' > study/mixed/dppo_s43/eval_itr10.json
 echo '{"episodes": 100, "mean_return": 3.5, "success_rate": 0.7}' > study/mixed/dia_s43/eval_itr10.json
 echo '{"episodes": 100, "mean_return": 1.0, "success_rate": 0.0}' > study/mixed/dia_s44/eval_itr10.json
+# A Partial run: the learning curves get a column per variant.
+mkdir -p study/partial/dia_s42 && cp study/mixed/dia_s42/metrics.csv study/partial/dia_s42/
 python3 "$src/bench/finetune/make_kitchen_results.py" study "42 43 44" > kitchen.md
 row=$(grep '^| Mixed | DPPO seed 42 |' kitchen.md) || fail "no runs-table row for Mixed DPPO seed 42"
 case "$row" in
@@ -47,5 +50,8 @@ esac
 grep -q '^| Mixed | 44 |' kitchen.md && fail "seed 44 has no DPPO snapshot but has a comparison row"
 grep -q 'biased towards success' kitchen.md || fail "the protocol does not say the train figures are biased towards success"
 [ -s docs/results/kitchen_learning_curves.png ] || fail "no learning-curve figure"
+width=$(python3 -c 'import struct, sys; print(struct.unpack(">I", open(sys.argv[1], "rb").read()[16:20])[0])' \
+  docs/results/kitchen_learning_curves.png)
+[ "$width" = 960 ] || fail "learning curves: want two variant columns, 960 px wide, got $width px"
 grep -q 'kitchen_learning_curves.png' kitchen.md || fail "learning-curve figure not linked"
 echo "kitchen_results: ok"
