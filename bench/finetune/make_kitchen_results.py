@@ -27,6 +27,7 @@ PAPER = {"complete": (3.99, 3.97, None, None), "partial": (3.30, 3.79, None, Non
          "mixed": (3.00, 3.71, 0.0, 0.69)}
 N_ITR = 600
 MILESTONE = 200  # run_kitchen.sh's STOP_AT default: the study's primary comparison
+LEVELS = (0.5, 0.75)  # "how fast": full-task success levels, round figures below the paper's 69% on Mixed
 WINDOW = 10  # train-mode figures: mean over the last WINDOW iterations up to the compared one
 DOCS = os.path.join("docs", "results")
 os.makedirs(DOCS, exist_ok=True)
@@ -92,6 +93,18 @@ def last_eval(rows):
         return "–"
     r = ev[-1]
     return f"{f2(num(r, 'eval_return'))} / {f2(num(r, 'eval_success'), True)} at {r['itr']}"
+
+
+def evals_curve(rows):
+    """[(iteration, success)] of the periodic deterministic evaluations."""
+    return [(int(r["itr"]), num(r, "eval_success")) for r in rows if not math.isnan(num(r, "eval_success"))]
+
+
+def first_reach(curve, level, horizon):
+    """The first evaluated iteration <= horizon whose full-task success is >= level, or
+    'not by <horizon>'."""
+    hit = [i for i, sr in curve if i <= horizon and sr >= level]
+    return str(hit[0]) if hit else f"not by {horizon}"
 
 
 def f2(x, pct=False):
@@ -349,6 +362,27 @@ def fine_tuning(root, title, bc_dir, tag):
           "STAGE=snapshot makes them) | | | | | | | | |")
     p()
 
+    # 3b. How fast: the first periodic evaluation to reach a success level, on a common horizon.
+    pairs = [(v, s) for v in VARIANTS for s in (seeds if v == "mixed" else [first])
+             if all(evals_curve(curves.get((v, m, s), [])) for m in ["dppo", "dia"])]
+    if pairs:
+        p(f"## {title}: how fast")
+        p()
+        p("The first periodic deterministic evaluation (every 10 iterations, 40 episodes) at which "
+          f"full-task success reached {LEVELS[0]:.0%} and {LEVELS[1]:.0%}, for each seed whose DPPO and "
+          "DIA runs have both started, up to the last iteration both have evaluated (the horizon), so "
+          "that neither is credited with iterations the other has not run. One 40-episode evaluation "
+          "has a standard error of up to 8 points, so a single crossing is noisy; the seeds together say more.")
+        p()
+        p("| variant | seed | horizon | " + " | ".join(f"{m} >= {lv:.0%}" for m in ["DPPO", "DIA"] for lv in LEVELS) + " |")
+        p("|---|---|---|---|---|---|---|")
+        for v, s in pairs:
+            c = {m: evals_curve(curves[(v, m, s)]) for m in ["dppo", "dia"]}
+            horizon = min(c[m][-1][0] for m in c)
+            cells = [first_reach(c[m], lv, horizon) for m in ["dppo", "dia"] for lv in LEVELS]
+            p(f"| {TITLE[v]} | {s} | {horizon} | " + " | ".join(cells) + " |")
+        p()
+
     # 4. Completion flows: BC, DPPO and DIA of the first seed at the compared iteration.
     if flows:
         p(f"## {title}: subtask-completion flow")
@@ -476,7 +510,7 @@ if bc and dppo and (bc["success_rate"] > 0 or dppo[1] > 0):  # the paper has 0% 
       f"evaluation episodes (paper: 0%), and DPPO, seed {first}, in {f2(dppo[1], True)} at iteration "
       f"{dppo[0]} (paper: 0% at 600). The paper's Mixed finding, that DIA recombines subtasks "
       f"where DPPO does not, cannot show as such on this scene; what it can test is how fast and how "
-      f"far each method recombines, which the table and curves above compare.")
+      f"far each method recombines, which the tables and curves above compare.")
 p()
 pilot = os.path.join(out, "pilot_bc300")
 if os.path.isdir(pilot):

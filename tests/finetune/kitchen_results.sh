@@ -4,8 +4,9 @@
 # env.reset_at_iteration false the count falls towards 0, and a plain mean over iterations would
 # give a 2-episode iteration the weight of a 40-episode one), iterations without episodes are
 # skipped, the count is printed, the last periodic evaluation is reported, seeds compared at the
-# same iteration get a mean row with their spread, and the learning-curve figure is written
-# with a column per variant.
+# same iteration get a mean row with their spread, the first evaluation to reach 50% and 75%
+# success is found on the horizon both methods share, and the learning-curve figure is
+# written with a column per variant.
 # Usage: kitchen_results.sh SOURCE_DIR
 . "$(dirname "$0")/report_scratch.sh" "$1"
 for m in dppo dia; do
@@ -22,6 +23,8 @@ for m in dppo dia; do
   } > "$d/metrics.csv"
   echo '{"episodes": 100, "mean_return": 3.1, "success_rate": 0.3}' > "$d/eval_itr10.json"
 done
+# DIA's evaluation at 10 reaches 80% full-task success, DPPO's 40%.
+sed -i 's/^10,4.0,1,2,3.4,0.4,/10,4.0,1,2,3.4,0.8,/' study/mixed/dia_s42/metrics.csv
 # Seed 43 is compared at the same k: a row gives the two seeds' mean and their spread.
 # Seed 44 has no snapshot and is left out of it.
 for m in dppo dia; do mkdir -p study/mixed/${m}_s43 study/mixed/${m}_s44; done
@@ -48,6 +51,9 @@ case "$mean" in
   *) fail "seed means (want DPPO 3.20 ± 0.14 (40% ± 14), DIA 3.30 ± 0.28 (50% ± 28)): $mean" ;;
 esac
 grep -q '^| Mixed | 44 |' kitchen.md && fail "seed 44 has no DPPO snapshot but has a comparison row"
+fast=$(grep '^| Mixed | 42 | 10 | not' kitchen.md) || fail "no how-fast row for Mixed seed 42 at horizon 10"
+[ "$fast" = "| Mixed | 42 | 10 | not by 10 | not by 10 | 10 | 10 |" ] || fail "how fast (want DPPO not by 10, DIA 10 and 10): $fast"
+grep -q '^| Mixed | 43 | .* | not by' kitchen.md && fail "seed 43 has no curves but a how-fast row"
 grep -q 'biased towards success' kitchen.md || fail "the protocol does not say the train figures are biased towards success"
 [ -s docs/results/kitchen_learning_curves.png ] || fail "no learning-curve figure"
 width=$(python3 -c 'import struct, sys; print(struct.unpack(">I", open(sys.argv[1], "rb").read()[16:20])[0])' \
