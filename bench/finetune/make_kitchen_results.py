@@ -27,7 +27,7 @@ PAPER = {"complete": (3.99, 3.97, None, None), "partial": (3.30, 3.79, None, Non
          "mixed": (3.00, 3.71, 0.0, 0.69)}
 N_ITR = 600
 MILESTONE = 200  # run_kitchen.sh's STOP_AT default: the study's primary comparison
-LEVELS = (0.5, 0.75)  # "how fast": full-task success levels, round figures below the paper's 69% on Mixed
+LEVELS = (0.5, 0.75)  # "how fast": full-task success levels, round figures either side of the paper's 69% on Mixed
 WINDOW = 10  # train-mode figures: mean over the last WINDOW iterations up to the compared one
 DOCS = os.path.join("docs", "results")
 os.makedirs(DOCS, exist_ok=True)
@@ -338,18 +338,15 @@ def fine_tuning(root, title, bc_dir, tag):
                 continue
             snap = common[-1]
             k = snap_iter(snap)
-            cells = []
-            for m in ["dppo", "dia"]:
-                j = e[m][snap]
-                cells.append(f"{f2(j['mean_return'])} ({f2(j['success_rate'], True)})")
+            figs = {m: (e[m][snap]["mean_return"], e[m][snap]["success_rate"]) for m in ["dppo", "dia"]}
+            cells = [f"{f2(figs[m][0])} ({f2(figs[m][1], True)})" for m in ["dppo", "dia"]]
             trains = []
             for m in ["dppo", "dia"]:
                 rows = curves.get((v, m, s), [])
                 kk = min(k, len(rows) - 1)
                 trains.append(train_cell(rows, kk))
             p(f"| {TITLE[v]} | {s} | {k} | {bcs} | {cells[0]} | {cells[1]} | {trains[0]} | {trains[1]} | {paper} |")
-            by_k.setdefault(k, []).append((s, {m: (e[m][snap]["mean_return"], e[m][snap]["success_rate"])
-                                               for m in ["dppo", "dia"]}))
+            by_k.setdefault(k, []).append((s, figs))
             if s == first:
                 flows.append((v, s, snap))
         for k, compared in sorted(by_k.items()):

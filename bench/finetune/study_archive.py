@@ -71,13 +71,15 @@ def select(out, milestone, finetune_states=False):
             tag = latest(root)
             done = os.path.isfile(os.path.join(root, "final_eval.json"))
             at_milestone = bool(tag and tag.isdigit() and int(tag) >= milestone)
-            pair = not done and finetune_states and tag and resume_pair(
-                out, os.path.join(rel, "checkpoint"), [f"policy_{tag}.dia", f"state_{tag}.bin"])
+            pair = []
+            if finetune_states and not done and tag:
+                pair = resume_pair(out, os.path.join(rel, "checkpoint"),
+                                   [f"policy_{tag}.dia", f"state_{tag}.bin"]) or []
             if not done and not at_milestone and not pair:
                 skipped_runs.append(rel)
                 dirs[:] = []
                 continue
-            files += pair or []
+            files += pair
             keep += files + ([os.path.join(rel, "checkpoint", "latest")] if tag else [])
             dirs[:] = []
         elif is_bc:
