@@ -100,11 +100,25 @@ def evals_curve(rows):
     return [(int(r["itr"]), num(r, "eval_success")) for r in rows if not math.isnan(num(r, "eval_success"))]
 
 
-def first_reach(curve, level, horizon):
-    """The first evaluated iteration <= horizon whose full-task success is >= level, or
-    'not by <horizon>'."""
+def first_reach_iteration(curve, level, horizon):
+    """The first evaluated iteration <= horizon whose full-task success is >= level, or None."""
     hit = [i for i, sr in curve if i <= horizon and sr >= level]
-    return str(hit[0]) if hit else f"not by {horizon}"
+    return hit[0] if hit else None
+
+
+def first_reach(curve, level, horizon):
+    """first_reach_iteration as a table cell: the iteration, or 'not by <horizon>'."""
+    hit = first_reach_iteration(curve, level, horizon)
+    return f"not by {horizon}" if hit is None else str(hit)
+
+
+def mean_reach(hits, horizon):
+    """The seeds' mean first iteration at a level if every seed reached it by the horizon;
+    otherwise how many did, since a mean over the seeds that reached it would flatter."""
+    got = [h for h in hits if h is not None]
+    if len(got) == len(hits):
+        return f"{statistics.mean(got):.0f}"
+    return f"{len(got)} of {len(hits)} by {horizon}"
 
 
 def f2(x, pct=False):
@@ -369,15 +383,25 @@ def fine_tuning(root, title, bc_dir, tag):
           f"full-task success reached {LEVELS[0]:.0%} and {LEVELS[1]:.0%}, for each seed whose DPPO and "
           "DIA runs have both started, up to the last iteration both have evaluated (the horizon), so "
           "that neither is credited with iterations the other has not run. One 40-episode evaluation "
-          "has a standard error of up to 8 points, so a single crossing is noisy; the seeds together say more.")
+          "has a standard error of up to 8 points, so a single crossing is noisy; the seeds together say more. "
+          "Where several seeds share a horizon, a row gives their mean iteration at each level, if "
+          "every one of them reached it, else how many did.")
         p()
         p("| variant | seed | horizon | " + " | ".join(f"{m} >= {lv:.0%}" for m in ["DPPO", "DIA"] for lv in LEVELS) + " |")
         p("|---|---|---|---|---|---|---|")
+        by_horizon = {}  # (variant, horizon) -> [(seed, [first iteration or None per cell])]
         for v, s in pairs:
             c = {m: evals_curve(curves[(v, m, s)]) for m in ["dppo", "dia"]}
             horizon = min(c[m][-1][0] for m in c)
             cells = [first_reach(c[m], lv, horizon) for m in ["dppo", "dia"] for lv in LEVELS]
             p(f"| {TITLE[v]} | {s} | {horizon} | " + " | ".join(cells) + " |")
+            hits = [first_reach_iteration(c[m], lv, horizon) for m in ["dppo", "dia"] for lv in LEVELS]
+            by_horizon.setdefault((v, horizon), []).append((s, hits))
+        for (v, horizon), group in by_horizon.items():
+            if len(group) > 1:
+                names = ", ".join(s for s, _ in group)
+                cells = [mean_reach([h[i] for _, h in group], horizon) for i in range(2 * len(LEVELS))]
+                p(f"| {TITLE[v]} | **mean of seeds {names}** | {horizon} | " + " | ".join(cells) + " |")
         p()
 
     # 4. Completion flows: BC, DPPO and DIA of the first seed at the compared iteration.

@@ -5,7 +5,8 @@
 # give a 2-episode iteration the weight of a 40-episode one), iterations without episodes are
 # skipped, the count is printed, the last periodic evaluation is reported, seeds compared at the
 # same iteration get a mean row with their spread, the first evaluation to reach 50% and 75%
-# success is found on the horizon both methods share, and the learning-curve figure is
+# success is found on the horizon both methods share (with a mean row over seeds sharing one
+# horizon), and the learning-curve figure is
 # written with a column per variant.
 # Usage: kitchen_results.sh SOURCE_DIR
 . "$(dirname "$0")/report_scratch.sh" "$1"
@@ -31,6 +32,13 @@ for m in dppo dia; do mkdir -p study/mixed/${m}_s43 study/mixed/${m}_s44; done
 echo '{"episodes": 100, "mean_return": 3.3, "success_rate": 0.5}' > study/mixed/dppo_s43/eval_itr10.json
 echo '{"episodes": 100, "mean_return": 3.5, "success_rate": 0.7}' > study/mixed/dia_s43/eval_itr10.json
 echo '{"episodes": 100, "mean_return": 1.0, "success_rate": 0.0}' > study/mixed/dia_s44/eval_itr10.json
+# Seed 44 has curves that share seed 42's horizon (10): the how-fast table gets a row for it and a
+# mean row. DPPO reaches 50% at 10 and never 75%; DIA reaches 50% at 0 and 75% at 10.
+for m in dppo dia; do
+  echo "itr,train_return,train_success,train_episodes,eval_return,eval_success,t_total,t_eval,t_critics" > study/mixed/${m}_s44/metrics.csv
+done
+printf '0,1.0,0,40,2.0,0.1,30,5,10\n10,1.0,0,40,3.0,0.6,30,5,10\n' >> study/mixed/dppo_s44/metrics.csv
+printf '0,1.0,0,40,3.0,0.6,30,5,10\n10,1.0,0,40,3.5,0.8,30,5,10\n' >> study/mixed/dia_s44/metrics.csv
 # A Partial run: the learning curves get a column per variant.
 mkdir -p study/partial/dia_s42 && cp study/mixed/dia_s42/metrics.csv study/partial/dia_s42/
 python3 "$src/bench/finetune/make_kitchen_results.py" study "42 43 44" > kitchen.md
@@ -50,10 +58,17 @@ case "$mean" in
   *"| 3.20 ± 0.14 (40% ± 14) | 3.30 ± 0.28 (50% ± 28) |"*) ;;
   *) fail "seed means (want DPPO 3.20 ± 0.14 (40% ± 14), DIA 3.30 ± 0.28 (50% ± 28)): $mean" ;;
 esac
-grep -q '^| Mixed | 44 |' kitchen.md && fail "seed 44 has no DPPO snapshot but has a comparison row"
+awk '/: DPPO against DIA$/ {f = 1; next} /^## / {f = 0} f' kitchen.md | grep -q '^| Mixed | 44 |' &&
+  fail "seed 44 has no DPPO snapshot but has a comparison row"
 fast=$(grep '^| Mixed | 42 | 10 | not' kitchen.md) || fail "no how-fast row for Mixed seed 42 at horizon 10"
 [ "$fast" = "| Mixed | 42 | 10 | not by 10 | not by 10 | 10 | 10 |" ] || fail "how fast (want DPPO not by 10, DIA 10 and 10): $fast"
 grep -q '^| Mixed | 43 | .* | not by' kitchen.md && fail "seed 43 has no curves but a how-fast row"
+fast=$(grep '^| Mixed | 44 | 10 |' kitchen.md) || fail "no how-fast row for Mixed seed 44 at horizon 10"
+[ "$fast" = "| Mixed | 44 | 10 | 10 | not by 10 | 0 | 10 |" ] || fail "how fast, seed 44 (want 10, not by 10, 0, 10): $fast"
+# The mean row: a mean only where both seeds reached the level, else how many did.
+fast=$(grep '^| Mixed | \*\*mean of seeds 42, 44\*\* | 10 |' kitchen.md) || fail "no how-fast mean row for seeds 42, 44"
+[ "$fast" = "| Mixed | **mean of seeds 42, 44** | 10 | 1 of 2 by 10 | 0 of 2 by 10 | 5 | 10 |" ] ||
+  fail "how-fast mean (want 1 of 2 by 10, 0 of 2 by 10, 5, 10): $fast"
 grep -q 'biased towards success' kitchen.md || fail "the protocol does not say the train figures are biased towards success"
 [ -s docs/results/kitchen_learning_curves.png ] || fail "no learning-curve figure"
 width=$(python3 -c 'import struct, sys; print(struct.unpack(">I", open(sys.argv[1], "rb").read()[16:20])[0])' \
