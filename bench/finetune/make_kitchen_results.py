@@ -106,9 +106,8 @@ def first_reach_iteration(curve, level, horizon):
     return hit[0] if hit else None
 
 
-def first_reach(curve, level, horizon):
-    """first_reach_iteration as a table cell: the iteration, or 'not by <horizon>'."""
-    hit = first_reach_iteration(curve, level, horizon)
+def reach_cell(hit, horizon):
+    """A first_reach_iteration result as a table cell: the iteration, or 'not by <horizon>'."""
     return f"not by {horizon}" if hit is None else str(hit)
 
 
@@ -393,9 +392,8 @@ def fine_tuning(root, title, bc_dir, tag):
         for v, s in pairs:
             c = {m: evals_curve(curves[(v, m, s)]) for m in ["dppo", "dia"]}
             horizon = min(c[m][-1][0] for m in c)
-            cells = [first_reach(c[m], lv, horizon) for m in ["dppo", "dia"] for lv in LEVELS]
-            p(f"| {TITLE[v]} | {s} | {horizon} | " + " | ".join(cells) + " |")
             hits = [first_reach_iteration(c[m], lv, horizon) for m in ["dppo", "dia"] for lv in LEVELS]
+            p(f"| {TITLE[v]} | {s} | {horizon} | " + " | ".join(reach_cell(h, horizon) for h in hits) + " |")
             by_horizon.setdefault((v, horizon), []).append((s, hits))
         for (v, horizon), group in by_horizon.items():
             if len(group) > 1:
