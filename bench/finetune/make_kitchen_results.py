@@ -171,10 +171,12 @@ def evals_of(run):
 
 
 def seconds(rows):
-    """Mean wall time per iteration without the periodic evaluation, and the critics' share."""
+    """Median wall time per iteration without the periodic evaluation, and the critics' median.
+    The median, not the mean: a run paused (SIGSTOP) between sessions counts the whole pause in
+    the iteration it interrupted (Complete DIA seed 42's iteration 49: 1469 s)."""
     t = [num(r, "t_total") - num(r, "t_eval") for r in rows]
     c = [num(r, "t_critics") for r in rows]
-    return f"{statistics.mean(t):.1f} ({statistics.mean(c):.1f})" if rows else "–"
+    return f"{statistics.median(t):.1f} ({statistics.median(c):.1f})" if rows else "–"
 
 
 def diverged(run):
@@ -303,7 +305,8 @@ def fine_tuning(root, title, bc_dir, tag):
     p()
     p("Diverged: MuJoCo's bad-state warnings in the run's log; each ended its episode there "
       "(models/README.md \"Kitchen\"), against 40 envs x 280 steps per iteration. Wall time: one "
-      "trainer and one env thread per run, two runs side by side (load in `study.log` below).")
+      "trainer and one env thread per run, two runs side by side (load in `study.log` below); its median per iteration, without the periodic "
+      "evaluation, since a run paused between sessions counts the pause in the iteration it interrupted.")
     p()
     p("| variant | run | iterations done (of 600) | commit | started (UTC) | train return / success, last 10 iterations (episodes) | "
       "last eval (deterministic, 40 episodes): return / success | diverged | s/iteration (critics) |")
@@ -434,10 +437,11 @@ def fine_tuning(root, title, bc_dir, tag):
         index = {}  # (v, m, s) -> its data block in dat
         with open(dat, "w") as f:
             for key, rows in sorted(curves.items()):
-                f.write("# {} {} {}: itr eval_return train_return_pooled train_episodes_pooled\n".format(*key))
+                f.write("# {} {} {}: itr eval_return train_return_pooled train_episodes_pooled "
+                        "eval_success_percent\n".format(*key))
                 for i, r in enumerate(rows):
                     tr, _, n = window_pooled(rows, i)
-                    f.write(f"{r['itr']} {num(r, 'eval_return')} {tr} {n}\n")
+                    f.write(f"{r['itr']} {num(r, 'eval_return')} {tr} {n} {100 * num(r, 'eval_success')}\n")
                 f.write("\n\n")
                 index[key] = len(index)
         png = os.path.join(DOCS, f"kitchen{tag}_learning_curves.png")
@@ -450,30 +454,35 @@ def fine_tuning(root, title, bc_dir, tag):
             lines = []
             for (vv, m, s), i in sorted(index.items(), key=lambda kv: (kv[0][1], seed_order[kv[0][2]])):
                 if vv == v:
-                    style = "linespoints pt 7 ps 0.5" if col == 2 else "lines"
+                    style = "lines" if col == 3 else "linespoints pt 7 ps 0.5"
                     shade = shades[m][seed_order[s] % len(shades[m])]
                     lines.append(f"'{dat}' index {i} using 1:{col} with {style} lw 2 "
                                  f"lc rgb '{shade}' title '{m.upper()} s{s}'")
             return "plot " + ", ".join(lines) + "\n"
         # `set datafile missing NaN` skips the rows without an evaluation, so the eval points
         # (every val_freq iterations) are joined into one line.
-        gp = ("set terminal pngcairo size " + str(max(640, 480 * len(shown))) + ",800 noenhanced\n"
-              f"set output '{png}'\nset multiplot layout 2,{len(shown)} columnsfirst\n"
-              f"set xlabel 'iteration'\nset xrange [0:{xmax}]\nset yrange [0:4]\n"
+        # Three rows: eval return, eval full-task success (the paper's curves are success rates,
+        # and "how fast" below is read from them), train return.
+        gp = ("set terminal pngcairo size " + str(max(640, 480 * len(shown))) + ",1200 noenhanced\n"
+              f"set output '{png}'\nset multiplot layout 3,{len(shown)} columnsfirst\n"
+              f"set xlabel 'iteration'\nset xrange [0:{xmax}]\n"
               "set key bottom right\nset grid\nset datafile missing NaN\n")
         for v in shown:
             gp += (f"set title '{TITLE[v]}: eval, deterministic (40 episodes)'\n"
-                   "set ylabel 'eval return (subtasks)'\n" + plot(v, 2) +
+                   "set yrange [0:4]\nset ylabel 'eval return (subtasks)'\n" + plot(v, 2) +
+                   f"set title '{TITLE[v]}: eval, deterministic (40 episodes)'\n"
+                   "set yrange [0:100]\nset ylabel 'eval full-task success (%)'\n" + plot(v, 5) +
                    f"set title '{TITLE[v]}: train, exploring (last {WINDOW} iterations pooled)'\n"
-                   "set ylabel 'train return (subtasks)'\n" + plot(v, 3))
+                   "set yrange [0:4]\nset ylabel 'train return (subtasks)'\n" + plot(v, 3))
         gp += "unset multiplot\n"
         subprocess.run(["gnuplot"], input=gp.encode(), check=False)
         os.remove(dat)
         p(f"## {title}: learning curves")
         p()
-        p("Return (target subtasks completed) against the iteration, every run, one column per variant "
-          "(blues DPPO, reds DIA, one shade per seed): above, the run's own "
-          "deterministic evaluation every 10 iterations (40 episodes); below, its exploring-sampler "
+        p("Every run against the iteration, one column per variant "
+          "(blues DPPO, reds DIA, one shade per seed). Top and middle: the run's own "
+          "deterministic evaluation every 10 iterations (40 episodes), its return (target subtasks "
+          "completed) and its full-task success; bottom: the return of its exploring-sampler "
           f"training episodes pooled over the last {WINDOW} iterations (fewer as the runs go on, see "
           "the protocol; the runs table gives their number).")
         p()

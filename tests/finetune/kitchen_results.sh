@@ -6,8 +6,8 @@
 # skipped, the count is printed, the last periodic evaluation is reported, seeds compared at the
 # same iteration get a mean row with their spread, the first evaluation to reach 50% and 75%
 # success is found on the horizon both methods share (with a mean row over seeds sharing one
-# horizon), and the learning-curve figure is
-# written with a column per variant.
+# horizon), the s/iteration is a median (robust to a pause between sessions), and the
+# learning-curve figure is written with a column per variant and three rows.
 # Usage: kitchen_results.sh SOURCE_DIR
 . "$(dirname "$0")/report_scratch.sh" "$1"
 for m in dppo dia; do
@@ -26,6 +26,9 @@ for m in dppo dia; do
 done
 # DIA's evaluation at 10 reaches 80% full-task success, DPPO's 40%.
 sed -i 's/^10,4.0,1,2,3.4,0.4,/10,4.0,1,2,3.4,0.8,/' study/mixed/dia_s42/metrics.csv
+# DPPO's iteration 5 was paused between sessions (2000 s of wall time): the runs table's
+# s/iteration is the median, 30.0 (10.0), where the mean would be 207.
+sed -i 's/^5,1.0,0,40,NaN,NaN,30,0,10$/5,1.0,0,40,NaN,NaN,2000,0,10/' study/mixed/dppo_s42/metrics.csv
 # Seed 43 is compared at the same k: a row gives the two seeds' mean and their spread.
 # Seed 44 has no snapshot and is left out of it.
 for m in dppo dia; do mkdir -p study/mixed/${m}_s43 study/mixed/${m}_s44; done
@@ -51,6 +54,10 @@ case "$row" in
   *"| 3.40 / 40% at 10 |"*) ;;
   *) fail "last periodic evaluation not reported (want 3.40 / 40% at 10): $row" ;;
 esac
+case "$row" in
+  *"| 30.0 (10.0) |") ;;
+  *) fail "s/iteration not the median over iterations (want 30.0 (10.0)): $row" ;;
+esac
 cmp=$(grep '^| Mixed | 42 | 10 |' kitchen.md) || fail "no DPPO-against-DIA row at k = 10"
 [ "$(grep -o '1.02 / 1% (322 ep.)' <<< "$cmp" | wc -l)" = 2 ] || fail "comparison row's train figures: $cmp"
 mean=$(grep '^| Mixed | \*\*mean of seeds 42, 43\*\* | 10 |' kitchen.md) || fail "no seed-mean row for seeds 42, 43 at k = 10"
@@ -74,5 +81,8 @@ grep -q 'biased towards success' kitchen.md || fail "the protocol does not say t
 width=$(python3 -c 'import struct, sys; print(struct.unpack(">I", open(sys.argv[1], "rb").read()[16:20])[0])' \
   docs/results/kitchen_learning_curves.png)
 [ "$width" = 960 ] || fail "learning curves: want two variant columns, 960 px wide, got $width px"
+height=$(python3 -c 'import struct, sys; print(struct.unpack(">I", open(sys.argv[1], "rb").read()[20:24])[0])' \
+  docs/results/kitchen_learning_curves.png)
+[ "$height" = 1200 ] || fail "learning curves: want three rows (eval return, eval success, train), 1200 px high, got $height px"
 grep -q 'kitchen_learning_curves.png' kitchen.md || fail "learning-curve figure not linked"
 echo "kitchen_results: ok"
