@@ -305,8 +305,9 @@ def fine_tuning(root, title, bc_dir, tag):
     p()
     p("Diverged: MuJoCo's bad-state warnings in the run's log; each ended its episode there "
       "(models/README.md \"Kitchen\"), against 40 envs x 280 steps per iteration. Wall time: one "
-      "trainer and one env thread per run, two runs side by side (load in `study.log` below); its median per iteration, without the periodic "
-      "evaluation, since a run paused between sessions counts the pause in the iteration it interrupted.")
+      "trainer and one env thread per run, two runs side by side (load in `study.log` below); "
+      "its median per iteration, without the periodic evaluation, since a run paused between "
+      "sessions counts the pause in the iteration it interrupted.")
     p()
     p("| variant | run | iterations done (of 600) | commit | started (UTC) | train return / success, last 10 iterations (episodes) | "
       "last eval (deterministic, 40 episodes): return / success | diverged | s/iteration (critics) |")

@@ -27,7 +27,7 @@ done
 # DIA's evaluation at 10 reaches 80% full-task success, DPPO's 40%.
 sed -i 's/^10,4.0,1,2,3.4,0.4,/10,4.0,1,2,3.4,0.8,/' study/mixed/dia_s42/metrics.csv
 # DPPO's iteration 5 was paused between sessions (2000 s of wall time): the runs table's
-# s/iteration is the median, 30.0 (10.0), where the mean would be 207.
+# s/iteration is the median, 30.0 (10.0), where the mean would be 208.2.
 sed -i 's/^5,1.0,0,40,NaN,NaN,30,0,10$/5,1.0,0,40,NaN,NaN,2000,0,10/' study/mixed/dppo_s42/metrics.csv
 # Seed 43 is compared at the same k: a row gives the two seeds' mean and their spread.
 # Seed 44 has no snapshot and is left out of it.
