@@ -392,18 +392,19 @@ def fine_tuning(root, title, bc_dir, tag):
         p()
         p("| variant | seed | horizon | " + " | ".join(f"{m} >= {lv:.0%}" for m in ["DPPO", "DIA"] for lv in LEVELS) + " |")
         p("|---|---|---|---|---|---|---|")
-        by_horizon = {}  # (variant, horizon) -> [(seed, [first iteration or None per cell])]
-        for v, s in pairs:
-            c = {m: evals_curve(curves[(v, m, s)]) for m in ["dppo", "dia"]}
-            horizon = min(c[m][-1][0] for m in c)
-            hits = [first_reach_iteration(c[m], lv, horizon) for m in ["dppo", "dia"] for lv in LEVELS]
-            p(f"| {TITLE[v]} | {s} | {horizon} | " + " | ".join(reach_cell(h, horizon) for h in hits) + " |")
-            by_horizon.setdefault((v, horizon), []).append((s, hits))
-        for (v, horizon), group in by_horizon.items():
-            if len(group) > 1:
-                names = ", ".join(s for s, _ in group)
-                cells = [mean_reach([h[i] for _, h in group], horizon) for i in range(2 * len(LEVELS))]
-                p(f"| {TITLE[v]} | **mean of seeds {names}** | {horizon} | " + " | ".join(cells) + " |")
+        for v in VARIANTS:  # a variant's seed rows, then its mean rows, then the next variant
+            by_horizon = {}  # horizon -> [(seed, [first iteration or None per cell])]
+            for s in [s for vv, s in pairs if vv == v]:
+                c = {m: evals_curve(curves[(v, m, s)]) for m in ["dppo", "dia"]}
+                horizon = min(c[m][-1][0] for m in c)
+                hits = [first_reach_iteration(c[m], lv, horizon) for m in ["dppo", "dia"] for lv in LEVELS]
+                p(f"| {TITLE[v]} | {s} | {horizon} | " + " | ".join(reach_cell(h, horizon) for h in hits) + " |")
+                by_horizon.setdefault(horizon, []).append((s, hits))
+            for horizon, group in by_horizon.items():
+                if len(group) > 1:
+                    names = ", ".join(s for s, _ in group)
+                    cells = [mean_reach([h[i] for _, h in group], horizon) for i in range(2 * len(LEVELS))]
+                    p(f"| {TITLE[v]} | **mean of seeds {names}** | {horizon} | " + " | ".join(cells) + " |")
         p()
 
     # 4. Completion flows: BC, DPPO and DIA of the first seed at the compared iteration.

@@ -42,8 +42,9 @@ for m in dppo dia; do
 done
 printf '0,1.0,0,40,2.0,0.1,30,5,10\n10,1.0,0,40,3.0,0.6,30,5,10\n' >> study/mixed/dppo_s44/metrics.csv
 printf '0,1.0,0,40,3.0,0.6,30,5,10\n10,1.0,0,40,3.5,0.8,30,5,10\n' >> study/mixed/dia_s44/metrics.csv
-# A Partial run: the learning curves get a column per variant.
-mkdir -p study/partial/dia_s42 && cp study/mixed/dia_s42/metrics.csv study/partial/dia_s42/
+# A Partial pair: the learning curves get a column per variant, and the how-fast table a Partial
+# row after Mixed's mean row.
+for m in dppo dia; do mkdir -p study/partial/${m}_s42 && cp study/mixed/${m}_s42/metrics.csv study/partial/${m}_s42/; done
 python3 "$src/bench/finetune/make_kitchen_results.py" study "42 43 44" > kitchen.md
 row=$(grep '^| Mixed | DPPO seed 42 |' kitchen.md) || fail "no runs-table row for Mixed DPPO seed 42"
 case "$row" in
@@ -76,6 +77,9 @@ fast=$(grep '^| Mixed | 44 | 10 |' kitchen.md) || fail "no how-fast row for Mixe
 fast=$(grep '^| Mixed | \*\*mean of seeds 42, 44\*\* | 10 |' kitchen.md) || fail "no how-fast mean row for seeds 42, 44"
 [ "$fast" = "| Mixed | **mean of seeds 42, 44** | 10 | 1 of 2 by 10 | 0 of 2 by 10 | 5 | 10 |" ] ||
   fail "how-fast mean (want 1 of 2 by 10, 0 of 2 by 10, 5, 10): $fast"
+order=$(awk '/: how fast$/ {f = 1; next} /^## / {f = 0} f && /^\| (Mixed|Partial) /' kitchen.md | cut -d'|' -f2,3 | tr -d ' ' | tr '\n' ' ')
+[ "$order" = "Mixed|42 Mixed|44 Mixed|**meanofseeds42,44** Partial|42 " ] ||
+  fail "how-fast rows out of order (want each variant's seeds, then its mean row): $order"
 grep -q 'biased towards success' kitchen.md || fail "the protocol does not say the train figures are biased towards success"
 [ -s docs/results/kitchen_learning_curves.png ] || fail "no learning-curve figure"
 width=$(python3 -c 'import struct, sys; print(struct.unpack(">I", open(sys.argv[1], "rb").read()[16:20])[0])' \
