@@ -452,11 +452,17 @@ def fine_tuning(root, title, bc_dir, tag):
         shades = {"dppo": ["#08306b", "#2171b5", "#6baed6"], "dia": ["#67000d", "#cb181d", "#fb6a4a"]}
         seed_order = {s: i for i, s in enumerate(seeds)}
 
+        # The data file's columns (as written above) and how each is drawn: the periodic
+        # evaluations as joined points, the pooled train return (every iteration) as a line.
+        eval_return, train_return, eval_success = 2, 3, 5
+        style_of = {eval_return: "linespoints pt 7 ps 0.5", eval_success: "linespoints pt 7 ps 0.5",
+                    train_return: "lines"}
+
         def plot(v, col):
             lines = []
             for (vv, m, s), i in sorted(index.items(), key=lambda kv: (kv[0][1], seed_order[kv[0][2]])):
                 if vv == v:
-                    style = "lines" if col == 3 else "linespoints pt 7 ps 0.5"
+                    style = style_of[col]
                     shade = shades[m][seed_order[s] % len(shades[m])]
                     lines.append(f"'{dat}' index {i} using 1:{col} with {style} lw 2 "
                                  f"lc rgb '{shade}' title '{m.upper()} s{s}'")
@@ -471,11 +477,11 @@ def fine_tuning(root, title, bc_dir, tag):
               "set key bottom right\nset grid\nset datafile missing NaN\n")
         for v in shown:
             gp += (f"set title '{TITLE[v]}: eval, deterministic (40 episodes)'\n"
-                   "set yrange [0:4]\nset ylabel 'eval return (subtasks)'\n" + plot(v, 2) +
+                   "set yrange [0:4]\nset ylabel 'eval return (subtasks)'\n" + plot(v, eval_return) +
                    f"set title '{TITLE[v]}: eval, deterministic (40 episodes)'\n"
-                   "set yrange [0:100]\nset ylabel 'eval full-task success (%)'\n" + plot(v, 5) +
+                   "set yrange [0:100]\nset ylabel 'eval full-task success (%)'\n" + plot(v, eval_success) +
                    f"set title '{TITLE[v]}: train, exploring (last {WINDOW} iterations pooled)'\n"
-                   "set yrange [0:4]\nset ylabel 'train return (subtasks)'\n" + plot(v, 3))
+                   "set yrange [0:4]\nset ylabel 'train return (subtasks)'\n" + plot(v, train_return))
         gp += "unset multiplot\n"
         subprocess.run(["gnuplot"], input=gp.encode(), check=False)
         os.remove(dat)
@@ -549,6 +555,36 @@ if os.path.isdir(pilot):
       "the protocol's BC changed, and kept as run.")
     p()
     fine_tuning(pilot, "Pilot (300-epoch BC)", lambda v: os.path.join(out, "bc_tuning", f"{v}_e300"), "_pilot")
+
+# The commands, as run_kitchen.sh runs them (V: mixed, partial, complete; M: dppo, dia; S: seed).
+p("## Commands")
+p()
+p("The study and this report (run from the checkout; the runner is resumable, so the same "
+  "command continues a stopped study):")
+p()
+p("```sh")
+p("bash scripts/install-deps.sh && bash scripts/build.sh build-study")
+p("OUT=runs/kitchen bash bench/finetune/run_kitchen.sh build-study              # every run to the milestone, iteration 200")
+p("OUT=runs/kitchen STOP_AT=600 bash bench/finetune/run_kitchen.sh build-study  # then on to the paper's 600")
+p(f"python3 bench/finetune/make_kitchen_results.py runs/kitchen \"{' '.join(seeds)}\" > docs/results/kitchen.md")
+p("python3 bench/finetune/make_results.py --kitchen-only < docs/RESULTS.md > /tmp/R.md && mv /tmp/R.md docs/RESULTS.md")
+p("```")
+p()
+p("What the runner runs for each step, with V the variant, M the method and S the seed "
+  "(`--task kitchen_mixed` for Mixed, whose target set differs, else `--task kitchen`; the "
+  "quiet flags `-q` and `--no-plot` left out; at the final iteration, `policy_600.dia` and the tag "
+  "`final` for `itr200`):")
+p()
+p("```sh")
+p("dia demos --task kitchen --variant V --out OUT/V/demos.hdf5 --seed 0")
+p("dia pretrain --config configs/kitchen_V/pretrain.yaml train_dataset_path=OUT/V/demos.hdf5 "
+  "logdir=OUT/V/bc train.save_model_freq=100")
+p("dia finetune --config configs/kitchen_V/ft_M.yaml logdir=OUT/V/M_sS seed=S "
+  "base_policy_path=OUT/V/bc/checkpoint/final.dia train.save_model_freq=5 train.n_threads=1 env.n_threads=1")
+p("dia eval --checkpoint OUT/V/M_sS/checkpoint/policy_200.dia --task kitchen --episodes 100 --seed 0 "
+  "--threads 1 --json OUT/V/M_sS/eval_itr200.json --flow-png OUT/V/M_sS/flow_itr200.png")
+p("```")
+p()
 
 p("## Load")
 p()

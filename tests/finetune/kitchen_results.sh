@@ -7,7 +7,8 @@
 # same iteration get a mean row with their spread, the first evaluation to reach 50% and 75%
 # success is found on the horizon both methods share (with a mean row over seeds sharing one
 # horizon), the s/iteration is a median (robust to a pause between sessions), and the
-# learning-curve figure is written with a column per variant and three rows.
+# learning-curve figure is written with a column per variant and three rows, and the report gives
+# the commands that make the study and itself.
 # Usage: kitchen_results.sh SOURCE_DIR
 . "$(dirname "$0")/report_scratch.sh" "$1"
 for m in dppo dia; do
@@ -82,11 +83,16 @@ order=$(awk '/: how fast$/ {f = 1; next} /^## / {f = 0} f && /^\| (Mixed|Partial
   fail "how-fast rows out of order (want each variant's seeds, then its mean row): $order"
 grep -q 'biased towards success' kitchen.md || fail "the protocol does not say the train figures are biased towards success"
 [ -s docs/results/kitchen_learning_curves.png ] || fail "no learning-curve figure"
-width=$(python3 -c 'import struct, sys; print(struct.unpack(">I", open(sys.argv[1], "rb").read()[16:20])[0])' \
+# A PNG's IHDR chunk holds its width and height as big-endian 32-bit integers at bytes 16-23.
+read -r width height < <(python3 -c 'import struct, sys; print(*struct.unpack(">II", open(sys.argv[1], "rb").read()[16:24]))' \
   docs/results/kitchen_learning_curves.png)
 [ "$width" = 960 ] || fail "learning curves: want two variant columns, 960 px wide, got $width px"
-height=$(python3 -c 'import struct, sys; print(struct.unpack(">I", open(sys.argv[1], "rb").read()[20:24])[0])' \
-  docs/results/kitchen_learning_curves.png)
 [ "$height" = 1200 ] || fail "learning curves: want three rows (eval return, eval success, train), 1200 px high, got $height px"
 grep -q 'kitchen_learning_curves.png' kitchen.md || fail "learning-curve figure not linked"
+# The commands that make the study and the report, with the seeds it was given.
+awk '/^## Commands$/ {f = 1; next} /^## / {f = 0} f' kitchen.md > commands.md
+grep -q '^OUT=runs/kitchen bash bench/finetune/run_kitchen.sh build-study ' commands.md ||
+  fail "no Commands section with the runner's command"
+grep -q 'make_kitchen_results.py runs/kitchen "42 43 44"' commands.md || fail "the report's command lacks the seeds"
+grep -q '^dia eval --checkpoint .* --episodes 100 --seed 0 ' commands.md || fail "the evaluation's command is not given"
 echo "kitchen_results: ok"
