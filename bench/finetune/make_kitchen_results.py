@@ -30,6 +30,8 @@ MILESTONE = 200  # run_kitchen.sh's STOP_AT default: the study's primary compari
 LEVELS = (0.5, 0.75)  # "how fast": full-task success levels, round figures either side of the paper's 69% on Mixed
 WINDOW = 10  # train-mode figures: mean over the last WINDOW iterations up to the compared one
 DOCS = os.path.join("docs", "results")
+# The learning curves' data file: one row per iteration, these columns in this order.
+CURVE_COLUMNS = ["itr", "eval_return", "train_return_pooled", "train_episodes_pooled", "eval_success_percent"]
 os.makedirs(DOCS, exist_ok=True)
 
 
@@ -439,11 +441,13 @@ def fine_tuning(root, title, bc_dir, tag):
         index = {}  # (v, m, s) -> its data block in dat
         with open(dat, "w") as f:
             for key, rows in sorted(curves.items()):
-                f.write("# {} {} {}: itr eval_return train_return_pooled train_episodes_pooled "
-                        "eval_success_percent\n".format(*key))
+                f.write("# {} {} {}: ".format(*key) + " ".join(CURVE_COLUMNS) + "\n")
                 for i, r in enumerate(rows):
                     tr, _, n = window_pooled(rows, i)
-                    f.write(f"{r['itr']} {num(r, 'eval_return')} {tr} {n} {100 * num(r, 'eval_success')}\n")
+                    row = {"itr": r["itr"], "eval_return": num(r, "eval_return"),
+                           "train_return_pooled": tr, "train_episodes_pooled": n,
+                           "eval_success_percent": 100 * num(r, "eval_success")}
+                    f.write(" ".join(str(row[c]) for c in CURVE_COLUMNS) + "\n")
                 f.write("\n\n")
                 index[key] = len(index)
         png = os.path.join(DOCS, f"kitchen{tag}_learning_curves.png")
@@ -452,9 +456,10 @@ def fine_tuning(root, title, bc_dir, tag):
         shades = {"dppo": ["#08306b", "#2171b5", "#6baed6"], "dia": ["#67000d", "#cb181d", "#fb6a4a"]}
         seed_order = {s: i for i, s in enumerate(seeds)}
 
-        # The data file's columns (as written above) and how each is drawn: the periodic
-        # evaluations as joined points, the pooled train return (every iteration) as a line.
-        eval_return, train_return, eval_success = 2, 3, 5
+        # How each plotted column is drawn: the periodic evaluations as joined points, the
+        # pooled train return (every iteration) as a line. gnuplot counts columns from 1.
+        eval_return, train_return, eval_success = (
+            CURVE_COLUMNS.index(c) + 1 for c in ("eval_return", "train_return_pooled", "eval_success_percent"))
         style_of = {eval_return: "linespoints pt 7 ps 0.5", eval_success: "linespoints pt 7 ps 0.5",
                     train_return: "lines"}
 
@@ -556,33 +561,37 @@ if os.path.isdir(pilot):
     p()
     fine_tuning(pilot, "Pilot (300-epoch BC)", lambda v: os.path.join(out, "bc_tuning", f"{v}_e300"), "_pilot")
 
-# The commands, as run_kitchen.sh runs them (V: mixed, partial, complete; M: dppo, dia; S: seed).
 p("## Commands")
 p()
-p("The study and this report (run from the checkout; the runner is resumable, so the same "
-  "command continues a stopped study):")
+p("The study and this report, run from the checkout. The runner is resumable: on the machine "
+  "that holds `runs/kitchen`, the same command continues a stopped study; on a new machine, "
+  "`STAGE=restore` first brings the archived runs (bench/results/kitchen) back into it.")
 p()
 p("```sh")
 p("bash scripts/install-deps.sh && bash scripts/build.sh build-study")
+p("OUT=runs/kitchen STAGE=restore bash bench/finetune/run_kitchen.sh build-study  # a new machine only")
 p("OUT=runs/kitchen bash bench/finetune/run_kitchen.sh build-study              # every run to the milestone, iteration 200")
 p("OUT=runs/kitchen STOP_AT=600 bash bench/finetune/run_kitchen.sh build-study  # then on to the paper's 600")
 p(f"python3 bench/finetune/make_kitchen_results.py runs/kitchen \"{' '.join(seeds)}\" > docs/results/kitchen.md")
 p("python3 bench/finetune/make_results.py --kitchen-only < docs/RESULTS.md > /tmp/R.md && mv /tmp/R.md docs/RESULTS.md")
 p("```")
 p()
-p("What the runner runs for each step, with V the variant, M the method and S the seed "
-  "(`--task kitchen_mixed` for Mixed, whose target set differs, else `--task kitchen`; the "
-  "quiet flags `-q` and `--no-plot` left out; at the final iteration, `policy_600.dia` and the tag "
-  "`final` for `itr200`):")
+# The runner prints its own step commands (STAGE=commands), so that these cannot drift from it.
+runner = os.path.join(os.path.dirname(os.path.abspath(__file__)), "run_kitchen.sh")
+steps = subprocess.run(["bash", runner], env=dict(os.environ, STAGE="commands"),
+                       capture_output=True, text=True)
+if steps.returncode != 0 or not steps.stdout.strip():
+    sys.exit(f"make_kitchen_results.py: STAGE=commands {runner} failed: {steps.stderr.strip()}")
+p("What the runner runs for each step, as `STAGE=commands bash bench/finetune/run_kitchen.sh` "
+  "prints it: `<V>` is the variant, `<M>` the method, `<S>` the seed and `<K>` the evaluated "
+  "iteration (200 at the milestone; at the end, `policy_600.dia` and the tag `final`); `<TASK>` is "
+  "`kitchen_mixed` for Mixed, whose target set differs, else `kitchen`. A stopped BC or "
+  "fine-tuning run continues with its `--resume` line, and an evaluation's JSON is renamed "
+  "from `.tmp` once it is complete.")
 p()
 p("```sh")
-p("dia demos --task kitchen --variant V --out OUT/V/demos.hdf5 --seed 0")
-p("dia pretrain --config configs/kitchen_V/pretrain.yaml train_dataset_path=OUT/V/demos.hdf5 "
-  "logdir=OUT/V/bc train.save_model_freq=100")
-p("dia finetune --config configs/kitchen_V/ft_M.yaml logdir=OUT/V/M_sS seed=S "
-  "base_policy_path=OUT/V/bc/checkpoint/final.dia train.save_model_freq=5 train.n_threads=1 env.n_threads=1")
-p("dia eval --checkpoint OUT/V/M_sS/checkpoint/policy_200.dia --task kitchen --episodes 100 --seed 0 "
-  "--threads 1 --json OUT/V/M_sS/eval_itr200.json --flow-png OUT/V/M_sS/flow_itr200.png")
+for line in steps.stdout.splitlines():
+    p(line)
 p("```")
 p()
 

@@ -38,8 +38,10 @@
 #   another variant needs that variant's BC policy already in OUT.
 #   ORDER: which runs first (default: Mixed seed 42 DPPO and DIA, then the other DIA runs,
 #   Mixed, Partial, Complete, then the other DPPO runs in the same order).
-#   STAGE=all|bc|snapshot|report|archive|restore: snapshot evaluates every seed's DPPO and DIA
-#   at the last iteration both have saved, then reports; archive and restore as above.
+#   STAGE=all|bc|snapshot|report|archive|restore|commands: snapshot evaluates every seed's DPPO
+#   and DIA at the last iteration both have saved, then reports; archive and restore as above;
+#   commands prints each step's command line with placeholders (<V> variant, <M> method,
+#   <S> seed, <K> iteration), needing no build, for the report's "Commands".
 #   ARCHIVE: the tracked copy (default bench/results/kitchen). FT_STATES=1: the archive also
 #   keeps every unfinished fine-tuning run's latest resume pair (~29 MB per DIA run), with the
 #   runs below the milestone, so that after a restore they continue instead of starting
@@ -59,6 +61,7 @@ if ! [[ "$STOP_AT" =~ ^[0-9]+$ ]] || [ $((STOP_AT % 5)) -ne 0 ] || [ "$STOP_AT" 
   exit 2
 fi
 first=${SEEDS_MIXED%% *}
+STAGES="all bc snapshot report archive restore commands"
 . bench/finetune/study_lib.sh "${1:-build}"  # DIA, JOBS, STAGE, one_thread, rev, log, provenance
 # The code every run of the study is made with: a study spans sessions and machines, and its
 # runs must not mix builds. A frozen build (BUILD/PROVENANCE) must name this commit; a checkout
@@ -70,20 +73,56 @@ if [ "$STAGE" = all ] || [ "$STAGE" = bc ] || [ "$STAGE" = snapshot ]; then
 fi
 task_of() { [ "$1" = mixed ] && echo kitchen_mixed || echo kitchen; }
 
+# Each step's `dia` arguments, built in one place (into ARGS) for the step that runs them and
+# for STAGE=commands, which prints them for the report (make_kitchen_results.py "Commands").
+demos_args() {  # variant dir
+  ARGS=(demos --task kitchen --variant "$1" --out "$2/demos.hdf5" --seed 0)
+}
+pretrain_args() {  # variant dir
+  ARGS=(pretrain --config "configs/kitchen_$1/pretrain.yaml" -q train_dataset_path="$2/demos.hdf5"
+        logdir="$2/bc" train.save_model_freq=100)
+}
+resume_args() {  # pretrain|finetune run: a stopped run continues from its latest checkpoint
+  ARGS=("$1" --resume "$2" -q)
+}
+finetune_args() {  # variant method seed run bc_checkpoint
+  ARGS=(finetune --config "configs/kitchen_$1/ft_$2.yaml" -q --no-plot logdir="$4" seed="$3"
+        base_policy_path="$5" train.save_model_freq=5 $one_thread)
+}
+# Exploring sampler (the fine-tuning's, min std 0.1), 100 episodes, seed 0 for every policy:
+# return = subtasks completed, success_rate = full-task success (models/README.md "Kitchen");
+# plus the completion-flow plot of the same 100 episodes.
+eval_args() {  # task checkpoint dir tag
+  ARGS=(eval --checkpoint "$2" --task "$1" --episodes 100 --seed 0 --threads 1
+        --json "$3/eval_$4.json.tmp" --flow-png "$3/flow_$4.png")
+}
+if [ "$STAGE" = commands ]; then  # <V> variant, <M> method, <S> seed, <K> iteration, <TASK> eval task
+  for step in 'demos_args <V> $OUT/<V>' 'pretrain_args <V> $OUT/<V>' 'resume_args pretrain $OUT/<V>/bc' \
+              'finetune_args <V> <M> <S> $OUT/<V>/<M>_s<S> $OUT/<V>/bc/checkpoint/final.dia' \
+              'resume_args finetune $OUT/<V>/<M>_s<S>' \
+              'eval_args <TASK> $OUT/<V>/<M>_s<S>/checkpoint/policy_<K>.dia $OUT/<V>/<M>_s<S> itr<K>'; do
+    $step  # single-quoted above: $OUT stays literal
+    echo "dia ${ARGS[*]}"
+  done
+  exit 0
+fi
+
 bc_one() {  # variant
   local v=$1 d="$OUT/$1"
   mkdir -p "$d"
-  [ -f "$d/demos.hdf5" ] || "$DIA" demos --task kitchen --variant "$v" --out "$d/demos.hdf5" --seed 0 > "$d/demos.txt"
+  demos_args "$v" "$d"
+  [ -f "$d/demos.hdf5" ] || "$DIA" "${ARGS[@]}" > "$d/demos.txt"
   # The demonstrations' own completion flow (replayed in the env), for the flow figure.
   [ -f "$d/flow_demos.png" ] || "$DIA" plot-flow --dataset "$d/demos.hdf5" --out "$d/flow_demos.png" \
     --title "$v demonstrations" > "$d/flow_demos.txt"
   if [ ! -f "$d/bc/checkpoint/final.dia" ]; then
     if [ -f "$d/bc/checkpoint/latest" ]; then
-      "$DIA" pretrain --resume "$d/bc" -q >> "$d/bc.log" 2>&1
+      resume_args pretrain "$d/bc"
+      "$DIA" "${ARGS[@]}" >> "$d/bc.log" 2>&1
     else
       rm -rf "$d/bc"; provenance "$d/bc"
-      "$DIA" pretrain --config "configs/kitchen_$v/pretrain.yaml" -q train_dataset_path="$d/demos.hdf5" \
-        logdir="$d/bc" train.save_model_freq=100 > "$d/bc.log" 2>&1
+      pretrain_args "$v" "$d"
+      "$DIA" "${ARGS[@]}" > "$d/bc.log" 2>&1
     fi
     log "$d/bc done"
   fi
@@ -108,14 +147,10 @@ wait_for_bc() {  # variant
   done
 }
 
-# Exploring sampler (the fine-tuning's, min std 0.1), 100 episodes, seed 0 for every policy:
-# return = subtasks completed, success_rate = full-task success (models/README.md "Kitchen");
-# plus the completion-flow plot of the same 100 episodes.
 evaluate() {  # variant checkpoint dir tag
-  local task; task=$(task_of "$1")
   [ -f "$3/eval_$4.json" ] && return 0
-  "$DIA" eval --checkpoint "$2" --task "$task" --episodes 100 --seed 0 --threads 1 \
-    --json "$3/eval_$4.json.tmp" --flow-png "$3/flow_$4.png" > "$3/eval_$4.txt"
+  eval_args "$(task_of "$1")" "$2" "$3" "$4"
+  "$DIA" "${ARGS[@]}" > "$3/eval_$4.txt"
   mv "$3/eval_$4.json.tmp" "$3/eval_$4.json"
 }
 
@@ -130,12 +165,13 @@ ft_one() {  # variant method seed
       return 0
     fi
     if [ -f "$run/checkpoint/latest" ]; then
-      "$DIA" finetune --resume "$run" -q >> "$run.log" 2>&1 &
+      resume_args finetune "$run"
+      "$DIA" "${ARGS[@]}" >> "$run.log" 2>&1 &
     else
       wait_for_bc "$v" || return 1
       rm -rf "$run"; provenance "$run"
-      "$DIA" finetune --config "configs/kitchen_$v/ft_$m.yaml" -q --no-plot logdir="$run" seed="$s" \
-        base_policy_path="$OUT/$v/bc/checkpoint/final.dia" train.save_model_freq=5 $one_thread > "$run.log" 2>&1 &
+      finetune_args "$v" "$m" "$s" "$run" "$OUT/$v/bc/checkpoint/final.dia"
+      "$DIA" "${ARGS[@]}" > "$run.log" 2>&1 &
     fi
     pid=$!
     # Pause at the milestone: its checkpoint is written atomically before the next

@@ -27,6 +27,7 @@ OUT=${OUT:-runs/study}
 SEEDS=${SEEDS:-"42 43 44 45 46"}
 VARIANTS=${VARIANTS:-"m1 m2 m3"}
 METHODS=${METHODS:-"dppo dia gauss"}
+STAGES="all report"
 . bench/finetune/study_lib.sh "${1:-build}"  # DIA, JOBS, STAGE, one_thread, rev, log, provenance
 
 bc_one() {  # variant: demonstrations, BC (DPPO recipe), deterministic eval + paths

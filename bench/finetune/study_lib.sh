@@ -1,8 +1,12 @@
 # Shared by the study runners (run_results.sh, run_kitchen.sh): `. bench/finetune/study_lib.sh
-# BUILD_DIR` from the repository's root, after setting OUT (the study's run directory).
+# BUILD_DIR` from the repository's root, after setting OUT (the study's run directory) and
+# STAGES (the runner's stages, the first its default).
+#   STAGE        the stage to run (default the first of STAGES); any other exits 2. The stage
+#                `commands` (a runner that has it prints its step commands) needs no build and
+#                writes nothing: the rest of this file is skipped for it.
 #   DIA          BUILD_DIR/bin/dia, with the build's own libdia on LD_LIBRARY_PATH (also when
 #                the binary was copied out of its tree: a frozen study build)
-#   JOBS, STAGE  runs side by side (default 2) and the stage to run (default all)
+#   JOBS         runs side by side (default 2)
 #   one_thread   the overrides for one trainer and one env thread: results do not depend on
 #                the thread counts (FinetuneLoop.ThreadCountDoesNotChangeResults), and two
 #                single-threaded runs keep 2 cores busier than one two-threaded run
@@ -15,11 +19,16 @@
 #                For a study that spans sessions and machines, so that its runs do not mix code.
 #   log MSG      appends MSG, the time and the load average to OUT/study.log.
 #   provenance D appends run directory D, rev and the time to OUT/provenance.txt.
+STAGE=${STAGE:-${STAGES%% *}}
+if [[ " $STAGES " != *" $STAGE "* ]]; then
+  echo "${0##*/}: STAGE must be one of: $STAGES (got '$STAGE')" >&2
+  exit 2
+fi
+one_thread="train.n_threads=1 env.n_threads=1"
+[ "$STAGE" = commands ] && { DIA=dia; return 0; }
 DIA="$(cd "$1" && pwd)/bin/dia"
 export LD_LIBRARY_PATH="$(dirname "$(dirname "$DIA")")/lib${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"
 JOBS=${JOBS:-2}
-STAGE=${STAGE:-all}
-one_thread="train.n_threads=1 env.n_threads=1"
 mkdir -p "$OUT"
 study_build_dir=$(dirname "$(dirname "$DIA")")
 if [ -f "$study_build_dir/PROVENANCE" ]; then

@@ -94,5 +94,12 @@ awk '/^## Commands$/ {f = 1; next} /^## / {f = 0} f' kitchen.md > commands.md
 grep -q '^OUT=runs/kitchen bash bench/finetune/run_kitchen.sh build-study ' commands.md ||
   fail "no Commands section with the runner's command"
 grep -q 'make_kitchen_results.py runs/kitchen "42 43 44"' commands.md || fail "the report's command lacks the seeds"
-grep -q '^dia eval --checkpoint .* --episodes 100 --seed 0 ' commands.md || fail "the evaluation's command is not given"
+grep -q '^OUT=runs/kitchen STAGE=restore bash bench/finetune/run_kitchen.sh build-study ' commands.md ||
+  fail "the Commands section does not say how a new machine restores the study"
+# Every step's command is the runner's own (its STAGE=commands), not a copy.
+STAGE=commands bash "$src/bench/finetune/run_kitchen.sh" > runner_commands.txt
+[ "$(wc -l < runner_commands.txt)" -ge 6 ] || fail "the runner printed $(wc -l < runner_commands.txt) step commands"
+while read -r line; do
+  grep -qxF "$line" commands.md || fail "the report lacks the runner's step command: $line"
+done < runner_commands.txt
 echo "kitchen_results: ok"

@@ -17,6 +17,7 @@ trap 'pkill -f "$work/build/bin/dia" 2>/dev/null || true; rm -rf "$work"' EXIT
 mkdir -p "$work/build/bin" "$work/build/lib"
 cat > "$work/build/bin/dia" <<'EOF'
 #!/usr/bin/env bash
+echo "dia $*" >> "$DIA_CALLS"
 cmd=$1; shift
 case $cmd in
   finetune)
@@ -53,6 +54,7 @@ EOF
 chmod +x "$work/build/bin/dia"
 echo "built from 0000000 (the test's stand-in)" > "$work/build/PROVENANCE"  # the runner's rev, without git
 export STUDY_COMMIT=0000000  # the stand-in build's
+export DIA_CALLS=$work/calls.txt  # every command the runner gives the stand-in
 out=$work/out
 mkdir -p "$out/complete/bc/checkpoint"
 touch "$out/complete/demos.hdf5" "$out/complete/flow_demos.png" "$out/complete/bc/checkpoint/final.dia"
@@ -86,6 +88,23 @@ for m in dppo dia; do
   [ "$(latest $m)" = 10 ] || fail "$m paused at $(latest $m), not at the milestone 10"
   tail -1 "$out/complete/${m}_s42/starts.txt" | grep -q -- "--resume" || fail "$m was not resumed"
   [ -f "$out/complete/${m}_s42/eval_itr10.json" ] || fail "$m was not evaluated at the milestone 10"
+done
+
+# What the runner ran is what its STAGE=commands prints (the report's "Commands"), with the
+# placeholders filled in: a fresh start, a resume and an evaluation of each run.
+STAGE=commands bash "$src/bench/finetune/run_kitchen.sh" > "$work/commands.txt"
+ran() {  # the step's line of STAGE=commands (grep pattern), method, iteration
+  local line
+  line=$(grep -- "$1" "$work/commands.txt") || fail "STAGE=commands printed no line matching $1"
+  line=$(sed -e "s|<V>|complete|g; s|<M>|$2|g; s|<S>|42|g; s|<K>|$3|g; s|<TASK>|kitchen|g" \
+    -e "s|\$OUT|$out|g" <<< "$line")
+  grep -qxF -- "$line" "$DIA_CALLS" || fail "the runner did not run the printed command: $line"
+}
+for m in dppo dia; do
+  ran '^dia finetune --config' $m 0
+  ran '^dia finetune --resume' $m 0
+  ran '^dia eval ' $m 5
+  ran '^dia eval ' $m 10
 done
 
 if STUDY_COMMIT=1111111 runner 5 2> "$work/bad.err"; then fail "a build of another commit was accepted"; fi
