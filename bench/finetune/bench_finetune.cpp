@@ -16,8 +16,12 @@
 // 1; Lift's first-touches every workspace, which costs a few percent more), since on a
 // shared machine a single iteration's stage times move by 20% between identical runs.
 // --lift-repeat R sets Lift's R apart (default 1: a Lift iteration takes a minute). The
-// last lines compare DIA with DPPO twice: measured, and at the bound, which is the ratio DIA's
-// critics allow at best (their FLOPs are counted from the config's Q and V_k settings).
+// update's share of the SGEMM rate is given twice: against the run's rate (the bound's), and
+// iteration by iteration against the rate measured right before and right after that update
+// (between stages, outside their timers): on a shared machine the run's rate, measured seconds
+// away from the updates, can miss a change of load that the paired one sees. The last lines compare DIA with DPPO twice: measured, and at the
+// bound, which is the ratio DIA's critics allow at best (their FLOPs are counted from the
+// config's Q and V_k settings).
 //
 // Usage: dia_bench_finetune [--lift] [--threads N] [--repeat R] [--lift-repeat R]
 #include <stdlib.h>
@@ -117,6 +121,10 @@ struct Run {
   double flops[4] = {0, 0, 0, 0};
   double env_s = 0;
   double rate2 = 0;
+  // The update's share of the SGEMM rate, iteration by iteration against the rate measured
+  // right before and right after that update (the better of the two): on a shared machine the
+  // run's own rate (rate2, measured seconds away) moves by up to 40% (docs/TRAINER.md).
+  std::vector<double> paired_share;
   // Stage i's bound (s) at an SGEMM rate: this run's own, or another run's to compare two
   // runs at one rate (their rates were measured at different moments of a shared machine).
   double bound(int i) const { return bound_at(i, rate2); }
@@ -150,6 +158,16 @@ Run run_one(const std::string& task, const std::string& config,
   finetune::FinetuneOptions o;
   o.progress = false;
   o.plot = false;
+  // The SGEMM rate as each iteration's advantages stage ends (the update begins next) and as
+  // its update ends: both outside every stage's timer (t_total includes them; ref_s says how much).
+  std::vector<double> rate_pre, rate_post, ref_s;
+  o.on_stage = [&](finetune::Stage st, bool begin) {
+    if (begin || (st != finetune::Stage::kAdvantages && st != finetune::Stage::kUpdate)) return;
+    const auto t0 = Clock::now();
+    (st == finetune::Stage::kAdvantages ? rate_pre : rate_post).push_back(sgemm_rate(2, kCols));
+    if (st == finetune::Stage::kAdvantages) ref_s.push_back(0);
+    ref_s.back() += since(t0);
+  };
   ft.run(o);
   Run r;
   r.m = ft.metrics().back();
@@ -159,7 +177,7 @@ Run run_one(const std::string& task, const std::string& config,
     r.m.t_advantage = std::min(r.m.t_advantage, mi.t_advantage);
     r.m.t_update = std::min(r.m.t_update, mi.t_update);
     r.m.t_critics = std::min(r.m.t_critics, mi.t_critics);
-    r.m.t_total = std::min(r.m.t_total, mi.t_total);
+    r.m.t_total = std::min(r.m.t_total, mi.t_total - ref_s.at(static_cast<size_t>(i)));
   }
   r.measured = itrs - first_measured;
   std::filesystem::remove_all(dir);
@@ -182,7 +200,6 @@ Run run_one(const std::string& task, const std::string& config,
   const double P =
       (cfg.inner_target == finetune::InnerTarget::kGaeReturn && !cfg.flat_gae) ? Kf + 1 : Kf;
   const double H = cfg.q_heads;
-  const bool actor_on = r.m.itr >= cfg.n_critic_warmup_itr;
   const double env_steps = B * cfg.act_steps;
   // The better of the rates measured right before and right after the run: a momentary dip
   // of the shared machine must not make the bound look slack.
@@ -194,7 +211,16 @@ Run run_one(const std::string& task, const std::string& config,
   r.env_s = env_steps / (2 * env1);
   r.flops[0] = B * K * 2 * Wa;
   r.flops[1] = B * Kf * 2 * Wa + B * 2 * Wv + (dia ? H * B * 2 * Wq + B * P * 2 * Wk : 0);
-  r.flops[2] = r.m.minibatches * (M * Kf * (actor_on ? 6 : 2) * Wa + M * 6 * Wv);
+  auto update_flops = [&](const finetune::IterationMetrics& mi) {
+    const bool on = mi.itr >= cfg.n_critic_warmup_itr;
+    return mi.minibatches * (M * Kf * (on ? 6 : 2) * Wa + M * 6 * Wv);
+  };
+  r.flops[2] = update_flops(r.m);
+  for (int i = first_measured; i < itrs; ++i) {
+    const auto& mi = ft.metrics()[static_cast<size_t>(i)];
+    const double rate = std::max(rate_pre.at(static_cast<size_t>(i)), rate_post.at(static_cast<size_t>(i)));
+    r.paired_share.push_back(update_flops(mi) / rate / mi.t_update);
+  }
   if (dia) {
     const double qb = std::min<double>(cfg.q_batch_size, B);
     const double q_steps = cfg.q_update_epochs * std::max(1.0, std::floor(B / qb));
@@ -225,8 +251,15 @@ void print(const char* name, const Run& r) {
   }
   std::printf("  %-11s %10.3f %10.3f %8.2f   (min t_total %.3f s)\n", "sum", tm, tb, tm / tb,
               r.m.t_total);
-  if (r.bound(2) > 0 && r.m.t_update > 0)
-    std::printf("  update at %.0f%% of the 2-thread SGEMM rate\n", 100.0 * r.bound(2) / r.m.t_update);
+  if (r.bound(2) > 0 && r.m.t_update > 0) {
+    std::printf("  update at %.0f%% of the 2-thread SGEMM rate", 100.0 * r.bound(2) / r.m.t_update);
+    std::vector<double> sh = r.paired_share;
+    std::sort(sh.begin(), sh.end());
+    if (!sh.empty())
+      std::printf("; against the rate right before and after each update: median %.0f%% (%.0f-%.0f%%, %zu iterations)",
+                  50.0 * (sh[(sh.size() - 1) / 2] + sh[sh.size() / 2]), 100.0 * sh.front(), 100.0 * sh.back(), sh.size());
+    std::printf("\n");
+  }
 }
 
 }  // namespace
