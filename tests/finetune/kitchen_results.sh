@@ -8,7 +8,7 @@
 # success is found on the horizon both methods share (with a mean row over seeds sharing one
 # horizon), the s/iteration is a median (robust to a pause between sessions), and the
 # learning-curve figure is written with a column per variant and three rows, and the report gives
-# the commands that make the study and itself.
+# the commands that make the study and itself, its step commands the runner's own (STAGE=commands).
 # Usage: kitchen_results.sh SOURCE_DIR
 . "$(dirname "$0")/report_scratch.sh" "$1"
 for m in dppo dia; do

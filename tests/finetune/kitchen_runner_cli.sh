@@ -4,10 +4,11 @@
 # and records how it was started. Asserts that every run pauses at the milestone and no later,
 # that a rerun at the same milestone starts nothing, that a higher milestone resumes each run
 # (--resume) from where it paused, that a run is evaluated as it pauses, that a bad STOP_AT and
-# a build of another commit than STUDY_COMMIT are refused, and that no stand-in process is left
-# running. Then STAGE=archive and STAGE=restore (bench/finetune/study_archive.py): what the
-# archive keeps and leaves out, that it is replaced whole, and that a study restored on a "new
-# machine" starts nothing again. Last, that a variant's fine-tuning starts once its own BC is
+# a build of another commit than STUDY_COMMIT are refused, that what the runner runs is what its
+# STAGE=commands prints (the report's "Commands"), and that no stand-in process is left running.
+# Then STAGE=archive and STAGE=restore (bench/finetune/study_archive.py): what the archive keeps
+# and leaves out, that it is replaced whole, and that a study restored on a "new machine" starts
+# nothing again. Last, that a variant's fine-tuning starts once its own BC is
 # done, not every BC.
 # Usage: kitchen_runner_cli.sh SOURCE_DIR
 set -euo pipefail
