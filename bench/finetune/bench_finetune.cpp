@@ -158,15 +158,18 @@ Run run_one(const std::string& task, const std::string& config,
   finetune::FinetuneOptions o;
   o.progress = false;
   o.plot = false;
-  // The SGEMM rate as each iteration's advantages stage ends (the update begins next) and as
-  // its update ends: both outside every stage's timer (t_total includes them; ref_s says how much).
-  std::vector<double> rate_pre, rate_post, ref_s;
+  // Per iteration, the SGEMM rate as its advantages stage ends (the update begins next) and as
+  // its update ends: both outside every stage's timer (t_total includes them: `seconds`).
+  struct AroundUpdate {
+    double before = 0, after = 0, seconds = 0;
+  };
+  std::vector<AroundUpdate> around;  // [iteration]
   o.on_stage = [&](finetune::Stage st, bool begin) {
     if (begin || (st != finetune::Stage::kAdvantages && st != finetune::Stage::kUpdate)) return;
     const auto t0 = Clock::now();
-    (st == finetune::Stage::kAdvantages ? rate_pre : rate_post).push_back(sgemm_rate(2, kCols));
-    if (st == finetune::Stage::kAdvantages) ref_s.push_back(0);
-    ref_s.back() += since(t0);
+    if (st == finetune::Stage::kAdvantages) around.emplace_back();
+    (st == finetune::Stage::kAdvantages ? around.back().before : around.back().after) = sgemm_rate(2, kCols);
+    around.back().seconds += since(t0);
   };
   ft.run(o);
   Run r;
@@ -177,7 +180,7 @@ Run run_one(const std::string& task, const std::string& config,
     r.m.t_advantage = std::min(r.m.t_advantage, mi.t_advantage);
     r.m.t_update = std::min(r.m.t_update, mi.t_update);
     r.m.t_critics = std::min(r.m.t_critics, mi.t_critics);
-    r.m.t_total = std::min(r.m.t_total, mi.t_total - ref_s.at(static_cast<size_t>(i)));
+    r.m.t_total = std::min(r.m.t_total, mi.t_total - around.at(static_cast<size_t>(i)).seconds);
   }
   r.measured = itrs - first_measured;
   std::filesystem::remove_all(dir);
@@ -218,7 +221,8 @@ Run run_one(const std::string& task, const std::string& config,
   r.flops[2] = update_flops(r.m);
   for (int i = first_measured; i < itrs; ++i) {
     const auto& mi = ft.metrics()[static_cast<size_t>(i)];
-    const double rate = std::max(rate_pre.at(static_cast<size_t>(i)), rate_post.at(static_cast<size_t>(i)));
+    const AroundUpdate& a = around.at(static_cast<size_t>(i));
+    const double rate = std::max(a.before, a.after);
     r.paired_share.push_back(update_flops(mi) / rate / mi.t_update);
   }
   if (dia) {
