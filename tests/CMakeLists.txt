@@ -6,6 +6,7 @@ if(DIA_BUILD_TRAINER)
   add_subdirectory(finetune)
   add_subdirectory(train_abi)
   add_subdirectory(dppo)  # dia import-dppo (issue 11 item 4)
+  add_subdirectory(oracle)  # the authors' DIA update against numpy
 endif()
 
 # The README's first command runs `dia demo`; run it here too (in a scratch directory, so

@@ -3,6 +3,8 @@
 # holds DPPO and DIA; cli/ the dia program.
 add_library(dia_trainer STATIC
   nn/layers.h
+  nn/layer_norm.h
+  nn/param.h
   nn/networks.h
   nn/ddpm_mean.h
   nn/replicas.h
@@ -11,6 +13,7 @@ add_library(dia_trainer STATIC
   optim/adamw.cpp
   optim/scheduler.cpp
   config/config.cpp
+  config/network_config.cpp
   dataset/robomimic_hdf5.cpp
   dataset/sequence.cpp
   bc/bc.cpp

@@ -53,8 +53,8 @@ train:
   reward_scale_running: true
   reward_scale_const: 1.0
   gae_lambda: 0.95
-  batch_size: 6250            # the paper's table counts (decision, denoising step) samples:
-  batch_size_unit: samples    # 6250 / K_ft 10 = 625 decisions = DPPO's n_steps * n_envs / 2
+  batch_size: 6250            # (decision, denoising step) pairs drawn uniformly, as DPPO's
+  batch_size_unit: pairs      # current agent and the authors' (docs/FINETUNE.md, "Minibatches")
   update_epochs: 10
   vf_coef: 0.5
   target_kl: 1
@@ -71,19 +71,3 @@ model:
     mlp_dims: [256, 256, 256]
     activation_type: Mish
     residual_style: true
-
-dia:                          # SPEC 6; ignored by method: dppo except as documentation
-  alpha: 0.0
-  lambda_in: 0.95
-  q_lr: 3e-4
-  q_heads: 2
-  q_tau: 1.0
-  q_update_epochs: 10
-  q_network: {mlp_dims: [256, 256, 256], activation_type: Mish, residual_style: true}
-  vk_lr: 1e-3
-  vk_update_epochs: 10
-  vk_network: {mlp_dims: [256, 256, 256], time_dim: 32, activation_type: Mish, residual_style: true}
-  flat_gae: false
-  inner_target: q             # ablation: gae_return
-  inner_deltas: td            # ablation: gaussian
-  scale_match: true

@@ -43,8 +43,8 @@ train:
   val_freq: 10
   reward_scale_running: true
   gae_lambda: 0.95
-  batch_size: 625
-  batch_size_unit: decisions
+  batch_size: 6250           # (decision, denoising step) pairs drawn uniformly, as DPPO's (here all 1250 x K_ft 5:
+  batch_size_unit: pairs      # one minibatch per epoch; docs/FINETUNE.md, "Minibatches")
   update_epochs: 5
   vf_coef: 0.5
   target_kl: 1
@@ -58,18 +58,21 @@ model:
   min_logprob_denoising_std: 0.1
   critic: {mlp_dims: [64, 64, 64], activation_type: Mish, residual_style: true}
 
-dia:
-  alpha: 0.5
-  lambda_in: 0.95
-  q_lr: 3e-4
-  q_heads: 2
-  q_tau: 1.0
-  q_target_update: step       # SPEC 6.1 (revised): Polyak with q_tau after every Q gradient step; iteration = the first SPEC (ablation)
-  q_target: gae_return        # the outer TD(lambda) return R_t; td0: r + gamma Qbar_target(s', a') (docs/FINETUNE.md sweep)
-  q_batch_size: 64            # decisions per Q minibatch (its own, not the PPO minibatch)
-  q_update_epochs: 50         # ~950 gradient steps per head per iteration on Avoid's 1250 decisions
-  q_replay_iterations: 1      # 1 = this iteration's decisions only
-  q_network: {mlp_dims: [64, 64, 64]}
-  vk_lr: 1e-3
-  vk_update_epochs: 5
-  vk_network: {mlp_dims: [64, 64, 64], time_dim: 32}
+dia:                          # DIA as its authors run it (docs/FINETUNE.md, "DIA: the two recipes"); dia-rl/dia's train.* / model.critic_q names
+  recipe: authors
+  alpha: 0.5                  # train.v_inner_alpha
+  lambda_in: 0.95             # train.v_inner_lambda
+  critic_q_lr: 3e-4
+  target_ema_rate: 1.0        # the target heads copied after each Q update
+  q_update_epochs: 20
+  q_minibatch_size: 128       # decisions per Q minibatch, the last partial one kept (the authors: 1024;
+                              # 128 gives the small demo critics ~200 steps per iteration)
+  q_scale_reward_factor: 1.0  # Q's TD target: factor * raw chunk reward + gamma (1 - terminated) mean_h Qtarget_h(s', a')
+  q_aggregation: mean
+  critic_q: {mlp_dims: [64, 64, 64], activation_type: Tanh, use_layernorm: true, residual_style: false, n_heads: 2, dropout: 0.0}
+  v_inner_lr: 1e-3
+  v_inner_update_epochs: 10
+  v_inner_minibatch_size: 128 # decisions, each at all K_ft + 1 chain positions (the authors: 1024)
+  critic_v_inner: {mlp_dims: [64, 64, 64], time_dim: 32, activation_type: Mish, use_layernorm: true, residual_style: true}
+  inner_deltas: td            # noise: the authors' control (c A_in replaced by noise of its sd); gaussian: N(0,1) deltas
+  scale_match: true

@@ -57,8 +57,8 @@ train:
   reward_scale_running: true
   reward_scale_const: 1.0
   gae_lambda: 0.95
-  batch_size: 5600
-  batch_size_unit: decisions
+  batch_size: 5600            # (decision, denoising step) pairs drawn uniformly, as DPPO's
+  batch_size_unit: pairs      # current agent and the authors' (docs/FINETUNE.md, "Minibatches")
   update_epochs: 10
   vf_coef: 0.5
   target_kl: 1
@@ -76,22 +76,20 @@ model:
     activation_type: Mish
     residual_style: true
 
-dia:
-  alpha: 0.5
-  lambda_in: 0.95
-  q_lr: 3e-4
-  q_heads: 10
-  q_tau: 1.0
-  q_target_update: step       # SPEC 6.1 (revised), as configs/lift/ft_dia.yaml
-  q_target: gae_return
-  q_batch_size: 64
-  q_update_epochs: 50
-  q_replay_iterations: 1
-  q_network: {mlp_dims: [256, 256, 256], activation_type: Mish, residual_style: true}
-  vk_lr: 1e-3
-  vk_update_epochs: 10
-  vk_network: {mlp_dims: [256, 256, 256], time_dim: 32, activation_type: Mish, residual_style: true}
-  flat_gae: false
-  inner_target: q
-  inner_deltas: td
+dia:                          # DIA as its authors run it (docs/FINETUNE.md, "DIA: the two recipes"); dia-rl/dia's train.* / model.critic_q names
+  recipe: authors
+  alpha: 0.5                  # train.v_inner_alpha
+  lambda_in: 0.95             # train.v_inner_lambda
+  critic_q_lr: 3e-4
+  target_ema_rate: 1.0        # the target heads copied after each Q update
+  q_update_epochs: 20
+  q_minibatch_size: 2048        # decisions per Q minibatch, the last partial one kept
+  q_scale_reward_factor: 1.0  # Q's TD target: factor * raw chunk reward + gamma (1 - terminated) mean_h Qtarget_h(s', a')
+  q_aggregation: mean
+  critic_q: {mlp_dims: [256, 256, 256], activation_type: Tanh, use_layernorm: true, residual_style: false, n_heads: 10, dropout: 0.0}
+  v_inner_lr: 1e-3
+  v_inner_update_epochs: 10
+  v_inner_minibatch_size: 1024  # decisions, each at all K_ft + 1 chain positions
+  critic_v_inner: {mlp_dims: [256, 256, 256], time_dim: 32, activation_type: Mish, use_layernorm: true, residual_style: true}
+  inner_deltas: td            # noise: the authors' control (c A_in replaced by noise of its sd); gaussian: N(0,1) deltas
   scale_match: true

@@ -58,8 +58,8 @@ train:
   reward_scale_running: true
   reward_scale_const: 1.0
   gae_lambda: 0.95
-  batch_size: 5600
-  batch_size_unit: decisions
+  batch_size: 5600            # (decision, denoising step) pairs drawn uniformly, as DPPO's
+  batch_size_unit: pairs      # current agent and the authors' (docs/FINETUNE.md, "Minibatches")
   update_epochs: 10
   vf_coef: 0.5
   target_kl: 1
@@ -76,19 +76,3 @@ model:
     mlp_dims: [256, 256, 256]
     activation_type: Mish
     residual_style: true
-
-dia:
-  alpha: 0.0
-  lambda_in: 0.95
-  q_lr: 1e-3
-  q_heads: 10
-  q_tau: 1.0
-  q_update_epochs: 10
-  q_network: {mlp_dims: [256, 256, 256], activation_type: Mish, residual_style: true}
-  vk_lr: 1e-3
-  vk_update_epochs: 10
-  vk_network: {mlp_dims: [256, 256, 256], time_dim: 32, activation_type: Mish, residual_style: true}
-  flat_gae: false
-  inner_target: q
-  inner_deltas: td
-  scale_match: true

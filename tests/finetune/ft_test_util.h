@@ -83,8 +83,28 @@ inline PolicyModel small_avoid_bc(int denoising_steps = 10, int n_epochs = 30) {
 }
 
 // The fine-tuning tests' small, fast configuration: 10 envs x 25 decisions, K 10, K_ft 5,
-// small critics, with the BC policy below. extra is appended (more YAML keys).
-inline std::string small_avoid_yaml(const std::string& method, const std::string& logdir, const std::string& extra = "") {
+// small critics, with the BC policy below. extra is appended (more YAML keys). DIA runs the
+// authors' recipe (minibatches of pairs; Q and V_k minibatches of 100 decisions, the last of
+// each epoch partial), or with v2 = true the v2 recipe with its whole-decision minibatches.
+inline std::string small_avoid_yaml(const std::string& method, const std::string& logdir, const std::string& extra = "",
+                                    bool v2 = false) {
+  const std::string batch = v2 ? "  batch_size: 125\n  batch_size_unit: decisions\n" : "  batch_size: 625\n";
+  const std::string dia = v2 ? R"(dia:
+  recipe: v2
+  q_heads: 2
+  q_update_epochs: 3
+  vk_update_epochs: 3
+  q_network: {mlp_dims: [32, 32, 32]}
+  vk_network: {mlp_dims: [32, 32, 32], time_dim: 32}
+)"
+                             : R"(dia:
+  critic_q: {mlp_dims: [32, 32, 32], n_heads: 2}
+  q_update_epochs: 3
+  q_minibatch_size: 100
+  v_inner_update_epochs: 3
+  v_inner_minibatch_size: 100
+  critic_v_inner: {mlp_dims: [32, 32, 32], time_dim: 32}
+)";
   return "method: " + method + "\nseed: 5\nname: t\nlogdir: " + logdir + "\n" + R"(base_policy_path: unused
 env_name: avoid
 denoising_steps: 10
@@ -108,8 +128,7 @@ train:
   critic_lr_scheduler: {first_cycle_steps: 100, warmup_steps: 2, min_lr: 1e-3}
   save_model_freq: 1
   val_freq: 0
-  batch_size: 125
-  update_epochs: 3
+)" + batch + R"(  update_epochs: 3
   target_kl: 1
 model:
   gamma_denoising: 0.95
@@ -117,13 +136,7 @@ model:
   clip_ploss_coef_base: 0.1
   clip_ploss_coef_rate: 1
   critic: {mlp_dims: [32, 32, 32], activation_type: Mish, residual_style: true}
-dia:
-  q_heads: 2
-  q_update_epochs: 3
-  vk_update_epochs: 3
-  q_network: {mlp_dims: [32, 32, 32]}
-  vk_network: {mlp_dims: [32, 32, 32], time_dim: 32}
-)" + extra;
+)" + dia + extra;
 }
 
 }  // namespace dia::fttest

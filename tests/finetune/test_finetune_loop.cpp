@@ -24,8 +24,9 @@ using namespace dia::finetune;
 
 namespace {
 
-std::string small_yaml(const std::string& method, const std::string& logdir, const std::string& extra = "") {
-  return fttest::small_avoid_yaml(method, logdir, extra);
+std::string small_yaml(const std::string& method, const std::string& logdir, const std::string& extra = "",
+                       bool v2 = false) {
+  return fttest::small_avoid_yaml(method, logdir, extra, v2);
 }
 
 FinetuneConfig load(const std::string& yaml, const std::vector<std::string>& ov = {}) {
@@ -59,10 +60,14 @@ std::string metrics_except(const IterationMetrics& m, const std::vector<std::str
 
 }  // namespace
 
-TEST(FinetuneLoop, AlphaZeroIsDppo) {
-  const auto dppo = run_metrics(small_yaml("dppo", "ft_run_dppo"));
-  const auto dia0 = run_metrics(small_yaml("dia", "ft_run_dia0"), {"dia.alpha=0"});
-  const auto dia5 = run_metrics(small_yaml("dia", "ft_run_dia5"), {"dia.alpha=0.5"});
+// In both recipes: the authors' (critics fitted before the PPO update, a' sampled from a
+// session of its own) and v2 (critics after it).
+class AlphaZeroIsDppo : public ::testing::TestWithParam<bool> {};
+TEST_P(AlphaZeroIsDppo, InEveryMetric) {
+  const bool v2 = GetParam();
+  const auto dppo = run_metrics(small_yaml("dppo", "ft_run_dppo", "", v2));
+  const auto dia0 = run_metrics(small_yaml("dia", "ft_run_dia0", "", v2), {"dia.alpha=0"});
+  const auto dia5 = run_metrics(small_yaml("dia", "ft_run_dia5", "", v2), {"dia.alpha=0.5"});
   ASSERT_EQ(dppo.size(), 3u);
   ASSERT_EQ(dia0.size(), 3u);
   ASSERT_EQ(dia5.size(), 3u);
@@ -78,20 +83,23 @@ TEST(FinetuneLoop, AlphaZeroIsDppo) {
   // And alpha matters: with 0.5 the actor updates differ from iteration 1 (after warm-up).
   EXPECT_NE(shared(dppo[2]), shared(dia5[2]));
 }
+INSTANTIATE_TEST_SUITE_P(FinetuneLoop, AlphaZeroIsDppo, ::testing::Values(false, true),
+                         [](const auto& info) { return info.param ? "V2" : "Authors"; });
 
 namespace {
 // A 4-iteration run, and a run of the same config stopped after 2 iterations and resumed
 // with Finetuner::resume (a fresh trainer and fresh envs, from the run directory only),
 // must give identical metric rows (wall times excluded).
-std::vector<std::string> resume_equals_uninterrupted(const std::string& tag, std::vector<std::string> ov) {
+std::vector<std::string> resume_equals_uninterrupted(const std::string& tag, std::vector<std::string> ov,
+                                                     bool v2 = false) {
   namespace fs = std::filesystem;
   const std::string full_dir = "ft_run_full" + tag, part_dir = "ft_run_resumed" + tag;
   fs::remove_all(full_dir);
   fs::remove_all(part_dir);
   ov.push_back("train.n_train_itr=4");
-  const auto full = run_rows(small_yaml("dia", full_dir), ov);
+  const auto full = run_rows(small_yaml("dia", full_dir, "", v2), ov);
   {
-    const auto yaml = small_yaml("dia", part_dir);
+    const auto yaml = small_yaml("dia", part_dir, "", v2);
     auto cfg = load(yaml, ov);
     auto c = config::Config::from_string(yaml, ov);
     Finetuner ft(cfg, fttest::small_avoid_bc(), c.dump());
@@ -132,17 +140,19 @@ TEST(FinetuneLoop, MetricRowsIndependentOfTrainerThreadCount) {
   }
 }
 
-// The same with minibatches wide enough (4,000 decisions x K_ft 5 = 20,000 columns) for the
-// actor and V_k to take more than nn::kChunks chunks (nn::chunks_for: 8).
+// The same with minibatches wide enough (20,000 pairs; V_k's 4,000 decisions x 6 positions)
+// for the actor and V_k to take more than nn::kChunks chunks (nn::chunks_for: 8).
 TEST(FinetuneLoop, MetricRowsIndependentOfTrainerThreadCountWithManyChunks) {
-  ASSERT_EQ(nn::chunks_for(4000, 5), 2 * nn::kChunks);
-  const std::vector<std::string> wide = {"env.n_envs=40", "train.n_steps=100", "train.batch_size=4000",
-                                         "train.n_train_itr=2", "train.update_epochs=2"};
+  ASSERT_EQ(nn::chunks_for(20000, 1), 2 * nn::kChunks);
+  const std::vector<std::string> wide = {"env.n_envs=40", "train.n_steps=100", "train.batch_size=20000",
+                                         "train.n_train_itr=2", "train.update_epochs=2",
+                                         "dia.v_inner_minibatch_size=4000"};
   for (const std::string method : {"dppo", "dia"}) {
     const std::string dir = (std::filesystem::temp_directory_path() / ("dia_ft_wide_" + method)).string();
     const std::string yaml = small_yaml(method, dir, method == "dia" ? "  alpha: 0.5\n" : "");
     auto with = [&](const std::string& threads) {
       auto ov = wide;
+      if (method == "dppo") ov.pop_back();
       ov.push_back(threads);
       return run_rows(yaml, ov);
     };
@@ -156,11 +166,16 @@ TEST(FinetuneLoop, MetricRowsIndependentOfTrainerThreadCountWithManyChunks) {
 }
 
 TEST(FinetuneLoop, ResumeEqualsUninterrupted) { resume_equals_uninterrupted("", {}); }
+TEST(FinetuneLoop, ResumeEqualsUninterruptedV2) { resume_equals_uninterrupted("_v2", {}, true); }
+// The noise control's stream is part of the trainer state too.
+TEST(FinetuneLoop, ResumeEqualsUninterruptedNoiseControl) {
+  resume_equals_uninterrupted("_noise", {"dia.inner_deltas=noise"});
+}
 
 // The Q replay (dia.q_replay_iterations) is part of the trainer state: a run resumed after
 // iteration 2 replays the same two earlier iterations as the uninterrupted one.
 TEST(FinetuneLoop, ResumeEqualsUninterruptedWithQReplay) {
-  resume_equals_uninterrupted("_replay", {"dia.q_replay_iterations=3"});
+  resume_equals_uninterrupted("_replay", {"dia.q_replay_iterations=3"}, true);
 }
 
 // Without reset_at_iteration the envs' episodes carry over from one iteration to the next,
@@ -217,7 +232,7 @@ TEST(FinetuneLoop, ResumeRejectsOldOrDamagedState) {
   old[6] = '1';  // "DIA_FT2" -> "DIA_FT1"
   expect_error(old, "DIA_FT1");
   auto damaged = good;
-  damaged[damaged.size() - 100] ^= 0x40;  // inside the env state (the file's last field)
+  damaged[damaged.size() - 400] ^= 0x40;  // inside the env state (before DIA_FT5's ~140-byte tail)
   expect_error(damaged, "checksum");
   expect_error(std::vector<uint8_t>(good.begin(), good.end() - 5), "truncated");
   // issue 12: a byte flipped outside the env state, NOT resealed: the file checksum.
@@ -234,9 +249,10 @@ TEST(FinetuneLoop, ResumeRejectsOldOrDamagedState) {
   EXPECT_EQ(Finetuner::resume(dir)->next_iteration(), 1);
 }
 
-// The trainer state keeps the metric rows as numbers (DIA_FT4): a resumed run has every
-// value bit for bit. A state of the previous format DIA_FT3 (rows as CSV and JSON text)
-// still resumes, with the rows its text held, and runs on.
+// The trainer state keeps the metric rows as numbers (DIA_FT4 on): a resumed run has every
+// value bit for bit. A state of format DIA_FT3 (rows as CSV and JSON text, no authors'
+// state) of a v2 run still resumes, with the rows its text held, and runs on; an authors'
+// run refuses it.
 TEST(FinetuneLoop, ResumeKeepsMetricRowsAndReadsFt3) {
   namespace fs = std::filesystem;
   const std::string dir = "ft_run_ft3";
@@ -247,7 +263,7 @@ TEST(FinetuneLoop, ResumeKeepsMetricRowsAndReadsFt3) {
   o.plot = false;
   IterationMetrics first;
   {
-    const auto yaml = small_yaml("dia", dir);
+    const auto yaml = small_yaml("dia", dir, "", true);
     auto c = config::Config::from_string(yaml, ov);
     Finetuner ft(load(yaml, ov), fttest::small_avoid_bc(), c.dump());
     o.stop_after = 1;
@@ -267,10 +283,19 @@ TEST(FinetuneLoop, ResumeKeepsMetricRowsAndReadsFt3) {
   // Rewrite the state as DIA_FT3: its rows section was the row count, then each row's
   // csv_row() and json() text; everything around it is unchanged.
   const std::string state = dir + "/checkpoint/state_1.bin";
-  const auto v4 = read_state_file(state);
-  ASSERT_EQ(v4[6], '4');
+  const auto v5 = read_state_file(state);
+  ASSERT_EQ(v5[6], '5');
   // A real run's state: the one decoder and encoder give its bytes back unchanged.
-  EXPECT_EQ(encode_trainer_state(decode_trainer_state(v4)), v4);
+  const TrainerState decoded = decode_trainer_state(v5);
+  EXPECT_EQ(encode_trainer_state(decoded), v5);
+  // Its DIA_FT4 form: without the authors' state at the end.
+  ByteWriter tail;
+  tail.u64(decoded.next_action_counter);
+  tail.sched(decoded.q_sched);
+  tail.sched(decoded.vk_sched);
+  tail.rng(decoded.noise_rng);
+  std::vector<uint8_t> v4(v5.begin(), v5.end() - static_cast<long>(tail.bytes().size()));
+  v4[6] = '4';
   ByteWriter names;
   names.u64(metric_columns().size());
   for (const auto& c : metric_columns()) names.str(c.name);
@@ -298,40 +323,114 @@ TEST(FinetuneLoop, ResumeKeepsMetricRowsAndReadsFt3) {
   ft->run(o);
   EXPECT_EQ(ft->next_iteration(), 2);
   EXPECT_EQ(ft->metrics().size(), 2u);
-  // ... and the state it wrote is DIA_FT4 again.
-  EXPECT_EQ(read_state_file(dir + "/checkpoint/state_2.bin")[6], '4');
+  // ... and the state it wrote is DIA_FT5.
+  EXPECT_EQ(read_state_file(dir + "/checkpoint/state_2.bin")[6], '5');
+  // An authors'-recipe run cannot continue from a state without its a' sampler and schedules.
+  write_state_file(state, v4);
+  {
+    std::ofstream latest(dir + "/checkpoint/latest");
+    latest << "1\n";
+  }
+  std::string text;
+  {
+    std::ifstream f(dir + "/config.yaml");
+    text.assign(std::istreambuf_iterator<char>(f), {});
+  }
+  ASSERT_NE(text.find("recipe: v2"), std::string::npos);  // the run's config.yaml records its recipe
+  std::vector<std::string> authors_ov = ov;
+  authors_ov.push_back("dia.recipe=authors");  // as every config.yaml written since the key exists
+  const std::string authors_text = config::Config::from_string(small_yaml("dia", dir), authors_ov).dump();
+  write_file_atomic_bytes(dir + "/config.yaml", std::vector<uint8_t>(authors_text.begin(), authors_text.end()));
+  try {
+    Finetuner::resume(dir);
+    ADD_FAILURE() << "an authors' run resumed from a DIA_FT4 state";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("dia.recipe: v2"), std::string::npos) << e.what();
+  }
 }
 
+// v2's switches, and the authors' recipe's own below.
 TEST(FinetuneLoop, AblationSwitchesRunAndDiffer) {
-  const auto base = run_rows(small_yaml("dia", "ft_run_abl0"), {"train.n_train_itr=2"});
+  const auto base = run_rows(small_yaml("dia", "ft_run_abl0", "", true), {"train.n_train_itr=2"});
   // The Q target schedule only matters for td0 targets (gae_return's are fixed), so that
   // ablation is run with td0.
   const std::vector<std::vector<std::string>> switches = {
       {"dia.flat_gae=true"}, {"dia.inner_target=gae_return"}, {"dia.inner_deltas=gaussian"},
       {"dia.scale_match=false"}, {"dia.q_target=td0"}, {"dia.q_target=td0", "dia.q_target_update=iteration"},
       {"dia.q_replay_iterations=2"}, {"dia.q_batch_size=32"}, {"env.plant=stiff"}, {"env.timing=post"},
-      {"env.collision_check=substep"}};
-  const auto td0 = run_rows(small_yaml("dia", "ft_run_abl_td0"), {"train.n_train_itr=2", "dia.q_target=td0"});
+      {"env.collision_check=substep"}, {"train.batch_size_unit=pairs", "train.batch_size=625"}};
+  const auto td0 = run_rows(small_yaml("dia", "ft_run_abl_td0", "", true), {"train.n_train_itr=2", "dia.q_target=td0"});
   for (const auto& sw : switches) {
     std::string tag;
     for (const auto& o : sw) tag += o + " ";
     std::vector<std::string> ov = {"train.n_train_itr=2"};
     ov.insert(ov.end(), sw.begin(), sw.end());
-    const auto rows = run_rows(small_yaml("dia", "ft_run_abl_" + std::to_string(&sw - switches.data())), ov);
+    const auto rows = run_rows(small_yaml("dia", "ft_run_abl_" + std::to_string(&sw - switches.data()), "", true), ov);
     ASSERT_EQ(rows.size(), 2u) << tag;
     EXPECT_NE(rows[1], base[1]) << tag;
-    if (sw.size() == 2) {
+    if (sw.size() == 2 && sw[0] == "dia.q_target=td0") {
       EXPECT_NE(rows[1], td0[1]) << tag;  // iteration differs from step under td0
     }
+  }
+}
+
+TEST(FinetuneLoop, AuthorsSwitchesRunAndDiffer) {
+  const auto base = run_rows(small_yaml("dia", "ft_run_aabl0"), {"train.n_train_itr=2"});
+  const std::vector<std::vector<std::string>> switches = {
+      {"dia.inner_deltas=noise"}, {"dia.inner_deltas=gaussian"}, {"dia.scale_match=false"},
+      {"dia.q_aggregation=min"}, {"dia.q_scale_reward_factor=0.5"}, {"dia.target_ema_rate=0.5"},
+      {"dia.q_minibatch_size=250"}, {"dia.v_inner_minibatch_size=250"},
+      {"train.batch_size_unit=samples", "train.batch_size=625"}};
+  for (const auto& sw : switches) {
+    std::string tag;
+    for (const auto& o : sw) tag += o + " ";
+    std::vector<std::string> ov = {"train.n_train_itr=2"};
+    ov.insert(ov.end(), sw.begin(), sw.end());
+    const auto rows = run_rows(small_yaml("dia", "ft_run_aabl_" + std::to_string(&sw - switches.data())), ov);
+    ASSERT_EQ(rows.size(), 2u) << tag;
+    EXPECT_NE(rows[1], base[1]) << tag;
   }
 }
 
 TEST(FinetuneLoop, UnknownKeyIsAnError) {
   EXPECT_THROW(load(small_yaml("dia", "x"), {"train.n_train_itrs=3"}), config::ConfigError);
   EXPECT_THROW(load(small_yaml("dia", "x"), {"dia.inner_target=foo"}), config::ConfigError);
-  EXPECT_THROW(load(small_yaml("dia", "x"), {"dia.q_target_update=epoch"}), config::ConfigError);
+  EXPECT_THROW(load(small_yaml("dia", "x", "", true), {"dia.q_target_update=epoch"}), config::ConfigError);
   EXPECT_THROW(load(small_yaml("dia", "x"), {"env.plant=soft"}), config::ConfigError);
-  EXPECT_THROW(load(small_yaml("dia", "x"), {"dia.q_target=td1"}), config::ConfigError);
+  EXPECT_THROW(load(small_yaml("dia", "x", "", true), {"dia.q_target=td1"}), config::ConfigError);
+}
+
+// A key of the other recipe is refused with a message naming the key, the recipe it
+// belongs to and where each recipe's keys are listed; so are the v2-only ablations.
+TEST(FinetuneLoop, RecipesRefuseEachOthersKeys) {
+  auto message = [&](const std::string& yaml, const std::vector<std::string>& ov) -> std::string {
+    try {
+      load(yaml, ov);
+    } catch (const config::ConfigError& e) {
+      return e.what();
+    }
+    return "";
+  };
+  const std::string a = message(small_yaml("dia", "x"), {"dia.q_batch_size=32"});
+  EXPECT_NE(a.find("'dia.q_batch_size' belongs to dia.recipe v2"), std::string::npos) << a;
+  EXPECT_NE(a.find("DIA: the two recipes"), std::string::npos) << a;
+  const std::string b = message(small_yaml("dia", "x", "", true), {"dia.critic_q_lr=1e-3"});
+  EXPECT_NE(b.find("'dia.critic_q_lr' belongs to dia.recipe authors"), std::string::npos) << b;
+  EXPECT_NE(message(small_yaml("dia", "x"), {"dia.inner_target=gae_return"}).find("v2 ablation"), std::string::npos);
+  EXPECT_NE(message(small_yaml("dia", "x", "", true), {"dia.inner_deltas=noise"}).find("authors' ablation"),
+            std::string::npos);
+  EXPECT_NE(message(small_yaml("dia", "x"), {"dia.critic_q.dropout=0.1"}), "");
+  EXPECT_NE(message(small_yaml("dia", "x"), {"act_steps=2"}), "");  // Q sees the whole chunk
+  // The authors' defaults where the config is silent.
+  const FinetuneConfig f = load(small_yaml("dia", "x", ""), {});
+  EXPECT_TRUE(f.authors());
+  EXPECT_TRUE(f.pairs());
+  EXPECT_EQ(f.q_network.activation_type, Activation::kTanh);
+  EXPECT_TRUE(f.q_network.use_layernorm);
+  EXPECT_FALSE(f.q_network.residual_style);
+  EXPECT_TRUE(f.vk_network.use_layernorm);
+  EXPECT_DOUBLE_EQ(f.q_tau, 1.0);
+  EXPECT_EQ(f.q_aggregation, QAggregation::kMean);
 }
 
 // End to end: the demo config (configs/demo/ft_dia.yaml, the lead's `dia demo`) generates
@@ -394,13 +493,10 @@ DemoRun demo_run(const std::string& logdir, const std::vector<std::string>& over
 TEST(FinetuneLoop, EndToEndDemoBeatsBc) {
   const DemoRun r = demo_run("ft_run_e2e", {});
   EXPECT_GT(r.final_return, r.bc_return + 10.0);
-  // SPEC 6.1 (revised): with the default Q training, Qhat tracks R_t. The first schedule
-  // (target copied once per iteration, ~5 steps per head here) fails the same bound.
-  EXPECT_GT(median(r.q_return_corr), 0.5);
-  const DemoRun old = demo_run("ft_run_e2e_first_spec", {"dia.q_target_update=iteration", "dia.q_target=td0",
-                                                          "dia.q_batch_size=625", "dia.q_update_epochs=5",
-                                                          "train.n_train_itr=12"});
-  EXPECT_LT(median(old.q_return_corr), 0.5);
+  // The authors' Q (one-step TD targets, the target heads copied once per iteration) tracks
+  // R_t loosely in a 25-iteration run: median corr 0.29 when this test was written. A Q
+  // fitted to the wrong actions or next states does not correlate at all.
+  EXPECT_GT(median(r.q_return_corr), 0.1);
 }
 
 TEST(FinetuneLoop, EndToEndDemoDppoBeatsBc) {

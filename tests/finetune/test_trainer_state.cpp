@@ -33,6 +33,11 @@ TrainerState full_state() {
   s.vk_opt = {5, {0.5f, 0.5f, 0.25f}, {0.0625f, 0.25f, 1.0f}};
   s.actor_sched = {2, 1, 100, 1, 1e-4, 5e-5};
   s.critic_sched = {3, 0, 50, 2, 1e-3, 1e-3};
+  s.has_authors_state = true;
+  s.next_action_counter = 4321;
+  s.q_sched = {4, 0, 50, 2, 3e-4, 3e-4};
+  s.vk_sched = {5, 0, 50, 2, 1e-3, 1e-3};
+  s.noise_rng = {11, 8, 9, 3};
   s.envs_started = true;
   s.carry_obs_raw = {0.5f, -0.25f, 0.75f, 1.0f};
   s.carry_done = {0, 1};
@@ -77,8 +82,11 @@ void expect_refused(const std::vector<uint8_t>& payload, const std::string& mess
 
 TEST(TrainerState, EncodeDecodeEncodeIsByteIdentical) {
   const auto bytes = encode_trainer_state(full_state());
-  EXPECT_EQ(std::string(bytes.begin() + 0, bytes.begin() + 7), "DIA_FT4");
+  EXPECT_EQ(std::string(bytes.begin() + 0, bytes.begin() + 7), "DIA_FT5");
   const TrainerState d = decode_trainer_state(bytes);
+  EXPECT_TRUE(d.has_authors_state);
+  EXPECT_EQ(d.next_action_counter, 4321u);
+  EXPECT_EQ(d.noise_rng.block, 9u);
   EXPECT_EQ(encode_trainer_state(d), bytes);
   EXPECT_EQ(d.env_steps, 123456789012LL);
   EXPECT_EQ(d.q_opt.size(), 2u);

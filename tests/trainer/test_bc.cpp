@@ -217,6 +217,13 @@ TEST(Bc, TrainerForwardEqualsRuntimeForward) {
   check_parity(avoid, {{512, 512, 512}, 16, Activation::kReLU, true}, 1);
   check_parity(lift, {{512, 512, 512}, 16, Activation::kMish, true}, 2);
   check_parity(hist, {{64, 32}, 8, Activation::kMish, false}, 3);
+  // DPPO's optional features, as the runtime runs them for imported checkpoints: LayerNorm
+  // (plain and residual), the observation encoder, the other activations.
+  check_parity(lift, {{64, 64, 64}, 16, Activation::kMish, true, true, {32, 16}}, 4);
+  check_parity(avoid, {{64, 48}, 16, Activation::kTanh, false, true}, 5);
+  check_parity(hist, {{32, 32, 32}, 8, Activation::kGELU, true, false, {16, 8}}, 6);
+  check_parity(avoid, {{32, 32}, 8, Activation::kELU, false}, 7);
+  check_parity(avoid, {{32, 32}, 8, Activation::kSoftplus, false}, 8);
 }
 
 TEST(Bc, TwoModeDataGivesTwoModePolicy) {
@@ -346,7 +353,7 @@ TEST(Bc, ConfigErrorsNameTheKey) {
   };
   EXPECT_EQ(err({}), "");
   EXPECT_NE(err({"train.n_epoch=3"}).find("train.n_epoch'"), std::string::npos);
-  EXPECT_NE(err({"model.network.activation_type=Tanh"}).find("activation_type"), std::string::npos);
+  EXPECT_NE(err({"model.network.activation_type=Swish"}).find("activation_type"), std::string::npos);
   EXPECT_NE(err({"train.batch_size=0"}).find("train.batch_size"), std::string::npos);
   EXPECT_NE(err({"model.network.mlp_dims=[64,64]", "model.network.residual_style=true"}).find("mlp_dims"),
             std::string::npos);

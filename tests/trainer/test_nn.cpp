@@ -15,6 +15,7 @@ namespace dia::test {
 namespace {
 
 using nn::Mat;
+using nn::Vec;
 
 TEST(NnLinear, GradientsMatchFiniteDifferences) {
   PhiloxStream rng(1);
@@ -61,17 +62,20 @@ TEST(NnLinear, PytorchInitBoundsAndDeterminism) {
   EXPECT_NEAR(var, bound * bound / 3.0f, 0.1f * bound * bound / 3.0f);
 }
 
-TEST(NnActivation, MishAndReluGradients) {
-  for (Activation kind : {Activation::kMish, Activation::kReLU}) {
+TEST(NnActivation, EveryActivationsGradient) {
+  for (Activation kind : {Activation::kMish, Activation::kReLU, Activation::kELU, Activation::kGELU,
+                          Activation::kTanh, Activation::kSoftplus}) {
     PhiloxStream rng(3);
     nn::Act<double> act(kind);
     MatD x = random_mat(6, 5, rng, 2.0), R = random_mat(6, 5, rng);
-    // Keep ReLU inputs away from the kink so central differences are valid.
-    if (kind == Activation::kReLU)
+    x(0, 0) = 25.0;  // Softplus's linear branch above PyTorch's threshold 20
+    // Keep ReLU and ELU inputs away from their kink so central differences are valid.
+    if (kind == Activation::kReLU || kind == Activation::kELU)
       x = x.unaryExpr([](double v) { return std::abs(v) < 0.01 ? 0.5 : v; });
     auto fwd = [&] { return MatD(act.forward(x)); };
     fwd();
     const MatD dx = act.backward(R);
+    SCOPED_TRACE(static_cast<int>(kind));
     check_input_grad(x, fwd, dx, R);
   }
 }
@@ -317,22 +321,74 @@ TEST(NnNetworks, WeightsRoundTrip) {
   EXPECT_EQ(nn::Mlp<float>::from_weights(vw).to_weights().layers.size(), vw.layers.size());
 }
 
-TEST(NnNetworks, RefusesSchema2FeaturesItCannotTrain) {
-  // Imported DPPO networks (dia import-dppo) may use features the runtime runs but the
-  // trainer's layers do not implement; loading them for training must fail, not silently
-  // train a different network.
-  nn::NetworkConfig c{{8, 8, 8}, 8, Activation::kMish, true};
-  const DiffusionMlpWeights w = nn::make_actor<float>(small_dims(), c).to_weights();
-  DiffusionMlpWeights gelu = w;
-  gelu.mlp.activation = Activation::kGELU;
-  EXPECT_THROW(nn::DiffusionMlp<float>::from_weights(gelu, 4, 6), std::invalid_argument);
-  DiffusionMlpWeights normed = w;
-  normed.mlp.layer_norms.resize(2 * 1, {std::vector<float>(8, 1.f), std::vector<float>(8, 0.f), 1e-5f});
-  EXPECT_THROW(nn::DiffusionMlp<float>::from_weights(normed, 4, 6), std::invalid_argument);
-  DiffusionMlpWeights encoded = w;
-  encoded.cond_mlp = nn::make_value<float>(small_dims(), c).to_weights();
-  EXPECT_THROW(nn::DiffusionMlp<float>::from_weights(encoded, 4, 6), std::invalid_argument);
-  EXPECT_NO_THROW(nn::DiffusionMlp<float>::from_weights(w, 4, 6));
+// Networks with DPPO's optional features (the authors' DIA critics, imported DPPO actors):
+// LayerNorm in plain and residual MLPs, every activation, the observation encoder.
+TEST(NnNetworks, LayerNormAndEncoderNetworksGradients) {
+  for (bool residual : {false, true}) {
+    nn::NetworkConfig q{residual ? std::vector<int>{8, 8, 8} : std::vector<int>{8, 7, 6}, 16, Activation::kTanh,
+                        residual, true};
+    auto m = nn::make_q_head<double>(small_dims(), q);
+    EXPECT_EQ(m.to_weights().layer_norms.size(), residual ? 2u : 3u);
+    PhiloxStream rng(40 + residual);
+    m.init_pytorch(rng);
+    for (auto* n : m.norms()) {  // away from PyTorch's (1, 0) start, so the affine part is checked
+      n->weight = Vec<double>::Random(n->width()).array() * 0.5 + 1.0;
+      n->bias = Vec<double>::Random(n->width()) * 0.3;
+    }
+    MatD x = random_mat(m.in_dim(), 5, rng), R = random_mat(1, 5, rng);
+    auto fwd = [&] { return MatD(m.forward(x)); };
+    check_param_grads(m.params(), fwd, [&](const MatD& r) { m.backward(r); }, R);
+    fwd();
+    const MatD dx = m.backward(R);
+    check_input_grad(x, fwd, dx, R);
+  }
+  nn::NetworkConfig vk{{8, 8, 8}, 32, Activation::kMish, true, true};
+  auto inner = nn::make_inner_value<double>(small_dims(), vk);
+  EXPECT_TRUE(inner.mlp().use_layernorm());
+  check_diffusion_net(inner, 42);
+  nn::NetworkConfig enc{{8, 8, 8}, 8, Activation::kMish, true, false, {5, 3}};
+  auto actor = nn::make_actor<double>(small_dims(), enc);
+  EXPECT_TRUE(actor.has_cond_mlp());
+  EXPECT_EQ(actor.mlp().in_dim(), 4 + 8 + 3);  // x, temb, encoded obs (width 3)
+  check_diffusion_net(actor, 43);
+}
+
+TEST(NnNetworks, LayerNormNormalisesEachColumn) {
+  nn::LayerNorm<double> ln(4, 1e-5);
+  MatD x(4, 2);
+  x << 1, 10, 2, 10, 3, 10, 4, 10;
+  const MatD y = ln.forward(x);
+  EXPECT_NEAR(y.col(0).mean(), 0.0, 1e-12);
+  EXPECT_NEAR(std::sqrt(y.col(0).array().square().mean()), std::sqrt(1.25 / (1.25 + 1e-5)), 1e-9);
+  EXPECT_NEAR(y.col(1).cwiseAbs().maxCoeff(), 0.0, 1e-12);  // a constant column maps to the bias
+  ln.bias.setConstant(0.5);
+  EXPECT_NEAR(MatD(ln.forward(x)).col(1).minCoeff(), 0.5, 1e-12);
+}
+
+TEST(NnNetworks, EncoderAndLayerNormRoundTrip) {
+  nn::NetworkConfig c{{8, 8, 8}, 8, Activation::kGELU, true, true, {6, 4}};
+  auto actor = nn::make_actor<float>(small_dims(), c);
+  PhiloxStream rng(44);
+  actor.init_pytorch(rng);
+  actor.mlp().norms()[1]->bias.setConstant(0.25f);
+  const DiffusionMlpWeights w = actor.to_weights();
+  ASSERT_TRUE(w.cond_mlp.has_value());
+  EXPECT_EQ(w.cond_mlp->layers.size(), 2u);
+  ASSERT_EQ(w.mlp.layer_norms.size(), 2u);
+  EXPECT_FLOAT_EQ(w.mlp.layer_norms[0].eps, 1e-6f);  // the residual block's eps
+  EXPECT_EQ(w.mlp.layer_norms[1].bias[3], 0.25f);
+  auto back = nn::DiffusionMlp<float>::from_weights(w, 4, 6);
+  Mat<float> x = random_mat(4, 3, rng).cast<float>(), obs = random_mat(6, 3, rng).cast<float>();
+  EXPECT_EQ(Mat<float>(actor.forward(x, {1, 2, 3}, obs)), Mat<float>(back.forward(x, {1, 2, 3}, obs)));
+  DiffusionMlpWeights bad = w;
+  bad.mlp.layer_norms.pop_back();
+  EXPECT_THROW(nn::DiffusionMlp<float>::from_weights(bad, 4, 6), std::invalid_argument);
+  bad = w;
+  bad.mlp.layer_norms[0].weight.resize(7);
+  EXPECT_THROW(nn::DiffusionMlp<float>::from_weights(bad, 4, 6), std::invalid_argument);
+  EXPECT_THROW(nn::DiffusionMlp<float>::from_weights(w, 4, 5), std::invalid_argument);  // encoder input 6
+  const MlpWeights plain = nn::make_q_head<float>(small_dims(), {{8, 8}, 16, Activation::kTanh, false, true}).to_weights();
+  EXPECT_FLOAT_EQ(plain.layer_norms[0].eps, 1e-5f);  // nn.LayerNorm's default in DPPO's plain MLP
 }
 
 TEST(NnDdpmMean, MatchesFormulaAndGradients) {

@@ -13,6 +13,7 @@
 #include "runtime/checkpoint/checkpoint.h"
 #include "runtime/ddpm.h"
 #include "trainer/bc/bc_state.h"
+#include "trainer/config/network_config.h"
 #include "trainer/dataset/robomimic_hdf5.h"
 #include "trainer/finetune/run_state.h"
 #include "trainer/optim/adamw.h"
@@ -27,6 +28,7 @@ namespace {
 
 using config::Config;
 using config::ConfigError;
+using config::read_network;
 using config::Range;
 
 bool is_interpolation(const Config& cfg, const std::string& key) {
@@ -137,31 +139,13 @@ BcConfig load_bc_config(Config& cfg) {
   check_mirror_int(cfg, "model.network.transition_dim", c.dims.action_dim, "action_dim");
   check_mirror_int(cfg, "model.network.cond_dim", static_cast<int64_t>(c.dims.obs_dim) * c.dims.cond_steps,
                    "obs_dim * cond_steps");
-  const auto dims = cfg.get_int_list("model.network.mlp_dims", std::vector<int64_t>{256, 256},
-                                     Range::closed(1, 16384));
-  c.network.mlp_dims.assign(dims.begin(), dims.end());
-  c.network.time_dim = static_cast<int>(cfg.get_int("model.network.time_dim", 16, Range::closed(4, 4096)));
-  if (c.network.time_dim % 2 != 0)
-    throw ConfigError(cfg.source() + ": key 'model.network.time_dim': must be even, got " +
-                      std::to_string(c.network.time_dim));
-  // DPPO's DiffusionMLP defaults: Mish, residual_style false.
-  const std::string act = cfg.get_string("model.network.activation_type", std::string("Mish"), {"Mish", "ReLU"});
-  c.network.activation_type = act == "ReLU" ? Activation::kReLU : Activation::kMish;
-  c.network.residual_style = cfg.get_bool("model.network.residual_style", false);
-  if (c.network.residual_style) {
-    for (int d : c.network.mlp_dims)
-      if (d != c.network.mlp_dims[0])
-        throw ConfigError(cfg.source() + ": key 'model.network.mlp_dims': residual_style needs equal widths");
-    if (c.network.mlp_dims.size() % 2 != 1)
-      throw ConfigError(cfg.source() +
-                        ": key 'model.network.mlp_dims': residual_style needs an odd count (1 + 2 per block)");
-  }
+  // DPPO's DiffusionMLP defaults: [256, 256], Mish, residual_style false.
+  c.network = read_network(cfg, "model.network", nn::NetworkConfig({256, 256}, 16, Activation::kMish, false),
+                           {true, true});
   if (cfg.has("model.network.out_activation_type") &&
       cfg.get_string("model.network.out_activation_type") != "Identity")
     throw ConfigError(cfg.source() + ": key 'model.network.out_activation_type': only Identity is supported");
   cfg.ignore("model.network.out_activation_type");
-  if (cfg.get_bool("model.network.use_layernorm", false))
-    throw ConfigError(cfg.source() + ": key 'model.network.use_layernorm': layer norm is not supported");
 
   // train.*
   c.n_epochs = cfg.get_int("train.n_epochs", std::nullopt, pos);

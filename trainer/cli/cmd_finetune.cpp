@@ -15,7 +15,7 @@ namespace dia::cli {
 
 void add_finetune_command(CLI::App& app) {
   struct Args {
-    std::string config, resume;
+    std::string config, resume, dump_dir;
     std::vector<std::string> overrides;
     bool quiet = false, no_plot = false, overwrite = false;
   };
@@ -30,10 +30,14 @@ void add_finetune_command(CLI::App& app) {
                 "logdir already holds a run: delete it and start again (default: refuse)");
   cmd->add_flag("--quiet,-q", a->quiet, "no progress bar");
   cmd->add_flag("--no-plot", a->no_plot, "skip the learning-curve PNG");
+  cmd->add_option("--dump-dir", a->dump_dir,
+                  "DIA (authors' recipe): write each iteration's Q targets, V_k values and advantages here "
+                  "(docs/FINETUNE.md, \"The update's dump\")");
   cmd->callback([a] {
     finetune::FinetuneOptions o;
     o.progress = !a->quiet;
     o.plot = !a->no_plot;
+    o.dump_dir = a->dump_dir;
     if (!a->resume.empty()) {
       if (!a->config.empty() || !a->overrides.empty() || a->overwrite)
         throw std::invalid_argument("--resume takes no --config, overrides or --overwrite (the run keeps its own)");

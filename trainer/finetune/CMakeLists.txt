@@ -20,6 +20,8 @@ if(TARGET dia_trainer AND TARGET dia_models)
     chunk_pool.h
     episode_success.h
     q_update.cpp
+    q_update_td.cpp
+    finetune_authors.cpp
     vk_update.cpp
     probe.cpp
     metrics.cpp

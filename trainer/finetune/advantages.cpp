@@ -106,6 +106,16 @@ double sample_sd(const std::vector<float>& x) {
   return std::sqrt(ss / static_cast<double>(x.size() - 1));
 }
 
+double population_sd(const std::vector<float>& x) {
+  if (x.empty()) return 0.0;
+  double mean = 0.0;
+  for (float v : x) mean += v;
+  mean /= static_cast<double>(x.size());
+  double ss = 0.0;
+  for (float v : x) ss += (v - mean) * (v - mean);
+  return std::sqrt(ss / static_cast<double>(x.size()));
+}
+
 double inner_outer_correlation(const std::vector<float>& outer_adv, const std::vector<float>& inner_adv) {
   const size_t B = outer_adv.size();
   if (B < 2 || inner_adv.size() % B != 0) throw std::invalid_argument("inner_outer_correlation: sizes");
@@ -138,6 +148,17 @@ double scale_match(const std::vector<float>& outer_adv, const std::vector<float>
   const double sd_in = sample_sd(inner_adv);
   if (!(sd_in > 1e-12)) return 0.0;
   return sample_sd(outer_adv) / sd_in;
+}
+
+double scale_match_authors(const std::vector<float>& outer_adv, const std::vector<float>& inner_adv) {
+  return (population_sd(outer_adv) + 1e-8) / (population_sd(inner_adv) + 1e-8);
+}
+
+void same_sd_noise_into(size_t n, double target_sd, PhiloxStream& rng, std::vector<float>& out) {
+  out.resize(n);
+  for (auto& v : out) v = static_cast<float>(rng.normal());
+  const double f = target_sd / (population_sd(out) + 1e-8);
+  for (auto& v : out) v = static_cast<float>(v * f);
 }
 
 std::vector<float> combine_advantages(const std::vector<float>& outer_adv,

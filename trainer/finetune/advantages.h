@@ -70,6 +70,8 @@ void inner_gae_gaussian_into(int n_decisions, int k_ft, double lambda_in, Philox
 
 // Standard deviation with the n-1 denominator (torch.std's default), in double.
 double sample_sd(const std::vector<float>& x);
+// Standard deviation with the n denominator (numpy's np.std), in double; 0 if empty.
+double population_sd(const std::vector<float>& x);
 
 // Diagnostic (not in SPEC): the Pearson correlation over decisions between the inner
 // advantage summed along each chain, sum_k A_in[b, k], and the outer A_out[b]. With
@@ -82,6 +84,15 @@ double inner_outer_correlation(const std::vector<float>& outer_adv, const std::v
 // 0 when A_in has no spread (nothing to match; A_comb is then A_out). `scale_match: false`
 // callers use 1 instead.
 double scale_match(const std::vector<float>& outer_adv, const std::vector<float>& inner_adv);
+
+// SPEC 6.4 in the authors' recipe: c = (sd(A_out) + 1e-8) / (sd(A_in) + 1e-8) with numpy's
+// population sd, over the whole batch (A_out over decisions, A_in over all (b, k)).
+double scale_match_authors(const std::vector<float>& outer_adv, const std::vector<float>& inner_adv);
+
+// The authors' noise control (`inner_deltas: noise`): n independent N(0,1) draws from rng,
+// rescaled to population sd target_sd (the sd of the scale-matched inner advantage they
+// replace), into out.
+void same_sd_noise_into(size_t n, double target_sd, PhiloxStream& rng, std::vector<float>& out);
 
 // SPEC 6.4: A_comb[b, k] = A_out[b] + alpha c A_in[b, k]. With alpha = 0 this is A_out
 // repeated over k bit for bit (0 * finite = 0 and a + 0 = a), which is how DPPO is DIA with

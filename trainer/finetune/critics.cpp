@@ -19,6 +19,7 @@ std::unique_ptr<Critics> Critics::create(const FinetuneConfig& cfg, const Dimens
                                          uint64_t seed, const CriticWeights* saved) {
   auto c = std::make_unique<Critics>();
   c->has_dia = cfg.uses_dia_critics();
+  c->aggregation = cfg.q_aggregation;
   const int x_dim = dims.horizon_steps * dims.action_dim;
   const int obs_size = dims.cond_steps * dims.obs_dim;
   c->x_dim = x_dim;
@@ -164,8 +165,14 @@ void Critics::q_of(const float* obs, const float* chunks, int n, bool target, st
     } else {
       for (int h = 0; h < H; ++h) head(h);
     }
-    for (int j = 0; j < m; ++j) {  // the mean in head order, in double
-      double acc = 0.0;
+    for (int j = 0; j < m; ++j) {
+      if (aggregation == QAggregation::kMin) {
+        float lo = head_out_[0][j];
+        for (int h = 1; h < H; ++h) lo = std::min(lo, head_out_[static_cast<size_t>(h)][j]);
+        out[s + j] = lo;
+        continue;
+      }
+      double acc = 0.0;  // the mean in head order, in double
       for (int h = 0; h < H; ++h) acc += head_out_[static_cast<size_t>(h)][j];
       out[s + j] = static_cast<float>(acc / H);
     }

@@ -45,8 +45,9 @@ struct Critics {
   // nothing after the first time (issue 10). The `out` forms reuse the caller's vector.
   void value_of(const float* obs, int n, std::vector<float>& out);
   std::vector<float> value_of(const float* obs, int n);
-  // Qhat = mean over heads (target heads if `target`); chunks [n x Ta*Da]. The heads run in
-  // parallel on `pool` when it is set (each head is its own network: same bits).
+  // Qhat = mean over heads, or min with aggregation kMin (target heads if `target`); chunks
+  // [n x Ta*Da]. The heads run in parallel on `pool` when it is set (each head is its own
+  // network: same bits).
   void q_of(const float* obs, const float* chunks, int n, bool target, std::vector<float>& out);
   std::vector<float> q_of(const float* obs, const float* chunks, int n, bool target);
   // V_k(s, x, k) per column.
@@ -60,6 +61,7 @@ struct Critics {
   // V_k and its copies for the fixed column chunks (trainer/nn/replicas.h), made on first use.
   nn::Replicas<nn::DiffusionMlp<float>>& vk_replicas();
   ChunkPool* pool = nullptr;  // the trainer's threads (not owned); nullptr = this thread
+  QAggregation aggregation = QAggregation::kMean;  // dia.q_aggregation
   // q_target := tau q + (1 - tau) q_target, parameter by parameter: every head, or head h.
   // update_q_target may run for distinct heads on different threads once
   // prepare_q_targets() has run (it collects the parameter lists, which allocates).

@@ -48,15 +48,21 @@ void Finetuner::Impl::init(FinetuneConfig c, PolicyModel base, std::string text,
   pool = std::make_unique<ChunkPool>(cfg.train_n_threads);
   // The update's minibatch of decisions, K columns each, in fixed chunks of a few thousand
   // columns (trainer/nn/replicas.h, chunks_for).
+  // Under the pairs unit a minibatch is any batch_size pairs (docs/FINETUNE.md, "Minibatches").
+  const int B = cfg.n_steps * cfg.n_envs;
+  pair_cols = cfg.columns_per_minibatch();
   chunked_actor = std::make_unique<ChunkedActor>(
-      actor, nn::chunks_for(std::min(cfg.decisions_per_minibatch(), cfg.n_steps * cfg.n_envs), K));
+      actor, cfg.pairs() ? nn::chunks_for(pair_cols, 1) : nn::chunks_for(std::min(cfg.decisions_per_minibatch(), B), K));
   critics = Critics::create(cfg, model.dims, cfg.seed, saved);
   {
     // The critics evaluate in chunks of the widths their updates train at (one workspace
     // size each; trainer/finetune/critics.h), their Q heads on the trainer's threads.
-    const int M = std::min(cfg.decisions_per_minibatch(), cfg.n_steps * cfg.n_envs);
-    vk_positions = (cfg.inner_target == InnerTarget::kGaeReturn && !cfg.flat_gae) ? K + 1 : K;
-    critics->set_eval_widths(M, std::min(cfg.q_batch_size, cfg.n_steps * cfg.n_envs), M, vk_positions);
+    const bool authors_dia = cfg.uses_dia_critics() && cfg.authors();
+    const int v_width = cfg.pairs() ? pair_cols : std::min(cfg.decisions_per_minibatch(), B);
+    vk_positions = authors_dia || (cfg.inner_target == InnerTarget::kGaeReturn && !cfg.flat_gae) ? K + 1 : K;
+    const int q_width = std::min(authors_dia ? cfg.q_minibatch_size : cfg.q_batch_size, B);
+    const int vk_width = std::min(authors_dia ? cfg.vk_minibatch_size : v_width, B);
+    critics->set_eval_widths(v_width, q_width, vk_width, vk_positions);
     critics->pool = pool.get();
   }
   auto sched = [](double max_lr, const LrSchedule& s) {
@@ -69,11 +75,14 @@ void Finetuner::Impl::init(FinetuneConfig c, PolicyModel base, std::string text,
   };
   actor_sched = sched(cfg.actor_lr, cfg.actor_lr_scheduler);
   critic_sched = sched(cfg.critic_lr, cfg.critic_lr_scheduler);
+  q_sched = sched(cfg.q_lr, cfg.critic_lr_scheduler);  // the authors' recipe (unused by v2)
+  vk_sched = sched(cfg.vk_lr, cfg.critic_lr_scheduler);
   scaler = RunningRewardScaler(cfg.n_envs);  // DPPO: RunningRewardScaler(n_envs), gamma 0.99
   ppo_rng = PhiloxStream(cfg.seed, kPpoShuffle);
   q_rng = PhiloxStream(cfg.seed, kQShuffle);
   vk_rng = PhiloxStream(cfg.seed, kVkShuffle);
   gauss_rng = PhiloxStream(cfg.seed, kGaussDeltas);
+  noise_rng = PhiloxStream(cfg.seed, kNoiseControl);
   denoise_discount = denoising_discount(K, cfg.gamma_denoising);
   clip_coef = clip_coefficients(K, cfg.clip_ploss_coef_base, cfg.clip_ploss_coef, cfg.clip_ploss_coef_rate);
   phase = itr >= cfg.n_train_itr ? Phase::kDone : Phase::kAct;
@@ -92,17 +101,21 @@ void Finetuner::Impl::init(FinetuneConfig c, PolicyModel base, std::string text,
 
 // Times a stage into its metrics field and reports its begin and end to FinetuneOptions::on_stage.
 struct Finetuner::Impl::StageScope {
+  // The clock starts after the begin callback and stops before the end one: a callback's
+  // own work (a benchmark's probe) is not the stage's. A stage that runs twice in an
+  // iteration (the authors' advantages, before and after the critics) adds its times.
   StageScope(const Impl& impl, Stage st, double& seconds) : impl_(impl), st_(st), seconds_(seconds) {
     impl_.stage(st_, true);
+    t0_ = Clock::now();
   }
   ~StageScope() {
-    seconds_ = seconds_since(t0_);
+    seconds_ += seconds_since(t0_);
     impl_.stage(st_, false);
   }
   const Impl& impl_;
   Stage st_;
   double& seconds_;
-  Clock::time_point t0_ = Clock::now();
+  Clock::time_point t0_;
 };
 
 // One iteration of SPEC 5/6, as the paper's algorithm reads (`dia finetune`).
@@ -122,24 +135,50 @@ IterationMetrics Finetuner::Impl::iterate() {
 // Stages 2-4 and the schedules, once an iteration's decisions are in.
 IterationMetrics Finetuner::Impl::update_iteration() {
   IterationMetrics& m = pending;
-  {
-    StageScope s(*this, Stage::kAdvantages, m.t_advantage);
-    compute_advantages(m);  // 2. with every critic as it was before this iteration's updates
-  }
-  {
-    StageScope s(*this, Stage::kUpdate, m.t_update);
-    ppo_update(m);  // 3. actor (after warm-up) and V on shuffled minibatches
-  }
-  {
-    StageScope s(*this, Stage::kCritics, m.t_critics);
-    if (critics->has_dia) {  // 4. DIA's critics
-      update_q(m);
-      update_vk(m);
+  const bool authors_dia = critics->has_dia && cfg.authors();
+  if (authors_dia) {
+    // The authors' order (docs/FINETUNE.md, "DIA: the two recipes"): the outer GAE with V
+    // as it is; Q fitted to this iteration's transitions and its target copied; V_k fitted
+    // to the new target Q; the inner advantages from that V_k.
+    {
+      StageScope s(*this, Stage::kAdvantages, m.t_advantage);
+      outer_advantages(m);  // 2. A_out, R_t, old log-probs
+    }
+    {
+      StageScope s(*this, Stage::kCritics, m.t_critics);
+      update_q_authors(m);  // 3. Q ensemble (TD), then V_k at every chain position
+      update_vk_authors(m);
+    }
+    {
+      StageScope s(*this, Stage::kAdvantages, m.t_advantage);
+      inner_advantages_authors(m);  // 4. A_in, c, A = A_out + alpha c A_in
+    }
+    {
+      StageScope s(*this, Stage::kUpdate, m.t_update);
+      ppo_update(m);  // 5. actor (after warm-up) and V on shuffled minibatches of pairs
+    }
+  } else {
+    {
+      StageScope s(*this, Stage::kAdvantages, m.t_advantage);
+      compute_advantages(m);  // 2. with every critic as it was before this iteration's updates
+    }
+    {
+      StageScope s(*this, Stage::kUpdate, m.t_update);
+      ppo_update(m);  // 3. actor (after warm-up) and V on shuffled minibatches
+    }
+    {
+      StageScope s(*this, Stage::kCritics, m.t_critics);
+      if (critics->has_dia) {  // 4. v2's DIA critics
+        update_q(m);
+        update_vk(m);
+      }
     }
   }
   // Learning-rate schedules step once per iteration (DPPO: the actor's only after warm-up).
   if (itr >= cfg.n_critic_warmup_itr) actor_sched.step();
   critic_sched.step();
+  q_sched.step();
+  vk_sched.step();
   m.t_total = seconds_since(t_iter);
   return m;
 }
@@ -157,7 +196,8 @@ void Finetuner::Impl::commit_iteration(const IterationMetrics& m) {
 void Finetuner::Impl::write_outputs() {
   if (cfg.logdir.empty()) return;
   write_metrics();
-  if (itr % cfg.save_model_freq == 0 || itr == cfg.n_train_itr) save_checkpoint();
+  const bool listed = std::find(cfg.save_model_itrs.begin(), cfg.save_model_itrs.end(), itr) != cfg.save_model_itrs.end();
+  if (itr % cfg.save_model_freq == 0 || itr == cfg.n_train_itr || listed) save_checkpoint();
 }
 
 void Finetuner::Impl::evaluate_entering(IterationMetrics& m) {
@@ -194,6 +234,18 @@ PolicyModel Finetuner::Impl::snapshot() const {
 // SPEC 5 (outer GAE) and, for DIA, SPEC 6.3-6.4 (Qhat, V_k along the chains, inner GAE,
 // scale matching, alpha mix). Writes cur.adv [B x K] and what the critic updates need.
 void Finetuner::Impl::compute_advantages(IterationMetrics& m) {
+  outer_advantages(m);
+  if (!critics->has_dia) {
+    repeat_over_chain_into(cur.outer.advantages, K, cur.adv);  // DPPO: A_out repeated over k
+  } else {
+    inner_advantages(m);
+  }
+  for (float a : cur.adv)
+    if (!finite(a)) throw NonFiniteError("non-finite advantage at iteration " + std::to_string(itr));
+}
+
+// The old log-probs, the (scaled) rewards and SPEC 5's outer GAE with V as it is now.
+void Finetuner::Impl::outer_advantages(IterationMetrics& m) {
   const RolloutBuffer& buf = cur.buf;
   const int N = cfg.n_envs, T = cfg.n_steps, B = buf.B();
   old_logprobs(buf, ws.old_lp);
@@ -214,38 +266,39 @@ void Finetuner::Impl::compute_advantages(IterationMetrics& m) {
   if (cfg.bootstrap_truncated) critics->value_of(buf.final_obs.data(), B, gin.truncation_values);
   outer_gae_into(gin, cfg.gamma, cfg.gae_lambda,
                  cfg.bootstrap_truncated ? TruncationMode::kBootstrapTruncated : TruncationMode::kDppo, cur.outer);
-  const OuterGaeResult& outer = cur.outer;
-  m.adv_out_std = sample_sd(outer.advantages);
-  if (!critics->has_dia) {
-    repeat_over_chain_into(outer.advantages, K, cur.adv);  // DPPO: A_out repeated over k
-  } else {
-    inner_advantages(m);
-  }
-  for (float a : cur.adv)
-    if (!finite(a)) throw NonFiniteError("non-finite advantage at iteration " + std::to_string(itr));
+  m.adv_out_std = sample_sd(cur.outer.advantages);
 }
 
-// In groups of one minibatch (decisions_per_minibatch), each split into the update's fixed
-// chunks: the chunks then have the width they have in the update, so the actor's
-// workspaces keep their size (no reallocation) and each column's log-prob is computed by
-// the same products as in the update. The last group is padded to the full width by
-// repeating its last decision; the padding's log-probs are dropped.
+// In groups of one minibatch, each split into the update's fixed chunks: the chunks then
+// have the width they have in the update, so the actor's workspaces keep their size (no
+// reallocation) and each column's log-prob is computed by the same products as in the
+// update. Groups are pair_cols consecutive pairs b*K+k (under the decisions and samples
+// units, whole decisions); the last group is padded to the full width by repeating its
+// last pair (decision), and the padding's log-probs are dropped.
 void Finetuner::Impl::old_logprobs(const RolloutBuffer& buf, std::vector<float>& out) {
-  const int B = buf.B();
-  const int M = std::min(cfg.decisions_per_minibatch(), B);
-  out.resize(static_cast<size_t>(B) * K);
-  ws.idx_pad.resize(M);
-  for (int s = 0; s < B; s += M) {
-    const int n = std::min(M, B - s);
-    for (int i = 0; i < M; ++i) ws.idx_pad[i] = s + std::min(i, n - 1);
+  const int total = buf.B() * K, G = pair_cols;
+  out.resize(static_cast<size_t>(total));
+  ws.idx_pad.resize(static_cast<size_t>(G));
+  for (int s = 0; s < total; s += G) {
+    const int n = std::min(G, total - s);
+    for (int i = 0; i < G; ++i) {
+      // pairs: repeat the last pair; decisions: repeat the last decision's K pairs.
+      ws.idx_pad[i] = i < n ? s + i : (cfg.pairs() ? s + n - 1 : s + n - K + i % K);
+    }
     auto fill = [&](int c, StepBatch& sb) {
-      const nn::Range r = nn::chunk_range(M, c, chunked_actor->n_chunks());
+      const nn::Range r = pair_chunk(G, c);
       build_step_batch(buf, ws.idx_pad.data() + r.begin, r.size, sb.X, sb.XN, sb.OBS, sb.t);
     };
     chunked_actor->logprobs(*pool, lp_spec(), fill, false);
     const auto& lp = chunked_actor->new_logprobs();
-    std::copy(lp.begin(), lp.begin() + static_cast<size_t>(n) * K, out.begin() + static_cast<size_t>(s) * K);
+    std::copy(lp.begin(), lp.begin() + n, out.begin() + s);
   }
+}
+
+nn::Range Finetuner::Impl::pair_chunk(int n_cols, int c) const {
+  if (cfg.pairs()) return nn::chunk_range(n_cols, c, chunked_actor->n_chunks());
+  const nn::Range r = nn::chunk_range(n_cols / K, c, chunked_actor->n_chunks());
+  return nn::Range{r.begin * K, r.size * K};
 }
 
 void Finetuner::Impl::inner_advantages(IterationMetrics& m) {
@@ -303,8 +356,9 @@ void Finetuner::Impl::inner_advantages(IterationMetrics& m) {
       cur.vk_targets[static_cast<size_t>(b) * P + k] = cfg.inner_target == InnerTarget::kQ ? cur.qhat[b] : outer.returns[b];
 }
 
-// SPEC 5: update_epochs over shuffled minibatches of decisions; the actor's clipped policy
-// loss from n_critic_warmup_itr on, V regressed on the GAE returns in the same minibatches.
+// SPEC 5: update_epochs over shuffled minibatches of (decision, step) pairs (or whole
+// decisions: docs/FINETUNE.md, "Minibatches"); the actor's clipped policy loss from
+// n_critic_warmup_itr on, V regressed on the GAE returns of the minibatch's decisions.
 void Finetuner::Impl::ppo_update(IterationMetrics& m) {
   const RolloutBuffer& buf = cur.buf;
   const int B = buf.B();
@@ -313,15 +367,13 @@ void Finetuner::Impl::ppo_update(IterationMetrics& m) {
   critics->value_opt.set_lr(critic_sched.lr());
   m.actor_lr = actor_sched.lr();
   m.critic_lr = critic_sched.lr();
-  const int M = std::min(cfg.decisions_per_minibatch(), B);
-  const int num_batch = std::max(1, B / M);  // DPPO: skip the last partial minibatch
+  // The shuffled units: pairs b*K+k, or decisions.
+  const int units = cfg.pairs() ? B * K : B;
+  const int M = cfg.pairs() ? pair_cols : pair_cols / K;  // units per minibatch
+  const int num_batch = std::max(1, units / M);  // DPPO: skip the last partial minibatch
   std::vector<int>& inds = ws.inds;
-  inds.resize(B);
+  inds.resize(units);
   std::iota(inds.begin(), inds.end(), 0);
-  ws.v_obs.resize(O, M);
-  ws.dv.resize(1, M);
-  ws.a_mb.resize(static_cast<size_t>(M) * K);
-  ws.old_mb.resize(static_cast<size_t>(M) * K);
   const LogprobSpec spec = lp_spec();
   double sum_pg = 0, sum_v = 0, sum_clip = 0, sum_ratio = 0, last_kl = 0;
   int steps = 0;
@@ -330,20 +382,29 @@ void Finetuner::Impl::ppo_update(IterationMetrics& m) {
     shuffle_indices(inds, ppo_rng);
     for (int mb = 0; mb < num_batch && !stop; ++mb) {
       const int* idx = inds.data() + static_cast<size_t>(mb) * M;
-      gather_minibatch(idx, M);                             // advantages and old log-probs
-      normalize_advantages(ws.a_mb);                        // SPEC 5.1
-      apply_denoising_discount(ws.a_mb, denoise_discount);  // SPEC 5.2
-      // SPEC 5.3-5.5 over the minibatch's fixed chunks (trainer/finetune/ppo_update.h); the
+      gather_minibatch(idx, M);     // its pairs, advantages and old log-probs
+      normalize_advantages(ws.a_mb);  // SPEC 5.1
+      // SPEC 5.2-5.4 over the minibatch's fixed chunks (trainer/finetune/ppo_update.h); the
       // actor's gradient only once it is trained (after warm-up).
       auto fill = [&](int c, StepBatch& sb) {
-        const nn::Range r = nn::chunk_range(M, c, chunked_actor->n_chunks());
-        build_step_batch(buf, idx + r.begin, r.size, sb.X, sb.XN, sb.OBS, sb.t);
+        const nn::Range r = pair_chunk(pair_cols, c);
+        build_step_batch(buf, ws.pair_mb.data() + r.begin, r.size, sb.X, sb.XN, sb.OBS, sb.t);
       };
       chunked_actor->logprobs(*pool, spec, fill, actor_on);
-      const auto st = clipped_policy_loss(ws.a_mb, chunked_actor->new_logprobs(), ws.old_mb, clip_coef, K,
-                                          actor_on ? &ws.g : nullptr);
+      PolicyLossStats st;
+      if (cfg.pairs()) {
+        apply_denoising_discount(ws.a_mb, denoise_discount, ws.step_mb);
+        st = clipped_policy_loss(ws.a_mb, chunked_actor->new_logprobs(), ws.old_mb, clip_coef, ws.step_mb,
+                                 actor_on ? &ws.g : nullptr);
+      } else {
+        apply_denoising_discount(ws.a_mb, denoise_discount);
+        st = clipped_policy_loss(ws.a_mb, chunked_actor->new_logprobs(), ws.old_mb, clip_coef, K,
+                                 actor_on ? &ws.g : nullptr);
+      }
       if (actor_on) chunked_actor->backward(*pool, spec, ws.g);
-      const double vl = value_loss(idx, M);
+      // V on the minibatch's decisions: one column per pair (the authors' agent, DPPO's
+      // current loss), or per decision under the decisions and samples units.
+      const double vl = cfg.pairs() ? value_loss(ws.dec_mb.data(), pair_cols) : value_loss(idx, M);
       if (!finite(st.loss) || !finite(vl))
         throw NonFiniteError("non-finite loss at iteration " + std::to_string(itr) + " (policy loss " +
                              format_real(st.loss) + ", value loss " + format_real(vl) + ")");
@@ -372,48 +433,56 @@ void Finetuner::Impl::ppo_update(IterationMetrics& m) {
   m.explained_variance = explained_variance(cur.gin.values, cur.outer.returns);
 }
 
-// The minibatch's advantages and old log-probs, (decision idx[i], step k) in (i, k) order.
-void Finetuner::Impl::gather_minibatch(const int* idx, int M) {
-  for (int i = 0; i < M; ++i)
-    for (int k = 0; k < K; ++k) {
-      ws.a_mb[static_cast<size_t>(i) * K + k] = cur.adv[static_cast<size_t>(idx[i]) * K + k];
-      ws.old_mb[static_cast<size_t>(i) * K + k] = ws.old_lp[static_cast<size_t>(idx[i]) * K + k];
-    }
+// The minibatch's n units idx[] as pairs b*K+k (a decision's K pairs in step order), with
+// their decisions, steps, advantages and old log-probs.
+void Finetuner::Impl::gather_minibatch(const int* idx, int n) {
+  const int cols = cfg.pairs() ? n : n * K;
+  ws.pair_mb.resize(static_cast<size_t>(cols));
+  ws.dec_mb.resize(static_cast<size_t>(cols));
+  ws.step_mb.resize(static_cast<size_t>(cols));
+  ws.a_mb.resize(static_cast<size_t>(cols));
+  ws.old_mb.resize(static_cast<size_t>(cols));
+  for (int i = 0; i < cols; ++i) {
+    const int p = cfg.pairs() ? idx[i] : idx[i / K] * K + i % K;
+    ws.pair_mb[i] = p;
+    ws.dec_mb[i] = p / K;
+    ws.step_mb[i] = p % K;
+    ws.a_mb[i] = cur.adv[static_cast<size_t>(p)];
+    ws.old_mb[i] = ws.old_lp[static_cast<size_t>(p)];
+  }
 }
 
-// V(s) on the minibatch's decisions (DPPO): the loss 0.5 mean((V - return)^2), and its
-// gradient, weighted by vf_coef, in ws.dv for the step the caller takes once every loss
+// V(s) on n decisions dec[] (repeats allowed, DPPO): the loss 0.5 mean((V - return)^2), and
+// its gradient, weighted by vf_coef, in ws.dv for the step the caller takes once every loss
 // of the minibatch is known to be finite.
-double Finetuner::Impl::value_loss(const int* idx, int M) {
-  for (int i = 0; i < M; ++i) gather_obs(cur.buf, idx[i], ws.v_obs.col(i).data());
+double Finetuner::Impl::value_loss(const int* dec, int n) {
+  ws.v_obs.resize(O, n);
+  ws.dv.resize(1, n);
+  for (int i = 0; i < n; ++i) gather_obs(cur.buf, dec[i], ws.v_obs.col(i).data());
   const MatF& v = critics->value.forward(ws.v_obs);
   double vl = 0;
-  for (int i = 0; i < M; ++i) {
-    const double diff = v(0, i) - cur.outer.returns[idx[i]];
+  for (int i = 0; i < n; ++i) {
+    const double diff = v(0, i) - cur.outer.returns[dec[i]];
     vl += diff * diff;
-    ws.dv(0, i) = static_cast<float>(cfg.vf_coef * diff / M);
+    ws.dv(0, i) = static_cast<float>(cfg.vf_coef * diff / n);
   }
-  return 0.5 * vl / M;
+  return 0.5 * vl / n;
 }
 
-// Columns (decision idx[i], fine-tuned step k) for i < M, k < K, in (i, k) order: the input
-// latent x_k, the output latent x_{k+1}, the observation, and the DDPM time t = K-1-k.
-void Finetuner::Impl::build_step_batch(const RolloutBuffer& buf, const int* idx, int M, MatF& X,
+// Columns for the n pairs p = b*K + k: the input latent x_k, the output latent x_{k+1},
+// decision b's observation, and the DDPM time t = K-1-k.
+void Finetuner::Impl::build_step_batch(const RolloutBuffer& buf, const int* pairs, int n, MatF& X,
                                        MatF& XN, MatF& OBS, std::vector<int>& t) const {
-  const int cols = M * K;
-  X.resize(A, cols);
-  XN.resize(A, cols);
-  OBS.resize(O, cols);
-  t.resize(cols);
-  for (int i = 0; i < M; ++i) {
-    const int b = idx[i];
-    for (int k = 0; k < K; ++k) {
-      const int c = i * K + k;
-      std::copy(buf.chain(b, k), buf.chain(b, k) + A, X.col(c).data());
-      std::copy(buf.chain(b, k + 1), buf.chain(b, k + 1) + A, XN.col(c).data());
-      gather_obs(buf, b, OBS.col(c).data());
-      t[c] = K - 1 - k;
-    }
+  X.resize(A, n);
+  XN.resize(A, n);
+  OBS.resize(O, n);
+  t.resize(n);
+  for (int c = 0; c < n; ++c) {
+    const int b = pairs[c] / K, k = pairs[c] % K;
+    std::copy(buf.chain(b, k), buf.chain(b, k) + A, X.col(c).data());
+    std::copy(buf.chain(b, k + 1), buf.chain(b, k + 1) + A, XN.col(c).data());
+    gather_obs(buf, b, OBS.col(c).data());
+    t[c] = K - 1 - k;
   }
 }
 
@@ -514,8 +583,17 @@ void Finetuner::Impl::update_vk(IterationMetrics& m) {
   d.obs = &cur.vk_obs;
   d.x = &cur.vk_x;
   d.targets = &cur.vk_targets;
-  const int M = std::min(cfg.decisions_per_minibatch(), d.n_decisions);
-  m.vk_loss = update_inner_value(*critics, d, cfg.vk_update_epochs, M, ws.inds, vk_rng, itr, ws.vk);
+  VkOptions vo;
+  vo.epochs = cfg.vk_update_epochs;
+  vo.minibatch = std::min(cfg.decisions_per_minibatch(), d.n_decisions);
+  vo.authors = false;
+  // Every decision, in the order the PPO update's last shuffle left them (v2's sequence of
+  // draws); a fresh order when that update shuffled pairs.
+  if (static_cast<int>(ws.inds.size()) != d.n_decisions) {
+    ws.inds.resize(static_cast<size_t>(d.n_decisions));
+    std::iota(ws.inds.begin(), ws.inds.end(), 0);
+  }
+  m.vk_loss = update_inner_value(*critics, d, vo, ws.inds, vk_rng, itr, ws.vk);
 }
 
 }  // namespace dia::finetune

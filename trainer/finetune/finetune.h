@@ -39,6 +39,11 @@ struct FinetuneOptions {
   // Called as each stage of an iteration begins (begin = true) and ends, on the calling
   // thread: tests count heap allocations per stage with it (tests/finetune, FinetuneAlloc).
   std::function<void(Stage, bool begin)> on_stage;
+  // DIA, authors' recipe: when set, every iteration writes what its critic update and
+  // inner advantages computed to dump_dir/itr_<i>/ (raw little-endian float32 arrays and
+  // manifest.txt; docs/FINETUNE.md, "The update's dump"), which tests/oracle checks
+  // against an independent implementation.
+  std::string dump_dir;
 };
 
 // Who steps the environments (issue 16). kBuiltin: the trainer owns a models::VecEnv of

@@ -131,10 +131,13 @@ void Finetuner::run(const FinetuneOptions& opt) {
   if (s.failed) throw TrainerFailedError("the trainer failed earlier: " + s.failed_message);
   if (s.phase != Phase::kAct && s.phase != Phase::kDone)
     throw CallOrderError("Finetuner::run: an iteration is half-way through act()/observe()");
+  if (!opt.dump_dir.empty() && !(s.critics->has_dia && s.cfg.authors()))
+    throw std::invalid_argument("FinetuneOptions::dump_dir: only DIA's authors' recipe writes a dump");
   fs::create_directories(s.cfg.logdir);
   write_text_atomic((fs::path(s.cfg.logdir) / "config.yaml").string(), s.config_text);
   const bool tty = isatty(fileno(stderr));
   s.on_stage = opt.on_stage;
+  s.dump_dir = opt.dump_dir;
   const auto t_run = Clock::now();
   int done_here = 0;
   while (s.itr < s.cfg.n_train_itr) {

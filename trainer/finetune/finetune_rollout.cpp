@@ -53,6 +53,15 @@ void Finetuner::Impl::begin_rollout() {
   so.threads = std::max(1, std::min(cfg.train_n_threads, N));
   ro.sess = std::make_unique<Session>(*ro.policy, so);
   ro.sess->set_counter(session_counter);
+  if (cfg.uses_dia_critics() && cfg.authors()) {
+    SessionOptions no;
+    no.seed = next_action_seed(cfg.seed);  // its own noise stream, counter kept across iterations
+    no.deterministic = false;
+    no.max_batch = B;
+    no.threads = std::max(1, std::min(cfg.train_n_threads, B));
+    ro.next_sess = std::make_unique<Session>(*ro.policy, no);
+    ro.next_sess->set_counter(next_action_counter);
+  }
 
   ro.first_now.assign(N, 0);
   if (cfg.reset_at_iteration || !envs_started) {
@@ -132,7 +141,7 @@ void Finetuner::Impl::observe_decision(const ChunkOutcome& o) {
   carry_done = ro.first_now;
   ro.policy->normalize_obs(N, o.next_obs, buf.last_obs.data());
   ro.sess.reset();
-  ro.policy.reset();
+  if (!ro.next_sess) ro.policy.reset();  // else kept for the a' sampler (update_q_authors)
   IterationMetrics& m = pending;
   m.env_steps = env_steps;
   m.train_episodes = ro.n_ep;

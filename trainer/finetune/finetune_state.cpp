@@ -21,6 +21,11 @@ std::vector<uint8_t> Finetuner::Impl::state_bytes() const {
   if (critics->has_dia) st.vk_opt = critics->vk_opt.state();
   st.actor_sched = actor_sched.state();
   st.critic_sched = critic_sched.state();
+  st.has_authors_state = true;
+  st.next_action_counter = next_action_counter;
+  st.q_sched = q_sched.state();
+  st.vk_sched = vk_sched.state();
+  st.noise_rng = noise_rng.state();
   st.envs_started = envs_started;
   st.carry_obs_raw = carry_obs_raw;
   st.carry_done = carry_done;
@@ -63,7 +68,14 @@ std::unique_ptr<Finetuner> Finetuner::resume(const std::string& run_dir, EnvSour
   if (!(lf >> tag)) throw std::runtime_error(run_dir + ": no checkpoint/latest (nothing to resume)");
   const auto bytes = read_file_bytes((dir / "config.yaml").string());
   const std::string text(bytes.begin(), bytes.end());
-  auto c = config::Config::from_string(text, {}, (dir / "config.yaml").string());
+  // A run from before dia.recipe existed ran what is now recipe v2 (docs/FINETUNE.md, "DIA:
+  // the two recipes"): its config.yaml records every value it used, v2's keys among them.
+  std::vector<std::string> pre_recipe;
+  {
+    const auto probe = config::Config::from_string(text, {}, (dir / "config.yaml").string());
+    if (!probe.has("dia.recipe") && names_v2_only_keys(probe)) pre_recipe.push_back("dia.recipe=v2");
+  }
+  auto c = config::Config::from_string(text, pre_recipe, (dir / "config.yaml").string());
   FinetuneConfig cfg = load_finetune_config(c);
   cfg.logdir = run_dir;
   PolicyModel saved;
@@ -112,6 +124,15 @@ void Finetuner::Impl::load_state(const std::vector<uint8_t>& bytes) {
   if (st.has_vk_opt) critics->vk_opt.set_state(st.vk_opt);
   actor_sched.set_state(st.actor_sched);
   critic_sched.set_state(st.critic_sched);
+  if (st.has_authors_state) {
+    next_action_counter = st.next_action_counter;
+    q_sched.set_state(st.q_sched);
+    vk_sched.set_state(st.vk_sched);
+    noise_rng.set_state(st.noise_rng);
+  } else if (critics->has_dia && cfg.authors()) {
+    throw std::runtime_error("trainer state: written before the authors' DIA recipe existed (DIA_FT3/FT4); "
+                             "resume it with dia.recipe: v2 or restart the run");
+  }
   envs_started = st.envs_started;
   carry_obs_raw = std::move(st.carry_obs_raw);
   carry_done = std::move(st.carry_done);

@@ -36,6 +36,7 @@
 #include "trainer/finetune/ppo_math.h"
 #include "trainer/finetune/ppo_update.h"
 #include "trainer/finetune/q_update.h"
+#include "trainer/finetune/q_update_td.h"
 #include "trainer/finetune/reward_scaler.h"
 #include "trainer/finetune/run_state.h"
 #include "trainer/finetune/trainer_state.h"
@@ -56,11 +57,13 @@ inline double seconds_since(Clock::time_point t0) {
 // The trainer's RNG streams (PhiloxStream stream ids). Each purpose has its own stream so
 // DIA's critics never shift the draws DPPO makes: with alpha = 0, DIA's actor update is
 // DPPO's bit for bit (test FinetuneLoop.AlphaZeroIsDppo).
-enum Stream : uint32_t { kPpoShuffle = 1, kQShuffle = 2, kVkShuffle = 3, kGaussDeltas = 4 };
+enum Stream : uint32_t { kPpoShuffle = 1, kQShuffle = 2, kVkShuffle = 3, kGaussDeltas = 4, kNoiseControl = 8 };
 // Session seed and env reset seeds derive from cfg.seed (docs/FINETUNE.md).
 inline uint64_t session_seed(uint64_t seed) { return models::derive_seed(seed, 0x5e55, 0); }
 inline uint64_t env_seed(uint64_t seed, int itr) { return models::derive_seed(seed, 0xe0e0, static_cast<uint64_t>(itr)); }
 inline uint64_t eval_seed(uint64_t seed) { return models::derive_seed(seed, 0xe7a1, 0); }
+// The authors' recipe samples a' ~ pi(.|s_{t+1}) for Q's TD targets from a session of its own.
+inline uint64_t next_action_seed(uint64_t seed) { return models::derive_seed(seed, 0xa9e1, 0); }
 
 inline bool finite(double x) { return std::isfinite(x); }
 
@@ -91,9 +94,13 @@ struct Finetuner::Impl {
   std::unique_ptr<Critics> critics;
   optim::CosineAnnealingWarmupRestarts actor_sched{optim::CosineWarmupConfig{}};
   optim::CosineAnnealingWarmupRestarts critic_sched{optim::CosineWarmupConfig{}};
+  // The authors' recipe: Q's and V_k's own schedules (critic_lr_scheduler's shape, their own max lr).
+  optim::CosineAnnealingWarmupRestarts q_sched{optim::CosineWarmupConfig{}};
+  optim::CosineAnnealingWarmupRestarts vk_sched{optim::CosineWarmupConfig{}};
   RunningRewardScaler scaler;
-  PhiloxStream ppo_rng, q_rng, vk_rng, gauss_rng;
+  PhiloxStream ppo_rng, q_rng, vk_rng, gauss_rng, noise_rng;
   uint64_t session_counter = 0;
+  uint64_t next_action_counter = 0;  // the a' session's counter (authors' recipe)
   long long env_steps = 0;
   int itr = 0;  // next iteration to run
   std::vector<IterationMetrics> rows;
@@ -123,11 +130,16 @@ struct Finetuner::Impl {
   struct Workspace {
     std::vector<float> old_lp, a_mb, old_mb, g;
     std::vector<int> inds, idx_pad;
+    std::vector<int> pair_mb, dec_mb, step_mb;  // the minibatch's pairs b*K+k, their b and k
+    std::vector<int> vk_inds;                   // the authors' V_k update's decision order
     MatF v_obs, dv;
     QUpdateWorkspace q;
+    TdWorkspace td;
     VkUpdateWorkspace vk;
   } ws;
-  int vk_positions = 0;  // V_k's chain positions: K, or K + 1 (gae_return without flat_gae)
+  // V_k's chain positions: K, or K + 1 (the authors' recipe; v2's gae_return without flat_gae)
+  int vk_positions = 0;
+  int pair_cols = 0;      // (decision, step) columns per PPO minibatch
 
   // What one iteration's stages hand each other, kept across iterations (buffers reused).
   struct IterationData {
@@ -145,7 +157,10 @@ struct Finetuner::Impl {
     FlatGaeResult flat;
     std::vector<TdData> q_blocks;
     std::vector<std::vector<float>> replay_last, replay_returns;
+    std::vector<float> noise;         // [B x K] the noise control's draws
+    TdTrace td_trace;                 // Q's targets, kept for the dump
   } cur;
+  std::string dump_dir;  // FinetuneOptions::dump_dir: the authors' update's inputs and outputs
 
   EnvSource env_source = EnvSource::kBuiltin;
   using Phase = Finetuner::Phase;
@@ -159,6 +174,9 @@ struct Finetuner::Impl {
   struct Rollout {
     std::unique_ptr<Policy> policy;  // the actor as it entered the iteration
     std::unique_ptr<Session> sess;   // exploring sampler, max_batch n_envs
+    // The authors' recipe: the a' sampler for Q's targets, of the same actor (Q is fitted
+    // before the PPO update changes it), made here so the update stages allocate nothing.
+    std::unique_ptr<Session> next_sess;
     int t = 0;                       // decisions observed
     std::vector<uint8_t> first_now, ep_started;
     std::vector<double> ep_ret, ep_best;
@@ -185,10 +203,16 @@ struct Finetuner::Impl {
   // The stages of iterate(), in order.
   void evaluate_entering(IterationMetrics& m);
   void compute_advantages(IterationMetrics& m);
+  void outer_advantages(IterationMetrics& m);
   void inner_advantages(IterationMetrics& m);
+  void inner_advantages_authors(IterationMetrics& m);
+  void update_q_authors(IterationMetrics& m);
+  void update_vk_authors(IterationMetrics& m);
+  void dump_iteration() const;
   void ppo_update(IterationMetrics& m);
-  void gather_minibatch(const int* idx, int M);  // ws.a_mb, ws.old_mb
-  double value_loss(const int* idx, int M);       // V(s)'s loss; its gradient in ws.dv
+  // The minibatch's pairs (ws.pair_mb, ws.dec_mb, ws.step_mb), advantages and old log-probs.
+  void gather_minibatch(const int* idx, int n);
+  double value_loss(const int* dec, int n);       // V(s)'s loss; its gradient in ws.dv
   void update_q(IterationMetrics& m);
   void update_vk(IterationMetrics& m);
   // Decision b's normalised observation (O floats) to dst: the one gather of every batch.
@@ -197,8 +221,11 @@ struct Finetuner::Impl {
   }
   TdData replay_block(const QReplayItem& it, std::vector<float>& last_values, std::vector<float>& returns);
   void old_logprobs(const RolloutBuffer& buf, std::vector<float>& out);
-  void build_step_batch(const RolloutBuffer& buf, const int* idx, int M, MatF& X, MatF& XN,
+  void build_step_batch(const RolloutBuffer& buf, const int* pairs, int n, MatF& X, MatF& XN,
                         MatF& OBS, std::vector<int>& t) const;
+  // Chunk c's pair range of a minibatch of n_cols pairs: in whole decisions (K pairs each)
+  // under the decisions and samples units, which keeps their chunks as they always were.
+  nn::Range pair_chunk(int n_cols, int c) const;
   LogprobSpec lp_spec() const;
   void save_checkpoint();
   std::vector<uint8_t> state_bytes() const;

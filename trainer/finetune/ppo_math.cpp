@@ -50,20 +50,23 @@ void apply_denoising_discount(std::vector<float>& a, const std::vector<float>& d
   for (size_t i = 0; i < a.size(); ++i) a[i] *= disc[i % k];
 }
 
-PolicyLossStats clipped_policy_loss(const std::vector<float>& adv,
-                                    const std::vector<float>& new_logprob,
-                                    const std::vector<float>& old_logprob,
-                                    const std::vector<float>& clip, int k_ft,
-                                    std::vector<float>* grad_new_logprob) {
+void apply_denoising_discount(std::vector<float>& a, const std::vector<float>& disc, const std::vector<int>& steps) {
+  if (steps.size() != a.size()) throw std::invalid_argument("apply_denoising_discount: size");
+  for (size_t i = 0; i < a.size(); ++i) a[i] *= disc.at(static_cast<size_t>(steps[i]));
+}
+
+namespace {
+// The loss of SPEC 5.4 with entry i's step j given by step(i).
+template <class StepOf>
+PolicyLossStats policy_loss(const std::vector<float>& adv, const std::vector<float>& new_logprob,
+                            const std::vector<float>& old_logprob, const std::vector<float>& clip, StepOf step,
+                            std::vector<float>* grad_new_logprob) {
   const size_t n = adv.size();
-  if (new_logprob.size() != n || old_logprob.size() != n || clip.size() != static_cast<size_t>(k_ft) ||
-      n % k_ft)
-    throw std::invalid_argument("clipped_policy_loss: sizes");
   if (grad_new_logprob) grad_new_logprob->assign(n, 0.0f);
   PolicyLossStats s;
   const double inv_n = 1.0 / static_cast<double>(n);
   for (size_t i = 0; i < n; ++i) {
-    const double eps = clip[i % k_ft];
+    const double eps = clip[step(i)];
     const double logratio = static_cast<double>(new_logprob[i]) - old_logprob[i];
     const double r = std::exp(logratio);
     const double a = adv[i];
@@ -83,6 +86,32 @@ PolicyLossStats clipped_policy_loss(const std::vector<float>& adv,
   s.clipfrac *= inv_n;
   s.ratio_mean *= inv_n;
   return s;
+}
+}  // namespace
+
+PolicyLossStats clipped_policy_loss(const std::vector<float>& adv,
+                                    const std::vector<float>& new_logprob,
+                                    const std::vector<float>& old_logprob,
+                                    const std::vector<float>& clip, int k_ft,
+                                    std::vector<float>* grad_new_logprob) {
+  const size_t n = adv.size();
+  if (new_logprob.size() != n || old_logprob.size() != n || clip.size() != static_cast<size_t>(k_ft) ||
+      n % k_ft)
+    throw std::invalid_argument("clipped_policy_loss: sizes");
+  const size_t k = static_cast<size_t>(k_ft);
+  return policy_loss(adv, new_logprob, old_logprob, clip, [k](size_t i) { return i % k; }, grad_new_logprob);
+}
+
+PolicyLossStats clipped_policy_loss(const std::vector<float>& adv, const std::vector<float>& new_logprob,
+                                    const std::vector<float>& old_logprob, const std::vector<float>& clip,
+                                    const std::vector<int>& steps, std::vector<float>* grad_new_logprob) {
+  const size_t n = adv.size();
+  if (new_logprob.size() != n || old_logprob.size() != n || steps.size() != n)
+    throw std::invalid_argument("clipped_policy_loss: sizes");
+  for (int j : steps)
+    if (j < 0 || static_cast<size_t>(j) >= clip.size()) throw std::invalid_argument("clipped_policy_loss: step");
+  return policy_loss(adv, new_logprob, old_logprob, clip, [&steps](size_t i) { return static_cast<size_t>(steps[i]); },
+                     grad_new_logprob);
 }
 
 double explained_variance(const std::vector<float>& pred, const std::vector<float>& y) {

@@ -30,6 +30,8 @@ void normalize_advantages(std::vector<float>& a);
 
 // Scale the normalised advantages by the denoising discount, entry (b, j) by disc[j].
 void apply_denoising_discount(std::vector<float>& a, const std::vector<float>& disc);
+// The same for a minibatch of (decision, step) pairs: entry i by disc[steps[i]].
+void apply_denoising_discount(std::vector<float>& a, const std::vector<float>& disc, const std::vector<int>& steps);
 
 struct PolicyLossStats {
   double loss = 0;       // mean(max(-A r, -A clip(r, 1 - eps_j, 1 + eps_j)))
@@ -46,6 +48,11 @@ PolicyLossStats clipped_policy_loss(const std::vector<float>& adv,
                                     const std::vector<float>& old_logprob,
                                     const std::vector<float>& clip, int k_ft,
                                     std::vector<float>* grad_new_logprob);
+// The same over sampled (decision, step) pairs (SPEC 5: DPPO's and the authors' minibatch):
+// entry i has fine-tuned step steps[i], its clip clip[steps[i]].
+PolicyLossStats clipped_policy_loss(const std::vector<float>& adv, const std::vector<float>& new_logprob,
+                                    const std::vector<float>& old_logprob, const std::vector<float>& clip,
+                                    const std::vector<int>& steps, std::vector<float>* grad_new_logprob);
 
 // 1 - Var(y - pred) / Var(y) (population variances, numpy's np.var); NaN if Var(y) = 0.
 double explained_variance(const std::vector<float>& pred, const std::vector<float>& y);

@@ -10,6 +10,7 @@ namespace dia::finetune {
 
 namespace {
 
+constexpr uint64_t kMagicFt5 = 0x3554465f414944ull;  // "DIA_FT5"
 constexpr uint64_t kMagicFt4 = 0x3454465f414944ull;  // "DIA_FT4"
 constexpr uint64_t kMagicFt3 = 0x3354465f414944ull;  // "DIA_FT3"
 constexpr uint64_t kMagicFt2 = 0x3254465f414944ull;  // "DIA_FT2"
@@ -89,7 +90,7 @@ std::vector<IterationMetrics> read_rows_ft3(ByteReader& r) {
 
 std::vector<uint8_t> encode_trainer_state(const TrainerState& s) {
   ByteWriter w;
-  w.u64(kMagicFt4);
+  w.u64(kMagicFt5);
   w.i64(s.itr);
   w.i64(s.env_steps);
   w.u64(s.session_counter);
@@ -128,6 +129,11 @@ std::vector<uint8_t> encode_trainer_state(const TrainerState& s) {
     for (const auto* v : {&q.dones, &q.terminated, &q.truncated}) w.f32s(as_floats(*v));
   }
   w.str(s.env_state);
+  // DIA_FT5: the authors' recipe's a' sampler, Q and V_k schedules, noise-control stream.
+  w.u64(s.next_action_counter);
+  w.sched(s.q_sched);
+  w.sched(s.vk_sched);
+  w.rng(s.noise_rng);
   return w.bytes();
 }
 
@@ -140,8 +146,8 @@ TrainerState decode_trainer_state(const std::vector<uint8_t>& payload) {
   if (magic == kMagicFt2)
     throw std::runtime_error("trainer state: format DIA_FT2 (written by an older dia, without the Q "
                              "replay) cannot be resumed by this version; restart the run");
-  if (magic != kMagicFt4 && magic != kMagicFt3)
-    throw std::runtime_error("trainer state: bad magic (not a DIA_FT3 or DIA_FT4 state file)");
+  if (magic != kMagicFt5 && magic != kMagicFt4 && magic != kMagicFt3)
+    throw std::runtime_error("trainer state: bad magic (not a DIA_FT3, DIA_FT4 or DIA_FT5 state file)");
   TrainerState s;
   s.itr = r.i64();
   if (s.itr < 0 || s.itr > std::numeric_limits<int>::max())
@@ -184,6 +190,13 @@ TrainerState decode_trainer_state(const std::vector<uint8_t>& payload) {
     s.q_replay.push_back(std::move(q));
   }
   s.env_state = r.str();
+  if (magic == kMagicFt5) {
+    s.has_authors_state = true;
+    s.next_action_counter = r.u64();
+    s.q_sched = r.sched();
+    s.vk_sched = r.sched();
+    s.noise_rng = r.rng();
+  }
   if (!r.at_end()) throw std::runtime_error("trainer state: trailing bytes");
   return s;
 }

@@ -5,9 +5,11 @@
 // fuzz harness (bench/fuzz/fuzz_state.cpp) drives the same decoder.
 //
 // Formats: DIA_FT2 appended the VecEnv state (docs/FINETUNE.md, "Determinism and exact
-// resume"), DIA_FT3 the Q replay; DIA_FT4 (written) stores the metric rows as numbers under
-// their column names, where DIA_FT3 (still read) stored CSV and JSON text. DIA_FT1 and
-// DIA_FT2 are refused with a message that says why.
+// resume"), DIA_FT3 the Q replay; DIA_FT4 stores the metric rows as numbers under their
+// column names, where DIA_FT3 stored CSV and JSON text; DIA_FT5 (written) appends the
+// authors' recipe's state (a' sampler counter, Q and V_k schedules, noise stream). DIA_FT3
+// and DIA_FT4 are still read (runs of recipe v2, which has none of that state); DIA_FT1
+// and DIA_FT2 are refused with a message that says why.
 #pragma once
 
 #include <cstdint>
@@ -50,11 +52,16 @@ struct TrainerState {
   // Every env's simulation and task state (models::VecEnv::save_state); empty for a run
   // trained on the caller's environments through the training C ABI.
   std::string env_state;
+  // DIA_FT5 only (has_authors_state): the authors' recipe.
+  bool has_authors_state = false;
+  uint64_t next_action_counter = 0;
+  optim::CosineAnnealingWarmupRestarts::State q_sched{}, vk_sched{};
+  PhiloxStream::State noise_rng{};
 };
 
-// The payload in format DIA_FT4 (seal it with seal_state before writing).
+// The payload in format DIA_FT5 (seal it with seal_state before writing).
 std::vector<uint8_t> encode_trainer_state(const TrainerState& s);
-// A DIA_FT4 or DIA_FT3 payload. Throws std::runtime_error("trainer state: ...") naming
+// A DIA_FT5, DIA_FT4 or DIA_FT3 payload. Throws std::runtime_error("trainer state: ...") naming
 // what is wrong: an old or unknown format, a truncated field, a metric this build does not
 // know, a replayed iteration whose arrays disagree with its own sizes, trailing bytes.
 // Checks against a run's config (env count, dimensions, head count) are the caller's.

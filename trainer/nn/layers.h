@@ -27,53 +27,11 @@
 #include "runtime/rng.h"
 #include "runtime/time_embedding.h"
 #include "trainer/nn/gemm.h"
+#include "trainer/nn/layer_norm.h"
 #include "trainer/nn/mish_ops.h"
+#include "trainer/nn/param.h"
 
 namespace dia::nn {
-
-template <typename T>
-using Mat = Eigen::Matrix<T, Eigen::Dynamic, Eigen::Dynamic>;  // column-major; col = sample
-template <typename T>
-using Vec = Eigen::Matrix<T, Eigen::Dynamic, 1>;
-
-// One parameter tensor seen as a flat array, with its gradient: the view every optimiser,
-// the EMA and the gradient clipper work on, whatever the network. The pointers refer to
-// the owning layer's Eigen storage, so collect the list after the network has its final
-// shape and do not copy/move the network afterwards (collect again from the copy).
-template <typename T>
-struct ParamRef {
-  T* value = nullptr;
-  T* grad = nullptr;
-  Eigen::Index size = 0;
-  std::string name;  // e.g. "mlp.layers.0.weight", for messages
-};
-template <typename T>
-using ParamList = std::vector<ParamRef<T>>;
-
-template <typename T>
-inline Eigen::Index param_count(const ParamList<T>& params) {
-  Eigen::Index n = 0;
-  for (const auto& p : params) n += p.size;
-  return n;
-}
-template <typename T>
-inline void zero_grad(const ParamList<T>& params) {
-  for (const auto& p : params) std::fill(p.grad, p.grad + p.size, T(0));
-}
-
-// The input a layer's backward needs, as a pointer to the cached copy or to the caller's
-// matrix. A copied layer (Replicas copies whole networks) starts without one: its pointer
-// would refer to the original's storage.
-template <typename T>
-struct InputRef {
-  const Mat<T>* p = nullptr;
-  InputRef() = default;
-  InputRef(const InputRef&) {}
-  InputRef& operator=(const InputRef&) {
-    p = nullptr;
-    return *this;
-  }
-};
 
 // y = W x + b (PyTorch nn.Linear; W is [out x in]).
 template <typename T>
@@ -183,7 +141,11 @@ inline T mish_grad(T x) {
   return tsp + x * (T(1) - tsp * tsp) * sig;
 }
 
-// Elementwise activation layer (Mish or ReLU).
+// Elementwise activation layer: DPPO's activation_dict (Mish, ReLU, ELU, GELU, Tanh,
+// Softplus). Mish and ReLU, the actors' activations, have vectorised paths; the others
+// (critics: Tanh in the authors' Q, docs/FINETUNE.md; imported networks) are evaluated
+// element by element with the runtime's formulas (runtime/kernels.cpp scalar_act), so the
+// trainer's forward and the runtime's agree.
 // Mish is evaluated from exp alone: with e = exp(x) and n = e (e + 2),
 // tanh(softplus(x)) = n / (n + 2) and sigmoid(x) = e / (1 + e). x is capped at 20 inside
 // the exp (float overflow); there tanh(softplus(x)) is 1 to working precision, as in
@@ -194,9 +156,10 @@ class Act {
  public:
   explicit Act(Activation kind = Activation::kMish) : kind_(kind) {}
   Activation kind() const { return kind_; }
-  // Mish caches a copy of x for backward; ReLU needs only its output (x > 0 iff y > 0).
+  // Caches a copy of x for backward where the derivative needs x (Mish, GELU, Softplus);
+  // ReLU, ELU and Tanh need only their output.
   const Mat<T>& forward(const Mat<T>& x) {
-    if (kind_ == Activation::kMish) {
+    if (needs_input()) {
       x_ = x;
       x_in_.p = &x_;
     }
@@ -208,26 +171,63 @@ class Act {
     return apply(x);
   }
   const Mat<T>& backward(const Mat<T>& dy) {
-    if (kind_ == Activation::kMish) {
-      if (!x_in_.p) throw std::logic_error("Act::backward before forward");
-      // d/dx mish = tsp + x (1 - tsp^2) sigmoid(x), tsp = tanh(softplus(x)) (mish_ops.h).
-      dx_ = dy.binaryExpr(*x_in_.p, MishGradOp<T>());
-    } else {
-      // ReLU: gradient 0 at x <= 0 (PyTorch's convention at exactly 0); y = max(x, 0) is
-      // > 0 exactly where x is.
-      dx_ = (dy.array() * (y_.array() > T(0)).template cast<T>()).matrix();
+    if (needs_input() && !x_in_.p) throw std::logic_error("Act::backward before forward");
+    switch (kind_) {
+      case Activation::kMish:
+        // d/dx mish = tsp + x (1 - tsp^2) sigmoid(x), tsp = tanh(softplus(x)) (mish_ops.h).
+        dx_ = dy.binaryExpr(*x_in_.p, MishGradOp<T>());
+        break;
+      case Activation::kReLU:
+        // Gradient 0 at x <= 0 (PyTorch's convention at exactly 0); y = max(x, 0) is > 0
+        // exactly where x is.
+        dx_ = (dy.array() * (y_.array() > T(0)).template cast<T>()).matrix();
+        break;
+      case Activation::kTanh:
+        dx_ = (dy.array() * (T(1) - y_.array().square())).matrix();
+        break;
+      case Activation::kELU:  // y = x (x > 0), expm1(x) else: dy/dx = 1 or y + 1
+        dx_ = dy.binaryExpr(y_, [](T g, T y) { return y > T(0) ? g : g * (y + T(1)); });
+        break;
+      case Activation::kGELU:  // 0.5 (1 + erf(x / sqrt 2)) + x phi(x)
+        dx_ = dy.binaryExpr(*x_in_.p, [](T g, T x) {
+          const T cdf = T(0.5) * (T(1) + std::erf(x * T(0.70710678118654752)));
+          const T pdf = std::exp(T(-0.5) * x * x) * T(0.39894228040143268);
+          return g * (cdf + x * pdf);
+        });
+        break;
+      case Activation::kSoftplus:  // sigmoid(x); linear (slope 1) above PyTorch's threshold 20
+        dx_ = dy.binaryExpr(*x_in_.p, [](T g, T x) { return x > T(20) ? g : g / (T(1) + std::exp(-x)); });
+        break;
     }
     return dx_;
   }
 
  private:
+  bool needs_input() const {
+    return kind_ == Activation::kMish || kind_ == Activation::kGELU || kind_ == Activation::kSoftplus;
+  }
   const Mat<T>& apply(const Mat<T>& x) {
-    if (kind_ == Activation::kMish) {
-      // One fused functor (trainer/nn/mish_ops.h): one exp per element, the same bits as
-      // the expression e = exp(min(x, 20)), n = e (e + 2), y = x n / (n + 2).
-      y_ = x.unaryExpr(MishOp<T>());
-    } else {
-      y_ = x.cwiseMax(T(0));
+    switch (kind_) {
+      case Activation::kMish:
+        // One fused functor (trainer/nn/mish_ops.h): one exp per element, the same bits as
+        // the expression e = exp(min(x, 20)), n = e (e + 2), y = x n / (n + 2).
+        y_ = x.unaryExpr(MishOp<T>());
+        break;
+      case Activation::kReLU:
+        y_ = x.cwiseMax(T(0));
+        break;
+      case Activation::kTanh:
+        y_ = x.unaryExpr([](T v) { return std::tanh(v); });
+        break;
+      case Activation::kELU:
+        y_ = x.unaryExpr([](T v) { return v > T(0) ? v : std::expm1(v); });
+        break;
+      case Activation::kGELU:
+        y_ = x.unaryExpr([](T v) { return T(0.5) * v * (T(1) + std::erf(v * T(0.70710678118654752))); });
+        break;
+      case Activation::kSoftplus:
+        y_ = x.unaryExpr([](T v) { return v > T(20) ? v : std::log1p(std::exp(v)); });
+        break;
     }
     return y_;
   }
@@ -282,35 +282,66 @@ class TimeMlp {
   Mat<T> emb_;
 };
 
-// DPPO's TwoLayerPreActivationResNetLinear: y = x + L2(act(L1(act(x)))) (SPEC 2).
+// DPPO's TwoLayerPreActivationResNetLinear: y = x + L2(act(L1(act(x)))) (SPEC 2); with
+// use_layernorm y = x + L2(act(N2(L1(act(N1(x)))))), N1 and N2 LayerNorms of eps 1e-6
+// (layer_norm.h; DPPO's block uses that eps, its plain MLP PyTorch's default 1e-5).
 template <typename T>
 class ResidualBlock {
  public:
+  static constexpr double kNormEps = 1e-6;
   ResidualBlock() = default;
-  ResidualBlock(int hidden, Activation act) : l1(hidden, hidden), l2(hidden, hidden), a1_(act), a2_(act) {}
+  ResidualBlock(int hidden, Activation act, bool use_layernorm = false)
+      : l1(hidden, hidden), l2(hidden, hidden), a1_(act), a2_(act), norms_(use_layernorm) {
+    if (norms_) {
+      n1 = LayerNorm<T>(hidden, kNormEps);
+      n2 = LayerNorm<T>(hidden, kNormEps);
+    }
+  }
+  bool has_norms() const { return norms_; }
   void init_pytorch(PhiloxStream& rng) { l1.init_pytorch(rng); l2.init_pytorch(rng); }
-  const Mat<T>& forward(const Mat<T>& x) {
-    y_ = x + l2.forward_ref(a2_.forward_ref(l1.forward_ref(a1_.forward(x))));
-    return y_;
-  }
+  const Mat<T>& forward(const Mat<T>& x) { return run(x, false); }
   // As forward, caching only a reference to x (Linear::forward_ref's rule).
-  const Mat<T>& forward_ref(const Mat<T>& x) {
-    y_ = x + l2.forward_ref(a2_.forward_ref(l1.forward_ref(a1_.forward_ref(x))));
-    return y_;
-  }
+  const Mat<T>& forward_ref(const Mat<T>& x) { return run(x, true); }
   const Mat<T>& backward(const Mat<T>& dy) {
-    dx_ = a1_.backward(l1.backward(a2_.backward(l2.backward(dy)))) + dy;
+    const Mat<T>* g = &a2_.backward(l2.backward(dy));
+    if (norms_) g = &n2.backward(*g);
+    g = &a1_.backward(l1.backward(*g));
+    if (norms_) g = &n1.backward(*g);
+    dx_ = *g + dy;
     return dx_;
   }
-  void zero_grad() { l1.zero_grad(); l2.zero_grad(); }
+  void zero_grad() {
+    l1.zero_grad();
+    l2.zero_grad();
+    if (norms_) {
+      n1.zero_grad();
+      n2.zero_grad();
+    }
+  }
+  // Linear parameters first, then the norms: a network without norms keeps its order.
   void params(ParamList<T>& out, const std::string& prefix) {
     l1.params(out, prefix + ".l1");
     l2.params(out, prefix + ".l2");
+    if (norms_) {
+      n1.params(out, prefix + ".norm1");
+      n2.params(out, prefix + ".norm2");
+    }
   }
   Linear<T> l1, l2;
+  LayerNorm<T> n1, n2;  // only with use_layernorm
 
  private:
+  const Mat<T>& run(const Mat<T>& x, bool ref) {
+    // The first activation copies x unless it may keep a reference: to the caller's x
+    // (forward_ref) or to N1's output, a member.
+    const Mat<T>* h = norms_ ? &a1_.forward_ref(n1.forward(x)) : (ref ? &a1_.forward_ref(x) : &a1_.forward(x));
+    h = &l1.forward_ref(*h);
+    if (norms_) h = &n2.forward(*h);
+    y_ = x + l2.forward_ref(a2_.forward_ref(*h));
+    return y_;
+  }
   Act<T> a1_, a2_;
+  bool norms_ = false;
   Mat<T> y_, dx_;
 };
 

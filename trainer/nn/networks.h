@@ -5,6 +5,7 @@
 #pragma once
 
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "runtime/model.h"
@@ -19,13 +20,17 @@ namespace dia::nn {
 //             no activation sits between the first Linear and the first block, nor between
 //             the last block and the output Linear: the blocks are pre-activation.
 //   plain:    [Linear(., h_i) -> act] per width -> Linear(h_last, out).
-// The output activation is identity.
+// With use_layernorm (DPPO's key): plain puts a LayerNorm (eps 1e-5) between each hidden
+// Linear and its activation; residual puts two in each block (layers.h ResidualBlock,
+// eps 1e-6). The output activation is identity.
 template <typename T>
 class Mlp {
  public:
+  static constexpr double kPlainNormEps = 1e-5;  // nn.LayerNorm's default
   Mlp() = default;
-  Mlp(int in, const std::vector<int>& mlp_dims, int out, Activation act, bool residual_style)
-      : act_kind_(act), residual_(residual_style) {
+  Mlp(int in, const std::vector<int>& mlp_dims, int out, Activation act, bool residual_style,
+      bool use_layernorm = false)
+      : act_kind_(act), residual_(residual_style), norms_(use_layernorm) {
     if (in <= 0 || out <= 0 || mlp_dims.empty())
       throw std::invalid_argument("Mlp: need in > 0, out > 0 and at least one hidden width");
     for (int h : mlp_dims)
@@ -40,13 +45,14 @@ class Mlp {
             "Mlp: residual_style needs an odd number of mlp_dims (1 + 2 per residual block), got " +
             std::to_string(mlp_dims.size()));
       hidden_.emplace_back(in, h);
-      for (size_t i = 0; i < (mlp_dims.size() - 1) / 2; ++i) blocks_.emplace_back(h, act);
+      for (size_t i = 0; i < (mlp_dims.size() - 1) / 2; ++i) blocks_.emplace_back(h, act, use_layernorm);
       out_ = Linear<T>(h, out);
     } else {
       int prev = in;
       for (int h : mlp_dims) {
         hidden_.emplace_back(prev, h);
         acts_.emplace_back(act);
+        if (use_layernorm) norms_list_.emplace_back(h, kPlainNormEps);
         prev = h;
       }
       out_ = Linear<T>(prev, out);
@@ -57,8 +63,10 @@ class Mlp {
   int out_dim() const { return out_.out(); }
   Activation activation() const { return act_kind_; }
   bool residual_style() const { return residual_; }
+  bool use_layernorm() const { return norms_; }
 
-  // Layers initialised in the order of to_weights().layers.
+  // Linear layers initialised in the order of to_weights().layers (LayerNorms start at
+  // weight 1, bias 0 and draw nothing).
   void init_pytorch(PhiloxStream& rng) {
     for (auto* l : linears()) l->init_pytorch(rng);
   }
@@ -71,8 +79,12 @@ class Mlp {
       for (auto& blk : blocks_) h = &blk.forward_ref(*h);
       return out_.forward_ref(*h);
     }
-    const Mat<T>* h = &acts_[0].forward_ref(hidden_[0].forward(x));
-    for (size_t i = 1; i < hidden_.size(); ++i) h = &acts_[i].forward_ref(hidden_[i].forward_ref(*h));
+    const Mat<T>* h = &x;
+    for (size_t i = 0; i < hidden_.size(); ++i) {
+      h = i == 0 ? &hidden_[0].forward(*h) : &hidden_[i].forward_ref(*h);
+      if (norms_) h = &norms_list_[i].forward(*h);
+      h = &acts_[i].forward_ref(*h);
+    }
     return out_.forward_ref(*h);
   }
   // dL/dx, a reference into the first layer's workspace (valid until the next backward).
@@ -82,17 +94,42 @@ class Mlp {
       for (size_t i = blocks_.size(); i-- > 0;) g = &blocks_[i].backward(*g);
       return hidden_[0].backward(*g);
     }
-    for (size_t i = hidden_.size(); i-- > 0;) g = &hidden_[i].backward(acts_[i].backward(*g));
+    for (size_t i = hidden_.size(); i-- > 0;) {
+      g = &acts_[i].backward(*g);
+      if (norms_) g = &norms_list_[i].backward(*g);
+      g = &hidden_[i].backward(*g);
+    }
     return *g;
   }
   void zero_grad() {  // per minibatch: no linears() vector (it would allocate)
     for (auto& l : hidden_) l.zero_grad();
     for (auto& blk : blocks_) blk.zero_grad();
+    for (auto& n : norms_list_) n.zero_grad();
     out_.zero_grad();
   }
+  // The linear layers' parameters named by their checkpoint index ("layers.i"), the norms
+  // by theirs in MlpWeights.layer_norms ("norms.j"): a residual block's norms follow its
+  // two linears, a plain MLP's norms follow all linears. Without norms the list is the one
+  // of the networks before use_layernorm existed (saved optimiser states keep their order).
   void params(ParamList<T>& out, const std::string& prefix = "mlp") {
-    const auto ls = linears();
-    for (size_t i = 0; i < ls.size(); ++i) ls[i]->params(out, prefix + ".layers." + std::to_string(i));
+    auto lin = [&](Linear<T>& l, size_t i) { l.params(out, prefix + ".layers." + std::to_string(i)); };
+    auto norm = [&](LayerNorm<T>& n, size_t j) { n.params(out, prefix + ".norms." + std::to_string(j)); };
+    if (residual_) {
+      lin(hidden_[0], 0);
+      for (size_t b = 0; b < blocks_.size(); ++b) {
+        lin(blocks_[b].l1, 1 + 2 * b);
+        lin(blocks_[b].l2, 2 + 2 * b);
+        if (norms_) {
+          norm(blocks_[b].n1, 2 * b);
+          norm(blocks_[b].n2, 2 * b + 1);
+        }
+      }
+      lin(out_, 1 + 2 * blocks_.size());
+      return;
+    }
+    for (size_t i = 0; i < hidden_.size(); ++i) lin(hidden_[i], i);
+    lin(out_, hidden_.size());
+    for (size_t j = 0; j < norms_list_.size(); ++j) norm(norms_list_[j], j);
   }
   ParamList<T> params() {
     ParamList<T> p;
@@ -101,27 +138,31 @@ class Mlp {
   }
 
   // MlpWeights.layers: residual [first, block0.l1, block0.l2, ..., out]; plain [hidden..., out].
+  // MlpWeights.layer_norms (runtime/model.h): residual [block0.norm1, block0.norm2, ...];
+  // plain one per hidden Linear.
   MlpWeights to_weights() const {
     MlpWeights w;
     w.activation = act_kind_;
     w.residual_style = residual_;
     for (const auto* l : const_cast<Mlp*>(this)->linears()) w.layers.push_back(l->to_weights());
+    if (norms_) {
+      for (const auto& blk : blocks_) {
+        w.layer_norms.push_back(blk.n1.to_weights());
+        w.layer_norms.push_back(blk.n2.to_weights());
+      }
+      for (const auto& n : norms_list_) w.layer_norms.push_back(n.to_weights());
+    }
     return w;
   }
   static Mlp from_weights(const MlpWeights& w) {
     const size_t n = w.layers.size();
     if (n < 2) throw std::invalid_argument("MlpWeights: need at least 2 layers");
-    // Schema-2 features (imported DPPO networks) the trainer's layers do not implement:
-    // refused, so that training never silently runs a different network than the runtime.
-    if (w.activation != Activation::kMish && w.activation != Activation::kReLU)
-      throw std::invalid_argument("MlpWeights: activation " + std::to_string(static_cast<int>(w.activation)) +
-                                  " is not trainable here (the trainer has Mish and ReLU; the runtime can run it)");
-    if (!w.layer_norms.empty())
-      throw std::invalid_argument("MlpWeights: layer_norms (DPPO's use_layernorm) are not trainable here "
-                                  "(the runtime can run them)");
+    if (static_cast<int>(w.activation) > static_cast<int>(kLastActivation))
+      throw std::invalid_argument("MlpWeights: unknown activation " + std::to_string(static_cast<int>(w.activation)));
     std::vector<int> dims;
     for (size_t i = 0; i + 1 < n; ++i) dims.push_back(w.layers[i].out);
-    Mlp m(w.layers.front().in, dims, w.layers.back().out, w.activation, w.residual_style);
+    const bool norms = !w.layer_norms.empty();
+    Mlp m(w.layers.front().in, dims, w.layers.back().out, w.activation, w.residual_style, norms);
     const auto ls = m.linears();
     for (size_t i = 0; i < n; ++i) {
       if (w.layers[i].in != ls[i]->in() || w.layers[i].out != ls[i]->out())
@@ -130,6 +171,20 @@ class Mlp {
                                     ", expected " + std::to_string(ls[i]->out()) + "x" +
                                     std::to_string(ls[i]->in()));
       *ls[i] = Linear<T>::from_weights(w.layers[i]);
+    }
+    if (norms) {
+      const auto ns = m.norms();
+      if (w.layer_norms.size() != ns.size())
+        throw std::invalid_argument("MlpWeights: " + std::to_string(w.layer_norms.size()) + " layer_norms, the " +
+                                    (w.residual_style ? "residual" : "plain") + " MLP has " +
+                                    std::to_string(ns.size()));
+      for (size_t i = 0; i < ns.size(); ++i) {
+        if (static_cast<int>(w.layer_norms[i].weight.size()) != ns[i]->width())
+          throw std::invalid_argument("MlpWeights: layer_norms[" + std::to_string(i) + "] has width " +
+                                      std::to_string(w.layer_norms[i].weight.size()) + ", expected " +
+                                      std::to_string(ns[i]->width()));
+        *ns[i] = LayerNorm<T>::from_weights(w.layer_norms[i]);
+      }
     }
     return m;
   }
@@ -149,12 +204,25 @@ class Mlp {
     v.push_back(&out_);
     return v;
   }
+  // All LayerNorms in the order of MlpWeights.layer_norms (empty without use_layernorm).
+  std::vector<LayerNorm<T>*> norms() {
+    std::vector<LayerNorm<T>*> v;
+    if (!norms_) return v;
+    for (auto& blk : blocks_) {
+      v.push_back(&blk.n1);
+      v.push_back(&blk.n2);
+    }
+    for (auto& n : norms_list_) v.push_back(&n);
+    return v;
+  }
 
  private:
   Activation act_kind_ = Activation::kMish;
   bool residual_ = true;
+  bool norms_ = false;
   std::vector<Linear<T>> hidden_;  // residual: only the first Linear(in, h)
   std::vector<Act<T>> acts_;       // plain only
+  std::vector<LayerNorm<T>> norms_list_;  // plain with use_layernorm: one per hidden Linear
   std::vector<ResidualBlock<T>> blocks_;
   Linear<T> out_;
 };
@@ -168,16 +236,30 @@ enum class InputOrder {
 // DPPO's DiffusionMLP (model/diffusion/mlp_diffusion.py): time embedding of the per-column
 // time index t, concatenated with x and obs, through the MLP. forward() takes a batch with
 // one t per column; backward(dout) takes dL/d(output) (for the actor dL/deps), accumulates
-// every parameter gradient and optionally returns dL/dx and dL/dobs.
+// every parameter gradient and optionally returns dL/dx and dL/dobs. With cond_mlp_dims
+// [c_1, ..., c_n] (DPPO's observation encoder, actors only) the observation first passes a
+// plain MLP Linear(obs, c_1) -> act -> ... -> Linear(c_{n-1}, c_n), no activation after the
+// last, and its c_n outputs take the obs slot of the input.
 template <typename T>
 class DiffusionMlp {
  public:
   DiffusionMlp() = default;
   DiffusionMlp(int x_dim, int obs_dim, int time_dim, const std::vector<int>& mlp_dims, int out_dim,
-               Activation act, bool residual_style, InputOrder order = InputOrder::kActor)
-      : time_(time_dim), mlp_(x_dim + time_dim + obs_dim, mlp_dims, out_dim, act, residual_style),
-        x_dim_(x_dim), obs_dim_(obs_dim), order_(order) {
+               Activation act, bool residual_style, InputOrder order = InputOrder::kActor,
+               bool use_layernorm = false, const std::vector<int>& cond_mlp_dims = {})
+      : time_(time_dim), x_dim_(x_dim), obs_dim_(obs_dim), order_(order) {
     if (x_dim <= 0 || obs_dim <= 0) throw std::invalid_argument("DiffusionMlp: x_dim and obs_dim must be > 0");
+    int cond_width = obs_dim;
+    if (!cond_mlp_dims.empty()) {
+      if (order != InputOrder::kActor) throw std::invalid_argument("DiffusionMlp: cond_mlp is for actors only");
+      if (cond_mlp_dims.size() < 2)
+        throw std::invalid_argument("DiffusionMlp: cond_mlp_dims needs at least two widths (a hidden and an output)");
+      cond_ = Mlp<T>(obs_dim, std::vector<int>(cond_mlp_dims.begin(), cond_mlp_dims.end() - 1),
+                     cond_mlp_dims.back(), act, false);
+      has_cond_ = true;
+      cond_width = cond_mlp_dims.back();
+    }
+    mlp_ = Mlp<T>(x_dim + time_dim + cond_width, mlp_dims, out_dim, act, residual_style, use_layernorm);
   }
 
   int x_dim() const { return x_dim_; }
@@ -186,9 +268,13 @@ class DiffusionMlp {
   int out_dim() const { return mlp_.out_dim(); }
   InputOrder order() const { return order_; }
 
-  // Init order: time_fc1, time_fc2, then the MLP's layers (the checkpoint order).
+  bool has_cond_mlp() const { return has_cond_; }
+
+  // Init order: time_fc1, time_fc2, the encoder's layers, then the MLP's (DPPO's module
+  // order; the checkpoint order of each part).
   void init_pytorch(PhiloxStream& rng) {
     time_.init_pytorch(rng);
+    if (has_cond_) cond_.init_pytorch(rng);
     mlp_.init_pytorch(rng);
   }
 
@@ -204,11 +290,13 @@ class DiffusionMlp {
                                   std::to_string(obs_dim_));
     const Mat<T>& temb = time_.forward(t);
     const int d = time_.dim();
-    in_.resize(x_dim_ + d + obs_dim_, B);
+    const Mat<T>& cond = has_cond_ ? cond_.forward(obs) : obs;
+    const int cw = static_cast<int>(cond.rows());
+    in_.resize(x_dim_ + d + cw, B);
     if (order_ == InputOrder::kActor) {
       in_.topRows(x_dim_) = x;
       in_.middleRows(x_dim_, d) = temb;
-      in_.bottomRows(obs_dim_) = obs;
+      in_.bottomRows(cw) = cond;
     } else {
       in_.topRows(obs_dim_) = obs;
       in_.middleRows(obs_dim_, x_dim_) = x;
@@ -225,7 +313,13 @@ class DiffusionMlp {
     if (order_ == InputOrder::kActor) {
       dtemb_ = din.middleRows(x_dim_, d);
       if (dx) *dx = din.topRows(x_dim_);
-      if (dobs) *dobs = din.bottomRows(obs_dim_);
+      if (has_cond_) {
+        dcond_ = din.bottomRows(cond_.out_dim());
+        const Mat<T>& g = cond_.backward(dcond_);
+        if (dobs) *dobs = g;
+      } else if (dobs) {
+        *dobs = din.bottomRows(obs_dim_);
+      }
     } else {
       dtemb_ = din.bottomRows(d);
       if (dx) *dx = din.middleRows(obs_dim_, x_dim_);
@@ -236,10 +330,12 @@ class DiffusionMlp {
 
   void zero_grad() {
     time_.zero_grad();
+    if (has_cond_) cond_.zero_grad();
     mlp_.zero_grad();
   }
   void params(ParamList<T>& out, const std::string& prefix = "net") {
     time_.params(out, prefix + ".time");
+    if (has_cond_) cond_.params(out, prefix + ".cond_mlp");
     mlp_.params(out, prefix + ".mlp");
   }
   ParamList<T> params() {
@@ -254,15 +350,13 @@ class DiffusionMlp {
     w.time_fc1 = time_.fc1.to_weights();
     w.time_fc2 = time_.fc2.to_weights();
     w.mlp = mlp_.to_weights();
+    if (has_cond_) w.cond_mlp = cond_.to_weights();
     return w;
   }
   // x_dim and obs_dim are not stored in DiffusionMlpWeights (only their sum), so the caller
   // names them (from the checkpoint's Dimensions).
   static DiffusionMlp from_weights(const DiffusionMlpWeights& w, int x_dim, int obs_dim,
                                    InputOrder order = InputOrder::kActor) {
-    if (w.cond_mlp)
-      throw std::invalid_argument("DiffusionMlpWeights: cond_mlp (DPPO's observation encoder) is not trainable "
-                                  "here (the runtime can run it)");
     DiffusionMlp n;
     n.time_ = TimeMlp<T>(w.time_dim);
     if (w.time_fc1.in != w.time_dim || w.time_fc1.out != 2 * w.time_dim || w.time_fc2.in != 2 * w.time_dim ||
@@ -272,10 +366,23 @@ class DiffusionMlp {
     n.time_.fc1 = Linear<T>::from_weights(w.time_fc1);
     n.time_.fc2 = Linear<T>::from_weights(w.time_fc2);
     n.mlp_ = Mlp<T>::from_weights(w.mlp);
-    if (n.mlp_.in_dim() != x_dim + w.time_dim + obs_dim)
+    int cond_width = obs_dim;
+    if (w.cond_mlp) {
+      if (order != InputOrder::kActor)
+        throw std::invalid_argument("DiffusionMlpWeights: cond_mlp is for actors only");
+      if (w.cond_mlp->residual_style)
+        throw std::invalid_argument("DiffusionMlpWeights: cond_mlp must be a plain MLP (residual_style false)");
+      n.cond_ = Mlp<T>::from_weights(*w.cond_mlp);
+      n.has_cond_ = true;
+      if (n.cond_.in_dim() != obs_dim)
+        throw std::invalid_argument("DiffusionMlpWeights: cond_mlp input width " + std::to_string(n.cond_.in_dim()) +
+                                    " != obs_dim " + std::to_string(obs_dim));
+      cond_width = n.cond_.out_dim();
+    }
+    if (n.mlp_.in_dim() != x_dim + w.time_dim + cond_width)
       throw std::invalid_argument("DiffusionMlpWeights: MLP input width " + std::to_string(n.mlp_.in_dim()) +
-                                  " != x_dim + time_dim + obs_dim = " +
-                                  std::to_string(x_dim + w.time_dim + obs_dim));
+                                  " != x_dim + time_dim + (obs_dim or cond_mlp width) = " +
+                                  std::to_string(x_dim + w.time_dim + cond_width));
     n.x_dim_ = x_dim;
     n.obs_dim_ = obs_dim;
     n.order_ = order;
@@ -287,43 +394,54 @@ class DiffusionMlp {
 
  private:
   TimeMlp<T> time_;
+  Mlp<T> cond_;  // observation encoder (has_cond_)
   Mlp<T> mlp_;
+  bool has_cond_ = false;
   int x_dim_ = 0, obs_dim_ = 0;
   InputOrder order_ = InputOrder::kActor;
-  Mat<T> in_, dtemb_;
+  Mat<T> in_, dtemb_, dcond_;
 };
 
 // Network hyperparameters under DPPO's key names (model.network.*).
+// A constructor rather than an aggregate, so that the short forms {dims, time_dim, act,
+// residual} stay valid as fields are added.
 struct NetworkConfig {
-  std::vector<int> mlp_dims{512, 512, 512};
-  int time_dim = 16;
-  Activation activation_type = Activation::kMish;
-  bool residual_style = true;
+  NetworkConfig(std::vector<int> dims = {512, 512, 512}, int time = 16, Activation act = Activation::kMish,
+                bool residual = true, bool layernorm = false, std::vector<int> cond_dims = {})
+      : mlp_dims(std::move(dims)), time_dim(time), activation_type(act), residual_style(residual),
+        use_layernorm(layernorm), cond_mlp_dims(std::move(cond_dims)) {}
+  std::vector<int> mlp_dims;
+  int time_dim;
+  Activation activation_type;
+  bool residual_style;
+  bool use_layernorm;
+  std::vector<int> cond_mlp_dims;  // actors only; empty = no observation encoder
 };
 
-// The actor: eps prediction, x = chunk Ta*Da, obs = To*Do (SPEC 2).
+// The actor: eps prediction, x = chunk Ta*Da, obs = To*Do (SPEC 2), with the optional
+// observation encoder (c.cond_mlp_dims).
 template <typename T>
 DiffusionMlp<T> make_actor(const Dimensions& d, const NetworkConfig& c) {
   const int x = d.horizon_steps * d.action_dim;
   return DiffusionMlp<T>(x, d.cond_steps * d.obs_dim, c.time_dim, c.mlp_dims, x, c.activation_type,
-                         c.residual_style, InputOrder::kActor);
+                         c.residual_style, InputOrder::kActor, c.use_layernorm, c.cond_mlp_dims);
 }
 // Outer critic V(s): obs -> 1.
 template <typename T>
 Mlp<T> make_value(const Dimensions& d, const NetworkConfig& c) {
-  return Mlp<T>(d.cond_steps * d.obs_dim, c.mlp_dims, 1, c.activation_type, c.residual_style);
+  return Mlp<T>(d.cond_steps * d.obs_dim, c.mlp_dims, 1, c.activation_type, c.residual_style, c.use_layernorm);
 }
 // Q head: concat(obs, executed chunk Ta*Da) -> 1.
 template <typename T>
 Mlp<T> make_q_head(const Dimensions& d, const NetworkConfig& c) {
   return Mlp<T>(d.cond_steps * d.obs_dim + d.horizon_steps * d.action_dim, c.mlp_dims, 1, c.activation_type,
-                c.residual_style);
+                c.residual_style, c.use_layernorm);
 }
 // Inner value V_k(s, x_k, k): concat(obs, x_k, temb(k)) -> 1; c.time_dim is 32 in the paper.
 template <typename T>
 DiffusionMlp<T> make_inner_value(const Dimensions& d, const NetworkConfig& c) {
   return DiffusionMlp<T>(d.horizon_steps * d.action_dim, d.cond_steps * d.obs_dim, c.time_dim, c.mlp_dims, 1,
-                         c.activation_type, c.residual_style, InputOrder::kInnerValue);
+                         c.activation_type, c.residual_style, InputOrder::kInnerValue, c.use_layernorm);
 }
 
 }  // namespace dia::nn
