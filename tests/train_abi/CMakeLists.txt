@@ -31,6 +31,15 @@ if(DIA_SYSTEM_PYTHON)
     "PYTHONPATH=${DIA_PYTHON_DIR};PYTHONDONTWRITEBYTECODE=1;DIA_LIBRARY=$<TARGET_FILE:dia_shared>;DIA_TRAIN_LIBRARY=$<TARGET_FILE:dia_train_shared>;DIA_MAKE_TOY_POLICY=$<TARGET_FILE:make_toy_policy>")
 endif()
 
+# dia.Trainer from the source tree with only PYTHONPATH set: the module finds both libraries
+# itself (the tests above name them in DIA_LIBRARY / DIA_TRAIN_LIBRARY).
+if(DIA_SYSTEM_PYTHON)
+  add_test(NAME train_abi.PythonFromSourceTree
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/python_from_source.sh ${DIA_SYSTEM_PYTHON} ${PROJECT_SOURCE_DIR}
+                   ${PROJECT_BINARY_DIR} $<TARGET_FILE:make_toy_policy>)
+  set_tests_properties(train_abi.PythonFromSourceTree PROPERTIES TIMEOUT 300 SKIP_RETURN_CODE 77)
+endif()
+
 # The examples (examples/train_c, examples/train_python), built and run at toy size.
 add_executable(train_point ${PROJECT_SOURCE_DIR}/examples/train_c/train_point.c)
 target_link_libraries(train_point PRIVATE dia_train_shared dia_shared m)

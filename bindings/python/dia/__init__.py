@@ -534,6 +534,9 @@ class _TrainerMetrics(ctypes.Structure):
 
 _train_lib = None
 _train_lib_path = None
+# Its own lock: finding libdia_train asks where libdia is (library_path(), which takes
+# _lib_lock), so holding _lib_lock here deadlocked every lookup without DIA_TRAIN_LIBRARY.
+_train_lib_lock = threading.Lock()
 
 
 def _train_candidates():
@@ -552,7 +555,7 @@ def _train_candidates():
 def _load_train_library():
     global _train_lib, _train_lib_path
     _load_library()  # libdia first: libdia_train needs it, and its policies are libdia's
-    with _lib_lock:
+    with _train_lib_lock:
         if _train_lib is not None:
             return _train_lib
         errors = []
