@@ -11,6 +11,7 @@ add_library(dia_trainer STATIC
   optim/adamw.cpp
   optim/scheduler.cpp
   config/config.cpp
+  config/nearest.cpp  # "did you mean" for config keys and the dia program
   dataset/robomimic_hdf5.cpp
   dataset/sequence.cpp
   bc/bc.cpp

@@ -58,6 +58,65 @@ TEST(Config, UnknownKeyIsNamed) {
   EXPECT_NE(e.find("cfg.yaml"), std::string::npos) << e;
 }
 
+// A key=value override is blamed on the command line, not on the file (for `dia demo` a
+// temporary file the program wrote), and an unknown key gets the nearest known key.
+TEST(Config, OverrideErrorsNameTheCommandLine) {
+  Config c = Config::from_string("train:\n  n_train_itr: 3\n", {"train.n_train_itrr=3"}, "ft.yaml");
+  c.get_int("train.n_train_itr");
+  std::string e = error_of([&] { c.check_all_used(); });
+  EXPECT_NE(e.find("command line"), std::string::npos) << e;
+  EXPECT_NE(e.find("'train.n_train_itrr=3'"), std::string::npos) << e;
+  EXPECT_NE(e.find("did you mean 'train.n_train_itr'?"), std::string::npos) << e;
+  EXPECT_EQ(e.find("ft.yaml"), std::string::npos) << e;
+  // A bad value typed on the command line, for a key the file has too.
+  Config d = Config::from_string("seed: 1\n", {"seed=abc"}, "ft.yaml");
+  e = error_of([&] { d.get_int("seed"); });
+  EXPECT_NE(e.find("command line"), std::string::npos) << e;
+  EXPECT_NE(e.find("'seed=abc'"), std::string::npos) << e;
+  EXPECT_EQ(e.find("ft.yaml"), std::string::npos) << e;
+  // A mapping given on the command line: its keys are the command line's.
+  Config m = Config::from_string("seed: 1\n", {"dia={alpha: 1}"}, "ft.yaml");
+  m.get_int("seed");
+  m.get_double("dia.alfa", 0.5);
+  e = error_of([&] { m.check_all_used(); });
+  EXPECT_NE(e.find("command line: unknown key 'dia.alpha' in override 'dia={alpha: 1}' (did you mean 'dia.alfa'?)"),
+            std::string::npos) << e;
+  // The file's own unknown key still names the file, with its suggestion; each source
+  // gets its own list.
+  Config f = Config::from_string("train:\n  n_train_itr: 3\n  n_train_itrr: 4\n", {"sed=2"}, "ft.yaml");
+  f.get_int("train.n_train_itr");
+  f.get_int("seed", 0);
+  e = error_of([&] { f.check_all_used(); });
+  EXPECT_NE(e.find("ft.yaml: unknown key 'train.n_train_itrr' (did you mean 'train.n_train_itr'?)"), std::string::npos)
+      << e;
+  EXPECT_NE(e.find("command line: unknown key 'sed' in override 'sed=2' (did you mean 'seed'?)"), std::string::npos)
+      << e;
+  // Nothing close: no suggestion.
+  Config g = Config::from_string("seed: 1\nfrobnicate: 2\n", {}, "ft.yaml");
+  g.get_int("seed");
+  e = error_of([&] { g.check_all_used(); });
+  EXPECT_NE(e.find("'frobnicate'"), std::string::npos) << e;
+  EXPECT_EQ(e.find("did you mean"), std::string::npos) << e;
+}
+
+// A required key that is missing because it was misspelt: the error names the misspelt key
+// and where it was given (the file, or an override on the command line).
+TEST(Config, MissingRequiredKeyNamesTheMisspeltOne) {
+  Config f = Config::from_string("train:\n  n_train_itrr: 3\n", {}, "ft.yaml");
+  std::string e = error_of([&] { f.get_int("train.n_train_itr"); });
+  EXPECT_NE(e.find("ft.yaml: key 'train.n_train_itr': missing (required)"), std::string::npos) << e;
+  EXPECT_NE(e.find("ft.yaml gives 'train.n_train_itrr'"), std::string::npos) << e;
+  Config o = Config::from_string("seed: 1\n", {"train.n_train_itrr=3"}, "ft.yaml");
+  e = error_of([&] { o.get_int("train.n_train_itr"); });
+  EXPECT_NE(e.find("the command line gives 'train.n_train_itrr' in override 'train.n_train_itrr=3'"),
+            std::string::npos) << e;
+  // Nothing close among the keys given: the plain message.
+  Config n = Config::from_string("seed: 1\n", {}, "ft.yaml");
+  e = error_of([&] { n.get_int("train.n_train_itr"); });
+  EXPECT_NE(e.find("missing (required)"), std::string::npos) << e;
+  EXPECT_EQ(e.find("did you mean"), std::string::npos) << e;
+}
+
 TEST(Config, BadValuesAreNamed) {
   Config c = Config::from_string("a: abc\nb: 3.5\nc: -1\nd: [1, x]\ne: Tanh\nf: maybe\n");
   std::string e = error_of([&] { c.get_double("a"); });

@@ -6,8 +6,12 @@
 #include <fstream>
 #include <sstream>
 
+#include "trainer/config/nearest.h"
+
 namespace dia::config {
 namespace {
+
+constexpr const char* kMissingRequired = "missing (required)";
 
 std::vector<std::string> split_key(const std::string& key) {
   std::vector<std::string> parts;
@@ -170,6 +174,13 @@ void Config::apply_override(const std::string& kv) {
   if (cur[parts.back()].IsMap())
     throw ConfigError("override '" + kv + "': '" + key + "' is a mapping; override its keys instead");
   cur[parts.back()] = value;
+  overrides_.emplace_back(key, kv);
+}
+
+const std::string* Config::override_of(const std::string& key) const {
+  for (auto it = overrides_.rbegin(); it != overrides_.rend(); ++it)
+    if (key == it->first || key.compare(0, it->first.size() + 1, it->first + ".") == 0) return &it->second;
+  return nullptr;
 }
 
 YAML::Node Config::lookup(const std::string& key) const {
@@ -192,7 +203,19 @@ bool Config::has(const std::string& key) const {
 }
 
 void Config::fail(const std::string& key, const std::string& what) const {
-  throw ConfigError(source_ + ": key '" + key + "': " + what);
+  if (const std::string* kv = override_of(key))
+    throw ConfigError("command line: override '" + *kv + "': key '" + key + "': " + what);
+  std::string msg = source_ + ": key '" + key + "': " + what;
+  if (what == kMissingRequired) {
+    // A required key that is absent is most often one misspelt in the file or in an
+    // override: name the nearest key that was given and that nothing has read yet.
+    const std::string near = nearest(key, unused_keys());
+    if (const std::string* kv = near.empty() ? nullptr : override_of(near))
+      msg += " (did you mean '" + key + "'? the command line gives '" + near + "' in override '" + *kv + "')";
+    else if (!near.empty())
+      msg += " (did you mean '" + key + "'? " + source_ + " gives '" + near + "')";
+  }
+  throw ConfigError(msg);
 }
 
 double Config::get_double(const std::string& key, std::optional<double> def, Range r) {
@@ -200,7 +223,7 @@ double Config::get_double(const std::string& key, std::optional<double> def, Ran
   const YAML::Node n = lookup(key);
   double v;
   if (!n.IsDefined() || n.IsNull()) {
-    if (!def) fail(key, "missing (required)");
+    if (!def) fail(key, kMissingRequired);
     v = *def;
     record_default(key, YAML::Node(v));
   } else {
@@ -222,7 +245,7 @@ int64_t Config::get_int(const std::string& key, std::optional<int64_t> def, Rang
   const YAML::Node n = lookup(key);
   int64_t v;
   if (!n.IsDefined() || n.IsNull()) {
-    if (!def) fail(key, "missing (required)");
+    if (!def) fail(key, kMissingRequired);
     v = *def;
     record_default(key, YAML::Node(v));
   } else {
@@ -242,7 +265,7 @@ bool Config::get_bool(const std::string& key, std::optional<bool> def) {
   used_.insert(key);
   const YAML::Node n = lookup(key);
   if (!n.IsDefined() || n.IsNull()) {
-    if (!def) fail(key, "missing (required)");
+    if (!def) fail(key, kMissingRequired);
     record_default(key, YAML::Node(*def));
     return *def;
   }
@@ -260,7 +283,7 @@ std::string Config::get_string(const std::string& key, std::optional<std::string
   const YAML::Node n = lookup(key);
   std::string v;
   if (!n.IsDefined() || n.IsNull()) {
-    if (!def) fail(key, "missing (required)");
+    if (!def) fail(key, kMissingRequired);
     v = *def;
     record_default(key, YAML::Node(v));
   } else {
@@ -285,7 +308,7 @@ std::vector<int64_t> Config::get_int_list(const std::string& key, std::optional<
   const YAML::Node n = lookup(key);
   std::vector<int64_t> v;
   if (!n.IsDefined() || n.IsNull()) {
-    if (!def) fail(key, "missing (required)");
+    if (!def) fail(key, kMissingRequired);
     v = *def;
     record_default(key, YAML::Node(v));
   } else {
@@ -312,7 +335,7 @@ std::vector<double> Config::get_double_list(const std::string& key, std::optiona
   const YAML::Node n = lookup(key);
   std::vector<double> v;
   if (!n.IsDefined() || n.IsNull()) {
-    if (!def) fail(key, "missing (required)");
+    if (!def) fail(key, kMissingRequired);
     v = *def;
     record_default(key, YAML::Node(v));
   } else {
@@ -337,7 +360,7 @@ std::vector<std::string> Config::get_string_list(const std::string& key,
   used_.insert(key);
   const YAML::Node n = lookup(key);
   if (!n.IsDefined() || n.IsNull()) {
-    if (!def) fail(key, "missing (required)");
+    if (!def) fail(key, kMissingRequired);
     record_default(key, YAML::Node(*def));
     return *def;
   }
@@ -416,10 +439,23 @@ std::vector<std::string> Config::unused_keys() const {
 void Config::check_all_used() const {
   const auto unused = unused_keys();
   if (unused.empty()) return;
-  std::string list;
-  for (const auto& k : unused) list += (list.empty() ? "'" : ", '") + k + "'";
-  throw ConfigError(source_ + ": unknown key" + (unused.size() > 1 ? "s " : " ") + list +
-                    " (misspelt, or not used by this command)");
+  // Every key a getter asked for, present or not, is one this command understands.
+  const std::vector<std::string> known(used_.begin(), used_.end());
+  std::string from_file, from_command_line;
+  int n_file = 0, n_command_line = 0;
+  for (const auto& k : unused) {
+    const std::string* kv = override_of(k);
+    std::string& list = kv ? from_command_line : from_file;
+    ++(kv ? n_command_line : n_file);
+    list += (list.empty() ? "'" : ", '") + k + "'" + (kv ? " in override '" + *kv + "'" : "") +
+            did_you_mean(k, known);
+  }
+  std::string msg;
+  if (n_command_line)
+    msg = "command line: unknown key" + std::string(n_command_line > 1 ? "s " : " ") + from_command_line;
+  if (n_file)
+    msg += (msg.empty() ? "" : "; ") + source_ + ": unknown key" + (n_file > 1 ? "s " : " ") + from_file;
+  throw ConfigError(msg + " (misspelt, or not used by this command)");
 }
 
 std::string Config::dump() const {

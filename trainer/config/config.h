@@ -5,8 +5,11 @@
 // that states the type, the default and the allowed range; the getter marks the key as
 // used. After reading, check_all_used() rejects whatever the file or the overrides
 // contained that nothing read, so a misspelt key is an error instead of a silent default.
-// Every error names the key (dotted path) and the source. A key given twice in one mapping
-// is an error (yaml-cpp itself accepts it), naming both lines.
+// Every error names the key (dotted path) and where its value came from: the file, or the
+// command line for a key that a key=value override set (the user typed it there, and a
+// file may be one the program wrote, as `dia demo` writes its embedded config); an unknown
+// key also gets the nearest known key as a suggestion. A key given twice in one mapping is
+// an error (yaml-cpp itself accepts it), naming both lines.
 #pragma once
 
 #include <optional>
@@ -80,8 +83,12 @@ class Config {
   YAML::Node lookup(const std::string& key) const;  // Null-type node when absent
   void record_default(const std::string& key, const YAML::Node& value);
   [[noreturn]] void fail(const std::string& key, const std::string& what) const;
+  // The override ("key=value" as typed) that last set `key` or a mapping above it; null
+  // when the value is the file's.
+  const std::string* override_of(const std::string& key) const;
   YAML::Node root_;
   std::string source_;
+  std::vector<std::pair<std::string, std::string>> overrides_;  // (key, "key=value"), in order
   mutable std::set<std::string> used_;
   std::vector<std::string> ignored_;
 };
