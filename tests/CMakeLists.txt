@@ -7,6 +7,7 @@ if(DIA_BUILD_TRAINER)
   add_subdirectory(train_abi)
   add_subdirectory(dppo)  # dia import-dppo (issue 11 item 4)
 endif()
+add_subdirectory(cli)  # the command line and --help of every program
 
 # The README's first command runs `dia demo`; run it here too (in a scratch directory, so
 # the embedded configs are what it uses) so CI proves it, BC and DIA lines included.

@@ -95,12 +95,13 @@ static void plant_apply(Plant* p, const float* action, double dt) {
   }
 }
 
-static int usage(void) {
-  fprintf(stderr,
+/* --help: on stdout, exit 0; a usage error: on stderr, exit 2. */
+static int usage(FILE* to, int status) {
+  fprintf(to,
           "usage: anytime_controller POLICY.dia [--hz HZ] [--seconds S] [--steps-per-tick N] "
           "[--seed S] "
           "[--no-verify] [--rt-priority P]\n");
-  return 2;
+  return status;
 }
 
 static int fail_dia(const char* what, dia_status st) {
@@ -157,13 +158,15 @@ int main(int argc, char** argv) {
       }
     } else if (!strcmp(a, "--no-verify")) {
       verify = 0;
+    } else if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
+      return usage(stdout, 0);
     } else if (a[0] != '-' && !path) {
       path = a;
     } else {
-      return usage();
+      return usage(stderr, 2);
     }
   }
-  if (!path) return usage();
+  if (!path) return usage(stderr, 2);
 
   dia_policy* policy = NULL;
   dia_status st = dia_policy_load_file(path, &policy);

@@ -72,9 +72,17 @@ static char* read_text(const char* path) {
     }                                                                                    \
   } while (0)
 
+static const char kUsage[] = "usage: train_point CONFIG.yaml BASE.dia OUT.dia [RUN_DIR]\n";
+
 int main(int argc, char** argv) {
+  /* --help: usage on stdout, exit 0; a usage error: on stderr, exit 2. */
+  for (int i = 1; i < argc; ++i)
+    if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) {
+      fputs(kUsage, stdout);
+      return 0;
+    }
   if (argc < 4) {
-    fprintf(stderr, "usage: train_point CONFIG.yaml BASE.dia OUT.dia [RUN_DIR]\n");
+    fputs(kUsage, stderr);
     return 2;
   }
   char* yaml = read_text(argv[1]);

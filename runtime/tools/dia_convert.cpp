@@ -21,12 +21,13 @@
 
 namespace {
 
-int usage() {
-  std::fprintf(stderr,
+// --help: on stdout, exit 0; a usage error: on stderr, exit 2.
+int usage(std::FILE* to = stderr, int status = 2) {
+  std::fprintf(to,
                "usage: dia_convert --weights bf16|fp32 IN.dia OUT.dia\n"
                "  bf16: round the actors' Linear weights to bfloat16 (nearest even); schema 3\n"
                "  fp32: widen bf16 actor weights back to float32 (exact)\n");
-  return 2;
+  return status;
 }
 
 }  // namespace
@@ -38,7 +39,7 @@ int main(int argc, char** argv) {
     if (a == "--weights" && i + 1 < argc) {
       weights = argv[++i];
     } else if (a == "-h" || a == "--help") {
-      return usage();
+      return usage(stdout, 0);
     } else if (!a.empty() && a[0] == '-') {
       std::fprintf(stderr, "dia_convert: unknown option '%s'\n", a.c_str());
       return usage();

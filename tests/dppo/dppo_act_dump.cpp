@@ -30,8 +30,15 @@ void row(const char* tag, long c, const std::vector<float>& a, const float* b, s
 }  // namespace
 
 int main(int argc, char** argv) {
+  // --help: usage on stdout, exit 0; a usage error: on stderr, exit 2.
+  constexpr const char* kUsage = "usage: dppo_act_dump CKPT OBS_FILE N SEED\n";
+  for (int i = 1; i < argc; ++i)
+    if (std::string(argv[i]) == "--help" || std::string(argv[i]) == "-h") {
+      std::fputs(kUsage, stdout);
+      return 0;
+    }
   if (argc != 5) {
-    std::fprintf(stderr, "usage: dppo_act_dump CKPT OBS_FILE N SEED\n");
+    std::fputs(kUsage, stderr);
     return 2;
   }
   dia::PolicyModel model;

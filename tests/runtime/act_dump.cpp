@@ -18,9 +18,17 @@ static void print_row(const char* tag, const std::vector<float>& v) {
   printf("\n");
 }
 
+static const char kUsage[] = "usage: act_dump CKPT SEED N [--exploring] [--chain]\n";
+
 int main(int argc, char** argv) {
+  // --help: usage on stdout, exit 0; a usage error: on stderr, exit 2.
+  for (int i = 1; i < argc; ++i)
+    if (strcmp(argv[i], "--help") == 0 || strcmp(argv[i], "-h") == 0) {
+      fputs(kUsage, stdout);
+      return 0;
+    }
   if (argc < 4) {
-    fprintf(stderr, "usage: act_dump CKPT SEED N [--exploring] [--chain]\n");
+    fputs(kUsage, stderr);
     return 2;
   }
   const char* path = argv[1];

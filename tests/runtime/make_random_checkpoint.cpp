@@ -13,17 +13,20 @@
 
 namespace {
 
-int usage() {
-  std::fprintf(stderr,
+// --help: on stdout, exit 0; a usage error: on stderr, exit 2.
+int usage(std::FILE* to = stderr, int status = 2) {
+  std::fprintf(to,
                "usage: make_random_checkpoint OUT.dia [--preset avoid|lift|square|one-leg|tiny]"
                " [--seed N] [--critics] [--final-clip V] [--obs-range LO HI]"
                " [--action-range LO HI]\n");
-  return 2;
+  return status;
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
+  for (int i = 1; i < argc; ++i)
+    if (std::string(argv[i]) == "--help" || std::string(argv[i]) == "-h") return usage(stdout, 0);
   if (argc < 2) return usage();
   const std::string out = argv[1];
   // An option in OUT's place (`--help`, a forgotten path) is a usage error, not a file name.

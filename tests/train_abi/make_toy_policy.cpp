@@ -12,13 +12,27 @@
 #include "runtime/checkpoint/checkpoint.h"
 #include "runtime/checkpoint/random_model.h"
 
+namespace {
+
+// --help: on stdout, exit 0; a usage error: on stderr, exit 2.
+int usage(std::FILE* to = stderr, int status = 2) {
+  std::fprintf(to,
+               "usage: make_toy_policy OUT.dia [--obs-dim D] [--action-dim A] [--obs-range LO HI] "
+               "[--action-range LO HI] [--seed N]\n");
+  return status;
+}
+
+}  // namespace
+
 int main(int argc, char** argv) {
-  if (argc < 2) {
-    std::fprintf(
-        stderr,
-        "usage: make_toy_policy OUT.dia [--obs-dim D] [--action-dim A] [--obs-range LO HI] "
-        "[--action-range LO HI] [--seed N]\n");
-    return 2;
+  for (int i = 1; i < argc; ++i)
+    if (std::string(argv[i]) == "--help" || std::string(argv[i]) == "-h") return usage(stdout, 0);
+  if (argc < 2) return usage();
+  // An option in OUT's place (a forgotten path) is a usage error, not a file name: it wrote
+  // a checkpoint named "--help".
+  if (argv[1][0] == '-') {
+    std::fprintf(stderr, "make_toy_policy: the first argument is the output file, not the option %s\n", argv[1]);
+    return usage();
   }
   dia::checkpoint::RandomModelSpec s;
   s.obs_dim = 4;
@@ -55,7 +69,7 @@ int main(int argc, char** argv) {
       s.action_max = std::strtof(next(), nullptr);
     } else {
       std::fprintf(stderr, "make_toy_policy: unknown argument %s\n", a.c_str());
-      return 2;
+      return usage();
     }
   }
   try {

@@ -38,12 +38,20 @@ static char* read_text(const char* path) {
     }                                                                              \
   } while (0)
 
+static const char kUsage[] =
+    "usage: parity_avoid CONFIG.yaml BASE.dia RUN_DIR N_ENVS [--no-reset-at-iteration]\n"
+    "       parity_avoid --resume RUN_DIR\n";
+
 int main(int argc, char** argv) {
+  /* --help: usage on stdout, exit 0; a usage error: on stderr, exit 2. */
+  for (int i = 1; i < argc; ++i)
+    if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) {
+      fputs(kUsage, stdout);
+      return 0;
+    }
   const int resume = argc == 3 && strcmp(argv[1], "--resume") == 0;
   if (argc < 5 && !resume) {
-    fprintf(stderr,
-            "usage: parity_avoid CONFIG.yaml BASE.dia RUN_DIR N_ENVS [--no-reset-at-iteration]\n"
-            "       parity_avoid --resume RUN_DIR\n");
+    fputs(kUsage, stderr);
     return 2;
   }
   const int reset_each_iteration =
