@@ -2,6 +2,12 @@
 # "Output paths"): what `dia` says about unknown commands and options, numeric options and
 # key=value overrides, the one rule for output paths; and --help of every program.
 set(_here ${CMAKE_CURRENT_SOURCE_DIR})
+if(DIA_BUILD_TRAINER)
+  add_test(NAME cli.UnknownArgs COMMAND bash ${_here}/unknown_args.sh $<TARGET_FILE:dia>)
+  add_test(NAME cli.Overrides COMMAND bash ${_here}/overrides.sh $<TARGET_FILE:dia> ${PROJECT_SOURCE_DIR})
+  set_tests_properties(cli.UnknownArgs cli.Overrides PROPERTIES TIMEOUT 300)
+endif()
+
 # Every program a user or a test runs by hand; WRITER: marks the ones whose first argument
 # is the file they write.
 set(_programs WRITER:$<TARGET_FILE:make_random_checkpoint> $<TARGET_FILE:anytime_controller>)

@@ -1,5 +1,6 @@
 add_executable(dia
   main.cpp
+  usage_errors.cpp
   cmd_demo.cpp
   cmd_pretrain.cpp
   cmd_demos.cpp
