@@ -4,8 +4,13 @@
 set(_here ${CMAKE_CURRENT_SOURCE_DIR})
 if(DIA_BUILD_TRAINER)
   add_test(NAME cli.UnknownArgs COMMAND bash ${_here}/unknown_args.sh $<TARGET_FILE:dia>)
+  add_test(NAME cli.NumericOptions
+           COMMAND bash ${_here}/numeric_options.sh $<TARGET_FILE:dia> $<TARGET_FILE:make_random_checkpoint>)
   add_test(NAME cli.Overrides COMMAND bash ${_here}/overrides.sh $<TARGET_FILE:dia> ${PROJECT_SOURCE_DIR})
-  set_tests_properties(cli.UnknownArgs cli.Overrides PROPERTIES TIMEOUT 300)
+  add_test(NAME cli.OutputPaths
+           COMMAND bash ${_here}/output_paths.sh $<TARGET_FILE:dia> $<TARGET_FILE:make_toy_policy>
+                   $<TARGET_FILE:make_random_checkpoint>)
+  set_tests_properties(cli.UnknownArgs cli.NumericOptions cli.Overrides cli.OutputPaths PROPERTIES TIMEOUT 300)
 endif()
 
 # Every program a user or a test runs by hand; WRITER: marks the ones whose first argument

@@ -165,7 +165,8 @@ TEST(KitchenCli, EvalDrawsTheFlowOfItsEpisodes) {
   std::remove(png.c_str());
   // Not Kitchen, or an unwritable path: an error, and no PNG.
   EXPECT_NE(run("eval --checkpoint " + ckpt + " --task lift --episodes 1 --flow-png " + png + " 2>/dev/null"), 0);
-  EXPECT_NE(run("eval --checkpoint " + ckpt + " --task kitchen --episodes 1 --flow-png /nonexistent/dir/f.png 2>/dev/null"), 0);
+  // (Under a regular file: a missing directory is created, docs/RELIABILITY.md "Output paths".)
+  EXPECT_NE(run("eval --checkpoint " + ckpt + " --task kitchen --episodes 1 --flow-png " + ckpt + "/f.png 2>/dev/null"), 0);
   EXPECT_NE(access(png.c_str(), F_OK), 0);
   for (const auto& f : {ckpt, log}) std::remove(f.c_str());
 }

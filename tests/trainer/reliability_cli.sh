@@ -6,7 +6,9 @@
 #    process may mount one (root; skipped otherwise, the first case still runs).
 #  - `dia demos --episodes 0` is an error (it wrote 100 episodes).
 #  - `dia demo --runtime-only --keep <unwritable>` leaves no temporary directory.
-#  - `dia plot-paths --out <missing dir>/x.png` names the directory, not gnuplot.
+#  - `dia plot-paths --out <missing dir>/x.png` creates the directory, as every output path
+#    does (docs/RELIABILITY.md, "Output paths"); one that cannot be written is named, not
+#    blamed on gnuplot.
 #  - a FIFO as --checkpoint does not hang.
 # Usage: reliability_cli.sh DIA_BINARY
 set -euo pipefail
@@ -56,8 +58,10 @@ expect_error "--episodes" "$dia" demos --task avoid --variant m1 --episodes 0 --
 # ---- demo --runtime-only --keep <unwritable>: no temp dir leak ---------------------------
 export TMPDIR=$work/tmp
 mkdir -p "$TMPDIR"
+# A missing directory would now be created, so the path runs through a regular file.
+: > "$work/not_a_dir"
 for i in 1 2 3; do
-  expect_error "no/such/dir" "$dia" demo --runtime-only --calls 1 --keep "$work/no/such/dir/k.dia"
+  expect_error "not_a_dir/k.dia" "$dia" demo --runtime-only --calls 1 --keep "$work/not_a_dir/k.dia"
 done
 [ -z "$(ls -A "$TMPDIR")" ] || { ls -la "$TMPDIR"; fail "demo leaked temporary directories"; }
 "$dia" demo --runtime-only --calls 2 --keep "$work/kept.dia" > /dev/null
@@ -65,8 +69,11 @@ done
 [ -z "$(ls -A "$TMPDIR")" ] || fail "a successful demo left its temporary directory"
 unset TMPDIR
 
-# ---- plot-paths into a missing directory -----------------------------------------------
-expect_error "does not exist" "$dia" plot-paths --dataset ok.hdf5 --out "$work/missing/p.png"
+# ---- plot-paths into a missing directory, and into one that cannot be made ---------------
+"$dia" plot-paths --dataset ok.hdf5 --out "$work/missing/p.png" > out.txt 2> err.txt ||
+  { cat err.txt; fail "plot-paths into a missing directory failed"; }
+[ -s "$work/missing/p.png" ] || fail "plot-paths did not write into the directory it created"
+expect_error "not_a_dir/p.png" "$dia" plot-paths --dataset ok.hdf5 --out "$work/not_a_dir/p.png"
 grep -q gnuplot err.txt && { cat err.txt; fail "the error blames gnuplot"; }
 
 # ---- a FIFO as a checkpoint ---------------------------------------------------------------

@@ -1,6 +1,8 @@
 add_executable(dia
   main.cpp
   usage_errors.cpp
+  numeric_options.cpp
+  output_path.cpp
   cmd_demo.cpp
   cmd_pretrain.cpp
   cmd_demos.cpp

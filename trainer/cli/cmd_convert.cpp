@@ -9,6 +9,7 @@
 
 #include "runtime/checkpoint/checkpoint.h"
 #include "trainer/cli/commands.h"
+#include "trainer/cli/output_path.h"
 
 namespace dia::cli {
 
@@ -24,6 +25,7 @@ void add_convert_command(CLI::App& app) {
   cmd->add_option("in", a->in, "input .dia")->required()->check(CLI::ExistingFile);
   cmd->add_option("out", a->out, "output .dia (written atomically; may equal the input)")->required();
   cmd->callback([a] {
+    prepare_output_file("out", a->out);  // output_path.h
     std::string err;
     if (!checkpoint::convert_file(a->in, a->out, a->weights, &err)) throw std::runtime_error(err);
     std::printf("dia convert: wrote %s (actor weights %s)\n", a->out.c_str(), a->weights.c_str());

@@ -27,6 +27,8 @@
 #include "runtime/checkpoint/checkpoint.h"
 #include "runtime/checkpoint/random_model.h"
 #include "trainer/cli/commands.h"
+#include "trainer/cli/output_path.h"
+#include "trainer/cli/numeric_options.h"
 #include "trainer/config/config.h"
 #include "trainer/finetune/finetune.h"
 #include "trainer/finetune/run_dir.h"
@@ -246,12 +248,16 @@ void add_demo_command(CLI::App& app) {
   cmd->add_flag("--runtime-only", *runtime_only,
                 "Skip training: time a random-weight Avoid checkpoint through the C ABI");
   cmd->add_option("--out", ft->out, "Run directory of the fine-tuning demo")->capture_default_str();
-  cmd->add_option("--calls", opt->calls, "Act calls per sampling mode when timing")->capture_default_str();
+  cmd->add_option("--calls", opt->calls, "Act calls per sampling mode when timing")
+      ->capture_default_str()
+      ->check(positive_int());
   cmd->add_option("--seed", opt->seed, "Session seed when timing (random weights use seed + 1)")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(seed_value());
   cmd->add_option("--keep", opt->keep_path, "--runtime-only: also write the random checkpoint here");
   cmd->add_option("overrides", ft->overrides, "key=value overrides of the demo's fine-tuning config");
   cmd->callback([opt, ft, runtime_only] {
+    if (!opt->keep_path.empty()) prepare_output_file("--keep", opt->keep_path);  // before any work (output_path.h)
     if (!*runtime_only) opt->checkpoint = run_finetune_demo(*ft);
     run_runtime_demo(*opt);
   });

@@ -16,6 +16,8 @@
 #include "models/kitchen/kitchen_env.h"
 #include "models/lift/lift_demos.h"
 #include "trainer/cli/commands.h"
+#include "trainer/cli/output_path.h"
+#include "trainer/cli/numeric_options.h"
 #include "trainer/dataset/from_demos.h"
 #include "trainer/dataset/robomimic_hdf5.h"
 
@@ -92,6 +94,7 @@ void print_summary(const std::string& task, const std::vector<models::Demo>& dem
 
 void run_demos(const DemosArgs& a) {
   if (a.episodes == 0) throw std::invalid_argument("--episodes must be >= 1");
+  prepare_output_file("--out", a.out);  // before the demonstrators run (output_path.h)
   std::vector<models::Demo> demos;
   std::string env_args;
   if (a.task == "avoid") {
@@ -149,8 +152,8 @@ void add_demos_command(CLI::App& app) {
   cmd->add_option("--episodes", args->episodes,
                   "number of demonstrations, >= 1 (default: avoid " + std::to_string(models::avoid::kDefaultEpisodes) +
                       ", lift 300, kitchen complete 17, partial and mixed 551)")
-      ->check(CLI::PositiveNumber);
-  cmd->add_option("--seed", args->seed, "seed of the demonstrators (default 0)");
+      ->check(positive_int());
+  cmd->add_option("--seed", args->seed, "seed of the demonstrators (default 0)")->check(seed_value());
   cmd->callback([args] { run_demos(*args); });
 }
 

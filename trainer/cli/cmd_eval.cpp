@@ -12,6 +12,8 @@
 #include "runtime/checkpoint/checkpoint.h"
 #include "trainer/cli/avoid_plot.h"
 #include "trainer/cli/commands.h"
+#include "trainer/cli/output_path.h"
+#include "trainer/cli/numeric_options.h"
 #include "trainer/cli/kitchen_flow.h"
 #include "trainer/finetune/evaluate.h"
 
@@ -31,9 +33,9 @@ void add_eval_command(CLI::App& app) {
   auto* cmd = app.add_subcommand("eval", "Evaluate a checkpoint: return, success rate, time to first success");
   cmd->add_option("--checkpoint", a->checkpoint, ".dia file")->required()->check(CLI::ExistingFile);
   cmd->add_option("--task", a->task, "avoid, lift, kitchen or kitchen_mixed");
-  cmd->add_option("--episodes", a->episodes, "episodes (default 50)")->check(CLI::PositiveNumber);
-  cmd->add_option("--seed", a->seed, "sampler and reset seed (default 0)");
-  cmd->add_option("--threads", a->threads, "env threads (default 2)")->check(CLI::PositiveNumber);
+  cmd->add_option("--episodes", a->episodes, "episodes (default 50)")->check(positive_int());
+  cmd->add_option("--seed", a->seed, "sampler and reset seed (default 0)")->check(seed_value());
+  cmd->add_option("--threads", a->threads, "env threads (default 2)")->check(positive_int());
   cmd->add_flag("--deterministic", a->deterministic, "deterministic sampling (SPEC 3), else exploring");
   cmd->add_option("--paths-png", a->paths_png, "Avoid: draw the end-effector paths to this PNG");
   cmd->add_option("--color-by", a->color_by, "--paths-png colouring: mode (row-3 mode, default) or time")
@@ -42,7 +44,7 @@ void add_eval_command(CLI::App& app) {
   cmd->add_option("--success-threshold", a->success_threshold,
                   "DPPO's criterion: success = best chunk reward / act_steps >= this (default: the "
                   "task's own; Avoid 2, Lift 1, Kitchen full-task success)")
-      ->check(CLI::NonNegativeNumber);
+      ->check(non_negative_number());
   cmd->add_option("--json", a->json, "also write the summary as JSON to this file");
   cmd->add_option("--plant", a->plant, "Avoid: tracking (D3IL's lag, default) or stiff")
       ->check(CLI::IsMember({"tracking", "stiff"}));
@@ -52,12 +54,14 @@ void add_eval_command(CLI::App& app) {
       ->check(CLI::IsMember({"step", "substep"}));
   cmd->callback([a] {
     const bool kitchen = a->task == "kitchen" || a->task == "kitchen_mixed";
-    if (!a->flow_png.empty()) {
-      if (!kitchen) throw std::invalid_argument("--flow-png applies to --task kitchen or kitchen_mixed");
-      check_flow_png(a->flow_png);  // before the rollouts, not after
-    }
+    if (!a->flow_png.empty() && !kitchen)
+      throw std::invalid_argument("--flow-png applies to --task kitchen or kitchen_mixed");
     if (!a->paths_png.empty() && a->task != "avoid")
       throw std::invalid_argument("--paths-png applies to --task avoid");
+    // Every output path before the rollouts, not after them (output_path.h).
+    if (!a->flow_png.empty()) prepare_plot_file("--flow-png", a->flow_png);
+    if (!a->paths_png.empty()) prepare_plot_file("--paths-png", a->paths_png);
+    if (!a->json.empty()) prepare_output_file("--json", a->json);
     PolicyModel m;
     std::string err;
     if (!checkpoint::read_file(a->checkpoint, &m, &err)) throw std::runtime_error(err);

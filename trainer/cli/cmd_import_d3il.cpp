@@ -18,6 +18,7 @@
 #include <vector>
 
 #include "trainer/cli/commands.h"
+#include "trainer/cli/output_path.h"
 #include "trainer/cli/python_tool.h"
 #include "trainer/dataset/robomimic_hdf5.h"
 
@@ -107,6 +108,7 @@ void run_import(const ImportArgs& a) {
   if (!a.variant.empty() && a.variant != "m1" && a.variant != "m2" && a.variant != "m3")
     throw std::invalid_argument("import-d3il: unknown --variant '" + a.variant +
                                 "' (m1, m2 or m3)");
+  prepare_output_file("--out", a.out);  // before the reader runs (output_path.h)
   const PythonTool tool("import-d3il", embedded::kImportD3ilPy, "import_d3il.py");
   const std::string text = (tool.dir() / "episodes.txt").string();
   std::vector<std::string> args = {a.dir, "--out", text};

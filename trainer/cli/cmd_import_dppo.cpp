@@ -21,6 +21,8 @@
 #include "dia.h"
 #include "runtime/checkpoint/checkpoint.h"
 #include "trainer/cli/commands.h"
+#include "trainer/cli/output_path.h"
+#include "trainer/cli/numeric_options.h"
 #include "trainer/cli/python_tool.h"
 
 namespace dia::cli::embedded {
@@ -261,6 +263,7 @@ void run_import(const ImportArgs& a) {
       throw std::invalid_argument("import-dppo: " + *p + ": not a file");
   if (a.weights != "auto" && a.weights != "ema" && a.weights != "model")
     throw std::invalid_argument("import-dppo: --weights must be auto, ema or model");
+  prepare_output_file("--out", a.out);  // before the converter runs (output_path.h)
   const PythonTool tool("import-dppo", embedded::kImportDppoPy, "import_dppo.py");
   const std::string outdir = (tool.dir() / "out").string();
   std::vector<std::string> args = {a.checkpoint, "--config",  a.config,   "--normalization", a.normalization,
@@ -312,7 +315,8 @@ void add_import_dppo_command(CLI::App& app) {
                   "pre-training weights: auto (ema when present, as DPPO), ema or model");
   cmd->add_option(
       "--act-steps", args->act_steps,
-      "executed prefix of the chunk (default: the config's act_steps, else horizon_steps)");
+      "executed prefix of the chunk (default: the config's act_steps, else horizon_steps)")
+      ->check(positive_int());
   cmd->add_flag("--no-critic", args->no_critic, "do not import a fine-tuned run's critic");
   cmd->add_option("--python", args->python,
                   "Python 3 with torch, numpy and yaml (default $DIA_PYTHON or " DIA_PYTHON ")");

@@ -13,6 +13,8 @@
 #include "models/kitchen/kitchen_env.h"
 #include "runtime/checkpoint/checkpoint.h"
 #include "trainer/cli/commands.h"
+#include "trainer/cli/output_path.h"
+#include "trainer/cli/numeric_options.h"
 #include "trainer/cli/kitchen_flow.h"
 #include "trainer/dataset/robomimic_hdf5.h"
 #include "trainer/finetune/evaluate.h"
@@ -74,7 +76,7 @@ std::vector<FlowEpisode> from_checkpoint(const FlowArgs& a) {
 void run_flow(const FlowArgs& a) {
   if (a.dataset.empty() == a.checkpoint.empty())
     throw std::invalid_argument("give exactly one of --dataset FILE or --checkpoint FILE");
-  check_flow_png(a.out);
+  prepare_plot_file("--out", a.out);  // before the rollouts (output_path.h)
   std::string task = a.task;
   std::vector<FlowEpisode> eps;
   std::string source;
@@ -103,8 +105,8 @@ void add_plot_flow_command(CLI::App& app) {
   cmd->add_option("--task", a->task, "with --checkpoint: kitchen (default) or kitchen_mixed");
   cmd->add_option("--out", a->out, "output .png")->required();
   cmd->add_option("--episodes", a->episodes, "checkpoint rollouts, one per env (default 50)")
-      ->check(CLI::PositiveNumber);
-  cmd->add_option("--seed", a->seed, "rollout seed (sampler noise and observation noise)");
+      ->check(positive_int());
+  cmd->add_option("--seed", a->seed, "rollout seed (sampler noise and observation noise)")->check(seed_value());
   cmd->add_flag("--deterministic", a->deterministic,
                 "evaluation sampling (default: exploring, as fine-tuning)");
   cmd->add_option("--title", a->title, "plot title (default: the source file)");

@@ -8,7 +8,6 @@
 #include <array>
 #include <cstdio>
 #include <cstdlib>
-#include <filesystem>
 #include <fstream>
 #include <map>
 #include <memory>
@@ -21,6 +20,8 @@
 #include "runtime/checkpoint/checkpoint.h"
 #include "trainer/cli/avoid_plot.h"
 #include "trainer/cli/commands.h"
+#include "trainer/cli/output_path.h"
+#include "trainer/cli/numeric_options.h"
 #include "trainer/dataset/robomimic_hdf5.h"
 #include "trainer/finetune/evaluate.h"
 
@@ -102,17 +103,6 @@ PathColour parse_path_colour(const std::string& name) {
 void plot_avoid_paths(const std::vector<EefPath>& all, const std::string& out, const std::string& title_in,
                       int max_paths, PathColour colour) {
   if (out.find('\'') != std::string::npos) throw std::invalid_argument("--out must not contain a quote");
-  {
-    // issue 12: a missing output directory used to surface as "gnuplot failed".
-    const std::filesystem::path parent = std::filesystem::path(out).parent_path();
-    const std::string dir = parent.empty() ? "." : parent.string();
-    std::error_code ec;
-    if (!std::filesystem::is_directory(dir, ec))
-      throw std::runtime_error("cannot write " + out + ": the directory " + dir + " does not exist");
-    if (::access(dir.c_str(), W_OK) != 0)
-      throw std::runtime_error("cannot write " + out + ": the directory " + dir + " is not writable");
-    if (std::filesystem::is_directory(out, ec)) throw std::runtime_error("cannot write " + out + ": it is a directory");
-  }
   std::vector<EefPath> paths = all;
   if (max_paths > 0 && static_cast<int>(paths.size()) > max_paths) paths.resize(max_paths);
   // Group by row-3 mode (-1: never reached row 3); collided paths get their own group.
@@ -211,6 +201,7 @@ void run_plot(const PlotArgs& a) {
   if (a.dataset.empty() == a.checkpoint.empty()) {
     throw std::invalid_argument("give exactly one of --dataset FILE or --checkpoint FILE");
   }
+  prepare_plot_file("--out", a.out);  // before the rollouts (output_path.h)
   if (!a.dataset.empty()) {
     plot_avoid_paths(paths_from_dataset(a), a.out, a.title.empty() ? a.dataset : a.title, a.max_paths,
                      parse_path_colour(a.color_by));
@@ -231,11 +222,13 @@ void add_plot_paths_command(CLI::App& app) {
   cmd->add_option("--checkpoint", args->checkpoint, ".dia policy to roll out in Avoid");
   cmd->add_option("--out", args->out, "output .png")->required();
   cmd->add_option("--obs-key", args->obs_key, "dataset obs key holding the 4-D observation (default state)");
-  cmd->add_option("--episodes", args->episodes, "checkpoint rollouts (one episode per env, default 50)");
-  cmd->add_option("--seed", args->seed, "rollout seed (sampler noise and env seeds)");
+  cmd->add_option("--episodes", args->episodes, "checkpoint rollouts (one episode per env, default 50)")
+      ->check(positive_int());
+  cmd->add_option("--seed", args->seed, "rollout seed (sampler noise and env seeds)")->check(seed_value());
   cmd->add_flag("--deterministic", args->deterministic, "evaluation sampling (default: exploring, as fine-tuning)");
-  cmd->add_option("--threads", args->threads, "threads stepping the envs (default 2)")->check(CLI::PositiveNumber);
-  cmd->add_option("--max-paths", args->max_paths, "draw at most this many paths (0 = all)");
+  cmd->add_option("--threads", args->threads, "threads stepping the envs (default 2)")->check(positive_int());
+  cmd->add_option("--max-paths", args->max_paths, "draw at most this many paths (0 = all)")
+      ->check(non_negative_int());
   cmd->add_option("--title", args->title, "plot title (default: the source file)");
   cmd->add_option("--color-by", args->color_by, "mode (row-3 mode, default) or time (along the episode)")
       ->check(CLI::IsMember({"mode", "time"}));

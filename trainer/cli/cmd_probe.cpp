@@ -20,6 +20,8 @@
 #include "runtime/checkpoint/checkpoint.h"
 #include "runtime/policy.h"
 #include "trainer/cli/commands.h"
+#include "trainer/cli/output_path.h"
+#include "trainer/cli/numeric_options.h"
 #include "trainer/finetune/probe.h"
 
 namespace dia::cli {
@@ -76,6 +78,7 @@ void print_shared_latent(const Args& a, const Policy& policy, Session& sess, fin
 }
 
 void run_probe(const Args& a) {
+  if (!a.csv.empty()) prepare_output_file("--csv", a.csv);  // before the rollout (output_path.h)
   PolicyModel m;
   std::string err;
   if (!checkpoint::read_file(a.checkpoint, &m, &err)) throw std::runtime_error(err);
@@ -162,16 +165,17 @@ void add_probe_command(CLI::App& app) {
   cmd->add_option("--task", a->task, "avoid or lift");
   cmd->add_option("--states", a->states, "decision indices t of the rollout to probe, comma separated")
       ->delimiter(',')
-      ->check(CLI::Range(0, 1000000));
-  cmd->add_option("--chains", a->chains, "chains sampled per state (default 16)")->check(CLI::PositiveNumber);
-  cmd->add_option("--seed", a->seed, "sampler and reset seed");
+      ->check(non_negative_int());
+  cmd->add_option("--chains", a->chains, "chains sampled per state (default 16)")->check(positive_int());
+  cmd->add_option("--seed", a->seed, "sampler and reset seed")->check(seed_value());
   cmd->add_option("--csv", a->csv, "also write every chain's V_0..V_K to this CSV");
   cmd->add_option("--shared-latent", a->shared_latent,
                   "decision t at which to draw chains from one shared latent (appendix: V_k reacts as the chain denoises)")
-      ->check(CLI::Range(0, 1000000));
+      ->check(non_negative_int());
   cmd->add_option("--shared-chains", a->shared_chains, "chains drawn from the shared latent (default 400)")
-      ->check(CLI::Range(2, 100000));
-  cmd->add_option("--commit-dim", a->commit_dim, "action dimension whose chunk mean splits the groups (default 0, Avoid's x)");
+      ->check(int_from_to(2, 100000));
+  cmd->add_option("--commit-dim", a->commit_dim, "action dimension whose chunk mean splits the groups (default 0, Avoid's x)")
+      ->check(non_negative_int());
   cmd->callback([a] { run_probe(*a); });
 }
 

@@ -1,13 +1,10 @@
 // The Kitchen subtask-completion flow plot (kitchen_flow.h).
 #include "trainer/cli/kitchen_flow.h"
 
-#include <unistd.h>
-
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
-#include <filesystem>
 #include <fstream>
 #include <map>
 #include <stdexcept>
@@ -28,17 +25,6 @@ std::vector<FlowEpisode> flow_episodes(const finetune::EvalResult& r) {
     out.push_back({r.completion_orders[static_cast<size_t>(e)],
                    static_cast<int>(std::lround(r.returns[static_cast<size_t>(e)]))});
   return out;
-}
-
-void check_flow_png(const std::string& out) {
-  if (out.find('\'') != std::string::npos)
-    throw std::invalid_argument("the flow PNG's path must not contain a quote");
-  const std::filesystem::path parent = std::filesystem::path(out).parent_path();
-  const std::string dir = parent.empty() ? "." : parent.string();
-  std::error_code ec;
-  if (!std::filesystem::is_directory(dir, ec) || ::access(dir.c_str(), W_OK) != 0)
-    throw std::runtime_error("cannot write " + out + ": the directory " + dir +
-                             " does not exist or is not writable");
 }
 
 void plot_kitchen_flow(const std::vector<FlowEpisode>& eps, const std::string& task, const std::string& out,

@@ -21,10 +21,6 @@ struct FlowEpisode {
 // once). Throws std::logic_error if completions were not recorded.
 std::vector<FlowEpisode> flow_episodes(const finetune::EvalResult& r);
 
-// Throws, naming the problem, unless `png` can be written (its directory exists and is
-// writable; no quote, which the gnuplot script could not hold). Call before the rollouts.
-void check_flow_png(const std::string& png);
-
 // Draws the flow of `eps` on `task` (kitchen or kitchen_mixed: which elements are targets)
 // and prints the counts, the most frequent orders, the mean target subtasks and the
 // full-task rate. Throws std::runtime_error when gnuplot fails.
