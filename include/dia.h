@@ -132,7 +132,7 @@ typedef struct dia_policy_info {
   int32_t denoising_steps;     /* K */
   int32_t ft_denoising_steps;  /* K_ft: steps run by the fine-tuned actor */
   const char* task_name;       /* owned by the policy; valid while it lives */
-  const char* creator;         /* program that wrote the checkpoint, e.g. "dia 0.1.0" */
+  const char* creator;         /* program that wrote the checkpoint, e.g. "dia <version> demo" */
 } dia_policy_info;
 
 /* Fills *info (info->struct_size must be set; older, smaller structs are filled up to

@@ -114,7 +114,7 @@ struct Normalization {
 struct Metadata {
   std::string task_name;
   std::string config_text;  // free-form, the YAML the trainer ran with
-  std::string creator;      // e.g. "dia 0.1.0"
+  std::string creator;      // the program that wrote it, e.g. "dia <version> demo"
 };
 
 struct PolicyModel {

@@ -3,6 +3,7 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "dia.h"  // DIA_VERSION_*
 #include "runtime/checkpoint/checkpoint.h"
 #include "runtime/ddpm.h"
 #include "runtime/rng.h"
@@ -66,6 +67,11 @@ DiffusionMlpWeights random_diffusion_mlp(int32_t in_without_time, int32_t out, i
 }
 
 }  // namespace
+
+std::string RandomModelSpec::default_creator() {
+  return "dia " + std::to_string(DIA_VERSION_MAJOR) + "." + std::to_string(DIA_VERSION_MINOR) + "." +
+         std::to_string(DIA_VERSION_PATCH) + " make_random_model";
+}
 
 PolicyModel make_random_model(const RandomModelSpec& s, uint64_t seed) {
   PolicyModel m;

@@ -45,7 +45,10 @@ struct RandomModelSpec {
   // Metadata.
   std::string task_name = "random";
   std::string config_text;
-  std::string creator = "dia 0.1.0 make_random_model";
+  std::string creator = default_creator();
+  // "dia MAJOR.MINOR.PATCH make_random_model", from include/dia.h's DIA_VERSION_*, the
+  // version's one home (a literal here went stale at "dia 0.1.0").
+  static std::string default_creator();
 };
 
 // PyTorch nn.Linear's default initialisation (weights and biases uniform in

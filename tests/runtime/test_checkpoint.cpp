@@ -13,6 +13,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "dia.h"  // DIA_VERSION_*
 #include "dia_checkpoint_generated.h"
 #include "runtime/checkpoint/checkpoint.h"
 #include "runtime/checkpoint/random_model.h"
@@ -452,6 +453,16 @@ TEST(RandomModel, PresetsAreValid) {
   RandomModelSpec bad = avoid;
   bad.mlp_dims = {512, 512};  // residual needs an odd count
   EXPECT_THROW(make_random_model(bad, 1), std::invalid_argument);
+}
+
+// The creator a random checkpoint records names this build's version, from include/dia.h,
+// the version's one home (it said "dia 0.1.0" at 0.4.0).
+TEST(RandomModel, CreatorNamesThisVersion) {
+  const std::string version = std::to_string(DIA_VERSION_MAJOR) + "." + std::to_string(DIA_VERSION_MINOR) + "." +
+                              std::to_string(DIA_VERSION_PATCH);
+  EXPECT_EQ(make_random_model(RandomModelSpec{}, 1).metadata.creator, "dia " + version + " make_random_model");
+  for (const char* name : {"avoid", "tiny"})
+    EXPECT_EQ(make_random_model(*preset_spec(name), 1).metadata.creator, "dia " + version + " make_random_model");
 }
 
 }  // namespace
