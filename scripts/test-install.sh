@@ -13,7 +13,9 @@
 #     against the prefix with its Makefile (pkg-config dia_train) and with CMake
 #     (find_package(dia COMPONENTS train), dia::dia_train), and both fine-tune alike;
 #   - `pip install --no-build-isolation --no-index ./bindings/python` into the venv gives a
-#     `dia` module that finds the prefix's libdia by itself and acts;
+#     `dia` module that finds the prefix's libdia by itself and acts; with the trainer, it
+#     finds the prefix's libdia_train too and dia.Trainer runs examples/train_python with
+#     no environment variable naming either library;
 #   - C, C++ and Python print bit-identical deterministic and exploring actions;
 #   - one version everywhere: include/dia.h, CMake's project version, libdia's
 #     dia_version_string(), `dia --version`, dia.pc, diaConfigVersion.cmake, the Python
@@ -24,7 +26,7 @@ set -euo pipefail
 src=$(cd "$(dirname "$0")/.." && pwd)
 build=$(cd "$1" && pwd)
 fail() { echo "test-install: FAIL: $*" >&2; exit 1; }
-unset DIA_LIBRARY PYTHONPATH LD_LIBRARY_PATH PKG_CONFIG_PATH CMAKE_PREFIX_PATH
+unset DIA_LIBRARY DIA_TRAIN_LIBRARY PYTHONPATH LD_LIBRARY_PATH PKG_CONFIG_PATH CMAKE_PREFIX_PATH
 
 tmp=$(mktemp -d "${TMPDIR:-/tmp}/dia-install.XXXXXX")
 trap 'rm -rf "$tmp"' EXIT
@@ -160,6 +162,26 @@ for deterministic in (True, False):
     name = "deterministic" if deterministic else "exploring"
     print(name + ":" + "".join(" %.9g" % float(a) for a in chunk.reshape(-1)))
 EOF
+
+# 5b. The training path of the pip-installed module, as a user runs it: libdia_train found
+#     next to the prefix's libdia (no DIA_TRAIN_LIBRARY), and two iterations of the
+#     training example. A deadlock in that lookup hung here, hence the timeouts.
+if [ -x "$prefix/bin/dia" ] && [ -f "$tmp/toy.dia" ]; then
+  rc=0
+  (cd "$tmp" && env -i PATH="$PATH" HOME="$tmp" timeout 30 "$prefix/bin/python" -c \
+     "import dia; print(dia.train_library_path())" >"$tmp/train_lib") || rc=$?
+  [ "$rc" != 124 ] || fail "dia.train_library_path() did not return within 30 s (a deadlock)"
+  [ "$rc" = 0 ] || fail "dia.train_library_path() failed in the venv (exit $rc)"
+  case "$(realpath "$(cat "$tmp/train_lib")")" in
+    "$(realpath "$libdir")"/*) ;;
+    *) fail "the venv's dia loaded $(cat "$tmp/train_lib"), not the prefix's libdia_train" ;;
+  esac
+  (cd "$tmp" && env -i PATH="$PATH" HOME="$tmp" timeout 120 "$prefix/bin/python" \
+     "$src/examples/train_python/point_mass.py" "$tmp/toy.dia" --iterations 2 --n-envs 4) >"$tmp/tp.log" 2>&1 ||
+    { cat "$tmp/tp.log"; fail "examples/train_python with the pip-installed module"; }
+  grep -q "^itr 1: env steps" "$tmp/tp.log" || { cat "$tmp/tp.log"; fail "examples/train_python ran no second iteration"; }
+  echo "test-install: dia.Trainer from the pip-installed module ($(cat "$tmp/train_lib")) ran examples/train_python"
+fi
 
 # 6. Same policy, seed and observation: the three languages agree bit for bit, and say
 #    the same library version.
