@@ -1,5 +1,6 @@
 # examples/train_c: a toy DIA run on the C point environment of train_point.c (8 envs x
-# 10 decisions x 3 iterations; K 10 / K_ft 5, [32]^3 critics). Scale it up for real use:
+# 10 decisions x 3 iterations; K 10 / K_ft 5, [32]^3 critics): plumbing only, too small to
+# show learning (README.md here). Scale it up for real use:
 # configs/avoid_m1/ft_dia.yaml is the paper's configuration for Avoid.
 method: dia
 name: point

@@ -7,7 +7,11 @@
  * goal y; action a 2-d velocity); stand-in for a simulator or a robot cell. The loop is all
  * a user writes: act, execute each env's chunk with DPPO's semantics, observe, update; then
  * save the fine-tuned policy (deploy it with include/dia.h). config.yaml is the run's
- * configuration (examples/train_c/point.yaml). */
+ * configuration (examples/train_c/point.yaml).
+ *
+ * Plumbing only: at point.yaml's toy size, from a random-weight base, the printed train
+ * return shows no learning against the control (actor lr 0); examples/train_c/README.md
+ * says why, and examples/train_python is the example that learns. */
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>

@@ -15,6 +15,10 @@ if [ "$mode" = c ]; then
   grep -q "^wrote $tmp/out.dia" "$tmp/log" || fail "no deployed policy"
   [ "$(wc -l <"$tmp/run/metrics.csv")" = 4 ] || fail "metrics.csv does not have 3 rows"
   [ -f "$tmp/run/checkpoint/policy_3.dia" ] && [ -f "$tmp/run/config.yaml" ] || fail "run directory incomplete"
+  # The C example shows no learning at this size (its train return moves no more than with
+  # actor_lr 0); its README must say so plainly rather than let the figures suggest it.
+  grep -q "It shows no learning" "$src/examples/train_c/README.md" ||
+    fail "examples/train_c/README.md does not say the example is plumbing only"
 else
   # The default run (15 iterations x 32 envs) must show learning: the mean train return of
   # the last 3 iterations beats the first 3's by 0.4 (measured: +1.08 on this base, +0.89
