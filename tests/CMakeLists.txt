@@ -26,6 +26,16 @@ if(DIA_BUILD_TRAINER)
     FAIL_REGULAR_EXPRESSION "after DIA")
 endif()
 
+# The README's C and Python examples, compiled and run as printed (tests/readme).
+# The system python (Debian's numpy), as the Python binding's tests use.
+find_program(DIA_SYSTEM_PYTHON NAMES python3 PATHS /usr/bin NO_DEFAULT_PATH)
+if(TARGET dia_shared AND DIA_SYSTEM_PYTHON)
+  add_test(NAME readme.Examples
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/readme/readme_examples.sh ${PROJECT_SOURCE_DIR}
+                   $<TARGET_FILE:dia_shared> $<TARGET_FILE:make_random_checkpoint> ${DIA_SYSTEM_PYTHON})
+  set_tests_properties(readme.Examples PROPERTIES TIMEOUT 120)
+endif()
+
 # scripts/check-fresh.sh's removal of chroots left by killed runs (CI's fresh-machine step).
 add_test(NAME scripts.check_fresh_clean
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/scripts/check_fresh_clean.sh

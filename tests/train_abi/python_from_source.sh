@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # dia.Trainer from a checkout as a user runs it: only PYTHONPATH=bindings/python set, no
 # DIA_LIBRARY or DIA_TRAIN_LIBRARY, so the module finds libdia and libdia_train in the
-# source tree's build directory by itself (bindings/python/dia/__init__.py, README "Use it
-# in your project"). The other Python tests set both variables and so never ran this
+# source tree's build directory by itself (bindings/python/dia/__init__.py, docs/USING.md
+# "Use it in your project"). The other Python tests set both variables and so never ran this
 # lookup, which deadlocked (the library lock taken twice). scripts/test-install.sh does the
 # same for the pip-installed module.
 # Usage: python_from_source.sh PYTHON SOURCE_DIR BUILD_DIR MAKE_TOY_POLICY

@@ -106,7 +106,7 @@ _lib_lock = threading.Lock()
 
 
 def _candidates():
-    """Where libdia is looked for, in this order (README, "Use it in your project"):
+    """Where libdia is looked for, in this order (docs/USING.md, "Use it in your project"):
 
     1. DIA_LIBRARY, a path to libdia.so: explicit, so nothing else is tried (a stale
        installed copy must never stand in for the build the caller named);
