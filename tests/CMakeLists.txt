@@ -8,6 +8,7 @@ if(DIA_BUILD_TRAINER)
   add_subdirectory(dppo)  # dia import-dppo (issue 11 item 4)
   add_subdirectory(oracle)  # the authors' DIA update against numpy
 endif()
+add_subdirectory(cli)  # the command line and --help of every program
 
 # The README's first command runs `dia demo`; run it here too (in a scratch directory, so
 # the embedded configs are what it uses) so CI proves it, BC and DIA lines included.
@@ -24,6 +25,16 @@ if(DIA_BUILD_TRAINER)
   set_tests_properties(cli.demo_dppo_labels PROPERTIES TIMEOUT 600
     PASS_REGULAR_EXPRESSION "DPPO fine-tuning demo.*after DPPO        : return"
     FAIL_REGULAR_EXPRESSION "after DIA")
+endif()
+
+# The README's C and Python examples, compiled and run as printed (tests/readme).
+# The system python (Debian's numpy), as the Python binding's tests use.
+find_program(DIA_SYSTEM_PYTHON NAMES python3 PATHS /usr/bin NO_DEFAULT_PATH)
+if(TARGET dia_shared AND DIA_SYSTEM_PYTHON)
+  add_test(NAME readme.Examples
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/readme/readme_examples.sh ${PROJECT_SOURCE_DIR}
+                   $<TARGET_FILE:dia_shared> $<TARGET_FILE:make_random_checkpoint> ${DIA_SYSTEM_PYTHON})
+  set_tests_properties(readme.Examples PROPERTIES TIMEOUT 120)
 endif()
 
 # scripts/check-fresh.sh's removal of chroots left by killed runs (CI's fresh-machine step).

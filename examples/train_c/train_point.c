@@ -7,7 +7,11 @@
  * goal y; action a 2-d velocity); stand-in for a simulator or a robot cell. The loop is all
  * a user writes: act, execute each env's chunk with DPPO's semantics, observe, update; then
  * save the fine-tuned policy (deploy it with include/dia.h). config.yaml is the run's
- * configuration (examples/train_c/point.yaml). */
+ * configuration (examples/train_c/point.yaml).
+ *
+ * Plumbing only: at point.yaml's toy size, from a random-weight base, the printed train
+ * return shows no learning against the control (actor lr 0); examples/train_c/README.md
+ * says why, and examples/train_python is the example that learns. */
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -72,9 +76,17 @@ static char* read_text(const char* path) {
     }                                                                                    \
   } while (0)
 
+static const char kUsage[] = "usage: train_point CONFIG.yaml BASE.dia OUT.dia [RUN_DIR]\n";
+
 int main(int argc, char** argv) {
+  /* --help: usage on stdout, exit 0; a usage error: on stderr, exit 2. */
+  for (int i = 1; i < argc; ++i)
+    if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) {
+      fputs(kUsage, stdout);
+      return 0;
+    }
   if (argc < 4) {
-    fprintf(stderr, "usage: train_point CONFIG.yaml BASE.dia OUT.dia [RUN_DIR]\n");
+    fputs(kUsage, stderr);
     return 2;
   }
   char* yaml = read_text(argv[1]);

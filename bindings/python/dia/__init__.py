@@ -106,7 +106,7 @@ _lib_lock = threading.Lock()
 
 
 def _candidates():
-    """Where libdia is looked for, in this order (README, "Use it in your project"):
+    """Where libdia is looked for, in this order (docs/USING.md, "Use it in your project"):
 
     1. DIA_LIBRARY, a path to libdia.so: explicit, so nothing else is tried (a stale
        installed copy must never stand in for the build the caller named);
@@ -534,6 +534,9 @@ class _TrainerMetrics(ctypes.Structure):
 
 _train_lib = None
 _train_lib_path = None
+# Its own lock: finding libdia_train asks where libdia is (library_path(), which takes
+# _lib_lock), so holding _lib_lock here deadlocked every lookup without DIA_TRAIN_LIBRARY.
+_train_lib_lock = threading.Lock()
 
 
 def _train_candidates():
@@ -552,7 +555,7 @@ def _train_candidates():
 def _load_train_library():
     global _train_lib, _train_lib_path
     _load_library()  # libdia first: libdia_train needs it, and its policies are libdia's
-    with _lib_lock:
+    with _train_lib_lock:
         if _train_lib is not None:
             return _train_lib
         errors = []
