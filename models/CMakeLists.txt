@@ -13,21 +13,31 @@ foreach(_d IN LISTS _dia_mj_inc)
 endforeach()
 set_target_properties(mujoco::mujoco PROPERTIES INTERFACE_INCLUDE_DIRECTORIES "${_dia_mj_inc_ok}")
 
-# Embeds models/<task>/scene.xml as a string constant (see embed_text.cmake).
-function(dia_embed_scene out_var task symbol)
-  set(in ${CMAKE_CURRENT_SOURCE_DIR}/${task}/scene.xml)
-  set(out ${CMAKE_CURRENT_BINARY_DIR}/${task}_scene_xml.cpp)
+# Embeds an MJCF file under models/ as a string constant (see embed_text.cmake).
+function(dia_embed_xml out_var rel symbol)
+  set(in ${CMAKE_CURRENT_SOURCE_DIR}/${rel})
+  string(REPLACE "/" "_" stem ${rel})
+  string(REPLACE ".xml" "" stem ${stem})
+  set(out ${CMAKE_CURRENT_BINARY_DIR}/${stem}_xml.cpp)
   add_custom_command(OUTPUT ${out}
     COMMAND ${CMAKE_COMMAND} -DIN=${in} -DOUT=${out} -DSYMBOL=${symbol}
             -P ${CMAKE_CURRENT_SOURCE_DIR}/embed_text.cmake
     DEPENDS ${in} ${CMAKE_CURRENT_SOURCE_DIR}/embed_text.cmake
-    COMMENT "Embedding ${task}/scene.xml")
+    COMMENT "Embedding ${rel}")
+  set(${out_var} ${out} PARENT_SCOPE)
+endfunction()
+
+# Embeds models/<task>/scene.xml.
+function(dia_embed_scene out_var task symbol)
+  dia_embed_xml(out ${task}/scene.xml ${symbol})
   set(${out_var} ${out} PARENT_SCOPE)
 endfunction()
 
 dia_embed_scene(avoid_xml avoid kAvoidSceneXml)
 dia_embed_scene(lift_xml lift kLiftSceneXml)
 dia_embed_scene(kitchen_xml kitchen kKitchenSceneXml)
+dia_embed_xml(panda_xml arms/panda.xml kPandaXml)
+dia_embed_xml(panda_bare_xml arms/bare_scene.xml kPandaBareSceneXml)
 
 add_library(dia_models STATIC
   env.h env.cpp
@@ -41,7 +51,10 @@ add_library(dia_models STATIC
   lift/lift_demos.h lift/lift_demos.cpp
   kitchen/kitchen_env.h kitchen/kitchen_env.cpp
   kitchen/kitchen_demos.h kitchen/kitchen_demos.cpp
-  ${avoid_xml} ${lift_xml} ${kitchen_xml}
+  arms/panda_spec.h arms/panda_spec.cpp
+  arms/panda_arm.h arms/panda_arm.cpp
+  arms/joint_velocity_control.h arms/joint_velocity_control.cpp
+  ${avoid_xml} ${lift_xml} ${kitchen_xml} ${panda_xml} ${panda_bare_xml}
 )
 target_include_directories(dia_models PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(dia_models PUBLIC mujoco::mujoco Threads::Threads PRIVATE dia_warnings)

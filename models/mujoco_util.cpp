@@ -14,7 +14,9 @@ namespace {
 void warning_to_stderr(const char* msg) { std::fprintf(stderr, "MuJoCo warning: %s\n", msg); }
 }  // namespace
 
-ModelPtr compile_mjcf(const std::string& name, const char* xml) {
+ModelPtr compile_mjcf(const std::string& name, const char* xml) { return compile_mjcf(name, xml, {}); }
+
+ModelPtr compile_mjcf(const std::string& name, const char* xml, const std::vector<MjcfFile>& includes) {
   // MuJoCo 2.2 does not document its XML compiler as re-entrant; two tasks' first envs may
   // be built on different threads, so compile one scene at a time.
   static std::mutex compile_mutex;
@@ -23,13 +25,18 @@ ModelPtr compile_mjcf(const std::string& name, const char* xml) {
   // mjVFS holds 2000 file names of 1000 bytes: too large for the stack.
   auto vfs = std::make_unique<mjVFS>();
   mj_defaultVFS(vfs.get());
+  auto add_file = [&](const std::string& file, const char* text) {
+    const int size = static_cast<int>(std::strlen(text));
+    if (mj_makeEmptyFileVFS(vfs.get(), file.c_str(), size) != 0) {
+      mj_deleteVFS(vfs.get());
+      throw std::runtime_error("cannot create the in-memory file '" + file + "' for scene '" + name + "'");
+    }
+    const int idx = mj_findFileVFS(vfs.get(), file.c_str());
+    std::memcpy(vfs->filedata[idx], text, static_cast<std::size_t>(size));
+  };
   const std::string file = name + ".xml";
-  const int size = static_cast<int>(std::strlen(xml));
-  if (mj_makeEmptyFileVFS(vfs.get(), file.c_str(), size) != 0) {
-    throw std::runtime_error("cannot create the in-memory file for scene '" + name + "'");
-  }
-  const int idx = mj_findFileVFS(vfs.get(), file.c_str());
-  std::memcpy(vfs->filedata[idx], xml, static_cast<std::size_t>(size));
+  add_file(file, xml);
+  for (const auto& [inc, text] : includes) add_file(inc, text);
   char err[1024] = {0};
   mjModel* m = mj_loadXML(file.c_str(), vfs.get(), err, sizeof(err));
   mj_deleteVFS(vfs.get());

@@ -6,6 +6,8 @@
 
 #include <memory>
 #include <string>
+#include <utility>
+#include <vector>
 
 namespace dia::models {
 
@@ -14,6 +16,10 @@ using ModelPtr = std::shared_ptr<const mjModel>;
 // Compiles `xml` (an MJCF document) through an in-memory VFS. Throws std::runtime_error
 // with MuJoCo's message naming `name` on a compile error.
 ModelPtr compile_mjcf(const std::string& name, const char* xml);
+// The same with files the document includes (<include file="..."/>), given as (file name,
+// MJCF text) pairs: a task scene including the Panda (models/arms/panda.xml).
+using MjcfFile = std::pair<std::string, const char*>;
+ModelPtr compile_mjcf(const std::string& name, const char* xml, const std::vector<MjcfFile>& includes);
 
 struct DataDeleter {
   void operator()(mjData* d) const { mj_deleteData(d); }
