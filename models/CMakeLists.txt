@@ -53,7 +53,9 @@ add_library(dia_models STATIC
   kitchen/kitchen_demos.h kitchen/kitchen_demos.cpp
   arms/panda_spec.h arms/panda_spec.cpp
   arms/panda_arm.h arms/panda_arm.cpp
+  arms/dense.h arms/dense.cpp
   arms/joint_velocity_control.h arms/joint_velocity_control.cpp
+  arms/osc_control.h arms/osc_control.cpp
   ${avoid_xml} ${lift_xml} ${kitchen_xml} ${panda_xml} ${panda_bare_xml}
 )
 target_include_directories(dia_models PUBLIC ${PROJECT_SOURCE_DIR})

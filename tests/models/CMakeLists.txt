@@ -12,6 +12,7 @@ add_executable(test_models
   test_kitchen.cpp
   test_kitchen_demos.cpp
   test_panda.cpp
+  test_arm_control.cpp
 )
 target_link_libraries(test_models PRIVATE dia_models GTest::gtest_main dia_warnings)
 gtest_discover_tests(test_models TEST_PREFIX "models." DISCOVERY_TIMEOUT 60)
