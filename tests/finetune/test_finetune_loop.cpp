@@ -412,10 +412,13 @@ TEST(FinetuneLoop, RecipesRefuseEachOthersKeys) {
     return "";
   };
   const std::string a = message(small_yaml("dia", "x"), {"dia.q_batch_size=32"});
-  EXPECT_NE(a.find("'dia.q_batch_size' belongs to dia.recipe v2"), std::string::npos) << a;
+  EXPECT_NE(a.find("command line: override 'dia.q_batch_size=32': key 'dia.q_batch_size': belongs to dia.recipe v2"),
+            std::string::npos) << a;
   EXPECT_NE(a.find("DIA: the two recipes"), std::string::npos) << a;
   const std::string b = message(small_yaml("dia", "x", "", true), {"dia.critic_q_lr=1e-3"});
-  EXPECT_NE(b.find("'dia.critic_q_lr' belongs to dia.recipe authors"), std::string::npos) << b;
+  EXPECT_NE(b.find("key 'dia.critic_q_lr': belongs to dia.recipe authors"), std::string::npos) << b;
+  const std::string in_file = message(small_yaml("dia", "x", "  q_batch_size: 32\n"), {});
+  EXPECT_NE(in_file.find("<config>: key 'dia.q_batch_size': belongs to dia.recipe v2"), std::string::npos) << in_file;
   EXPECT_NE(message(small_yaml("dia", "x"), {"dia.inner_target=gae_return"}).find("v2 ablation"), std::string::npos);
   EXPECT_NE(message(small_yaml("dia", "x", "", true), {"dia.inner_deltas=noise"}).find("authors' ablation"),
             std::string::npos);

@@ -78,11 +78,13 @@ class Config {
   // states every value it used.
   std::string dump() const;
   const std::string& source() const { return source_; }
+  // Throws the ConfigError of a key whose value is refused: "<where>: key '<key>': <what>",
+  // where is the file or the command-line override that set it.
+  [[noreturn]] void fail(const std::string& key, const std::string& what) const;
 
  private:
   YAML::Node lookup(const std::string& key) const;  // Null-type node when absent
   void record_default(const std::string& key, const YAML::Node& value);
-  [[noreturn]] void fail(const std::string& key, const std::string& what) const;
   // The override ("key=value" as typed) that last set `key` or a mapping above it; null
   // when the value is the file's.
   const std::string* override_of(const std::string& key) const;

@@ -41,9 +41,8 @@ void refuse_other_recipe(config::Config& c, DiaRecipe recipe) {
   const bool authors = recipe == DiaRecipe::kAuthors;
   for (const std::string& k : authors ? kV2Only : kAuthorsOnly)
     if (c.has(k))
-      throw ConfigError(c.source() + ": key '" + k + "' belongs to dia.recipe " + (authors ? "v2" : "authors") +
-                        "; this config runs dia.recipe " + (authors ? "authors" : "v2") +
-                        " (docs/FINETUNE.md, \"DIA: the two recipes\", lists each recipe's keys)");
+      c.fail(k, std::string("belongs to dia.recipe ") + (authors ? "v2" : "authors") + "; this config runs dia.recipe " +
+                    (authors ? "authors" : "v2") + " (docs/FINETUNE.md, \"DIA: the two recipes\", lists each recipe's keys)");
 }
 
 // dia.* under the authors' recipe: their names (dia-rl/dia's train.* keys and its
@@ -60,7 +59,7 @@ void read_authors(config::Config& c, FinetuneConfig& f) {
   f.q_network = read_network(c, "dia.critic_q", {{256, 256, 256}, 16, Activation::kTanh, false, true}, {});
   f.q_heads = static_cast<int>(c.get_int("dia.critic_q.n_heads", 2, Range::closed(1, 64)));
   if (c.get_double("dia.critic_q.dropout", 0.0) != 0.0)
-    throw ConfigError(c.source() + ": key 'dia.critic_q.dropout': dropout is not implemented (the authors use 0)");
+    c.fail("dia.critic_q.dropout", "dropout is not implemented (the authors use 0)");
   for (const char* k : {"dia.critic_q.action_dim", "dia.critic_q.action_steps", "dia.critic_v_inner.action_dim",
                         "dia.critic_v_inner.horizon_steps"})
     c.ignore(k);  // DPPO's repetitions of the top-level sizes
@@ -71,8 +70,8 @@ void read_authors(config::Config& c, FinetuneConfig& f) {
   f.vk_network = read_network(c, "dia.critic_v_inner", {{256, 256, 256}, 32, Activation::kMish, true, true},
                               {true, false});
   if (f.method == Method::kDia && f.act_steps != f.horizon_steps)
-    throw ConfigError(c.source() + ": dia.recipe authors needs act_steps == horizon_steps (the authors' Q takes "
-                      "the whole executed chunk, act_steps * action_dim values)");
+    c.fail("act_steps", "DIA's authors' recipe needs act_steps == horizon_steps (its Q takes the whole executed "
+                        "chunk, act_steps * action_dim values)");
 }
 
 // dia.* under v2 (SPEC 6 v2): the keys and defaults this project used before.
@@ -219,10 +218,10 @@ FinetuneConfig load_finetune_config(config::Config& c) {
     f.inner_deltas = d == "td" ? InnerDeltas::kTd : d == "gaussian" ? InnerDeltas::kGaussian : InnerDeltas::kNoise;
   }
   if (f.inner_target == InnerTarget::kGaeReturn && f.authors())
-    throw ConfigError(c.source() + ": dia.inner_target gae_return is a v2 ablation (dia.recipe v2); the authors' "
-                      "V_k always regresses the target Q");
+    c.fail("dia.inner_target", "gae_return is a v2 ablation (dia.recipe v2); the authors' V_k always regresses "
+                               "the target Q");
   if (f.inner_deltas == InnerDeltas::kNoise && !f.authors())
-    throw ConfigError(c.source() + ": dia.inner_deltas noise is the authors' ablation (dia.recipe authors)");
+    c.fail("dia.inner_deltas", "noise is the authors' ablation (dia.recipe authors)");
   f.scale_match = c.get_bool("dia.scale_match", true);
 
   c.check_all_used();
