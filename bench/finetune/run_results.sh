@@ -14,7 +14,8 @@
 #
 # Usage: bench/finetune/run_results.sh [BUILD_DIR]
 # Environment: OUT=runs/study  SEEDS="42 43 44 45 46"  VARIANTS="m1 m2 m3"  JOBS=2
-#   METHODS="dppo dia gauss" (gauss runs on M1 only)
+#   METHODS="dppo dia gauss" (gauss, and noise = the authors' control dia.inner_deltas=noise,
+#   run on M1 only)
 #   STAGE=all|report (report = only regenerate RESULTS.md from finished runs)
 # DPPO's runs do not depend on DIA's Q defaults, so METHODS=dppo may run beside the tuning sweep.
 # Each run uses one trainer and one env thread, and JOBS runs go side by side: results do not
@@ -88,6 +89,7 @@ if [ "$STAGE" != report ]; then
       for m in $METHODS; do
         case $m in
           gauss) [ "$v" = m1 ] || continue; pool; ft_one m1 gauss "$s" dia.inner_deltas=gaussian & ;;
+          noise) [ "$v" = m1 ] || continue; pool; ft_one m1 noise "$s" dia.inner_deltas=noise & ;;
           *) pool; ft_one "$v" "$m" "$s" & ;;
         esac
       done
