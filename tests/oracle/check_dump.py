@@ -6,14 +6,15 @@ An independent implementation of the arithmetic of one iteration, written from t
 authors' description of their agent (docs/FINETUNE.md, "DIA: the two recipes"): the TD
 targets of every Q epoch, V_k's targets (the copied target Q at the executed chunk, at all
 K_ft + 1 positions), the inner GAE along each chain from V_k's values, numpy's population-sd
-scale match, and A = A_out + alpha c A_in (or the noise control). The networks themselves
-are checked elsewhere (the trainer-vs-runtime parity tests); here the data flow is.
+scale match, and A = A_out + alpha c A_in (or the noise control); and the networks: the Q
+heads and V_k evaluated in float64 from their dumped weights at the dumped inputs.
 
   check_dump.py DUMP_DIR [--run PROGRAM CONFIG]
 
 With --run, first runs `PROGRAM finetune --config CONFIG --dump-dir DUMP_DIR ...` with the
 overrides after CONFIG. Exits 0 when every iteration agrees, 1 with the first difference.
 """
+import math
 import os
 import subprocess
 import sys
@@ -22,7 +23,7 @@ import numpy as np
 
 
 def load(d):
-    arrays, scalars = {}, {}
+    arrays, scalars, names = {}, {}, {}
     with open(os.path.join(d, "manifest.txt")) as f:
         for line in f:
             kind, name, value = line.split()
@@ -31,9 +32,81 @@ def load(d):
                 if a.size != int(value):
                     raise SystemExit(f"{d}/{name}.f32 holds {a.size} values, the manifest says {value}")
                 arrays[name] = a.astype(np.float64)
+            elif kind == "name":
+                names[name] = value
             else:
                 scalars[name] = float(value)
-    return arrays, scalars
+    return arrays, scalars, names
+
+
+# The critics, evaluated in float64 from their dumped weights (docs/TRAINER.md, networks):
+# DPPO's MLP (a LayerNorm after each hidden Linear when present, then the activation) and
+# ResidualMLP (Linear, pre-activation blocks x + L2(act(norm2(L1(act(norm1(x)))))), Linear).
+def activation(name):
+    erf = np.frompyfunc(math.erf, 1, 1)
+    softplus = lambda x: np.where(x > 20, x, np.log1p(np.exp(np.minimum(x, 20))))
+    return {
+        "Mish": lambda x: x * np.tanh(softplus(x)),
+        "ReLU": lambda x: np.maximum(x, 0),
+        "ELU": lambda x: np.where(x > 0, x, np.expm1(np.minimum(x, 0))),
+        "GELU": lambda x: 0.5 * x * (1 + erf(x / math.sqrt(2)).astype(np.float64)),
+        "Tanh": np.tanh,
+        "Softplus": softplus,
+    }[name]
+
+
+class Net:
+    def __init__(self, a, s, names, name):
+        self.a, self.s, self.name = a, s, name
+        self.act = activation(names[name + ".activation"])
+        self.n_layers, self.n_norms = int(s[name + ".n_layers"]), int(s[name + ".n_norms"])
+        self.residual = bool(s[name + ".residual"])
+
+    def lin(self, i, x):
+        b = self.a[f"{self.name}.layers.{i}.bias"]
+        w = self.a[f"{self.name}.layers.{i}.weight"].reshape(b.size, int(self.s[f"{self.name}.layers.{i}.in"]))
+        return x @ w.T + b
+
+    def norm(self, j, x):
+        w, b = self.a[f"{self.name}.norms.{j}.weight"], self.a[f"{self.name}.norms.{j}.bias"]
+        mu = x.mean(axis=1, keepdims=True)
+        var = ((x - mu) ** 2).mean(axis=1, keepdims=True)
+        return (x - mu) / np.sqrt(var + self.s[f"{self.name}.norms.{j}.eps"]) * w + b
+
+    def __call__(self, x):
+        ln = self.n_norms > 0
+        if not self.residual:
+            for i in range(self.n_layers - 1):
+                x = self.lin(i, x)
+                x = self.act(self.norm(i, x) if ln else x)
+            return self.lin(self.n_layers - 1, x)[:, 0]
+        h = self.lin(0, x)
+        for blk in range((self.n_layers - 2) // 2):
+            y = self.norm(2 * blk, h) if ln else h
+            y = self.lin(1 + 2 * blk, self.act(y))
+            y = self.norm(2 * blk + 1, y) if ln else y
+            h = h + self.lin(2 + 2 * blk, self.act(y))
+        return self.lin(self.n_layers - 1, h)[:, 0]
+
+
+def time_embedding(k, dim):
+    half = dim // 2
+    f = np.exp(-(math.log(10000.0) / (half - 1)) * np.arange(half))
+    return np.concatenate([np.sin(k[:, None] * f), np.cos(k[:, None] * f)], axis=1)
+
+
+def inner_value(a, s, names, obs, x, k):
+    d = int(s["vk.time_dim"])
+    mish = activation("Mish")
+    t = time_embedding(k.astype(np.float64), d)
+    t = mish(t @ a["vk.time_fc1.weight"].reshape(2 * d, d).T + a["vk.time_fc1.bias"])
+    t = t @ a["vk.time_fc2.weight"].reshape(d, 2 * d).T + a["vk.time_fc2.bias"]
+    return Net(a, s, names, "vk")(np.concatenate([obs, x, t], axis=1))
+
+
+def ensemble(a, s, names, prefix, obs, act):
+    heads = [Net(a, s, names, f"{prefix}_{h}")(np.concatenate([obs, act], axis=1)) for h in range(int(s["heads"]))]
+    return np.min(heads, axis=0) if s["aggregation_min"] else np.mean(heads, axis=0)
 
 
 def close(name, got, want, rtol=2e-5, atol=2e-5):
@@ -48,10 +121,24 @@ def close(name, got, want, rtol=2e-5, atol=2e-5):
 
 
 def check(d):
-    a, s = load(d)
+    a, s, names = load(d)
     B, K, P, E = int(s["B"]), int(s["K"]), int(s["positions"]), int(s["epochs"])
     if P != K + 1:
         raise AssertionError(f"V_k positions {P}, expected K_ft + 1 = {K + 1}")
+    O = a["obs"].size // B
+    A = a["actions"].size // B
+    obs, nobs, act = a["obs"].reshape(B, O), a["next_obs"].reshape(B, O), a["actions"].reshape(B, A)
+    chains = a["chains"].reshape(B, K + 1, A)
+    # The networks: Qtarget(s', a') of every epoch with the heads before the update, Qhat
+    # (V_k's target) with the copied heads, V_k at every position with the fitted V_k.
+    for e in range(E):
+        close(f"q_next_{e} (networks)", a[f"q_next_{e}"],
+              ensemble(a, s, names, "q_target_before", nobs, a[f"next_actions_{e}"].reshape(B, A)), 1e-3, 1e-3)
+    close("qhat (networks)", a["qhat"], ensemble(a, s, names, "q_target_after", obs, act), 1e-3, 1e-3)
+    xs = np.concatenate([chains[:, :K, :], act[:, None, :]], axis=1).reshape(B * P, A)
+    ks = np.tile(np.arange(P), B)
+    close("vk_values (networks)", a["vk_values"], inner_value(a, s, names, np.repeat(obs, P, axis=0), xs, ks),
+          1e-3, 1e-3)
     mask = 1.0 - a["terminated"]
     for e in range(E):  # y = factor r + gamma (1 - terminated) Qtarget(s', a')
         want = s["reward_factor"] * a["rewards"] + s["gamma"] * mask * a[f"q_next_{e}"]

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The authors' DIA update against the numpy oracle (check_dump.py): two iterations of the
-# demo config dumped and recomputed, with the TD inner deltas and with the noise control;
+# demo config dumped, the critics evaluated from their weights and every derived array
+# recomputed, with the TD inner deltas and with the noise control;
 # then a dump with one advantage changed must be refused (the oracle can fail).
 set -euo pipefail
 py="$1"; dia="$2"; src="$3"; work="$4"

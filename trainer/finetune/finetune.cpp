@@ -61,7 +61,7 @@ void Finetuner::Impl::init(FinetuneConfig c, PolicyModel base, std::string text,
     const int v_width = cfg.pairs() ? pair_cols : std::min(cfg.decisions_per_minibatch(), B);
     vk_positions = authors_dia || (cfg.inner_target == InnerTarget::kGaeReturn && !cfg.flat_gae) ? K + 1 : K;
     const int q_width = std::min(authors_dia ? cfg.q_minibatch_size : cfg.q_batch_size, B);
-    const int vk_width = std::min(authors_dia ? cfg.vk_minibatch_size : v_width, B);
+    const int vk_width = std::min(authors_dia ? cfg.vk_minibatch_size : std::max(1, pair_cols / K), B);
     critics->set_eval_widths(v_width, q_width, vk_width, vk_positions);
     critics->pool = pool.get();
   }
@@ -585,7 +585,7 @@ void Finetuner::Impl::update_vk(IterationMetrics& m) {
   d.targets = &cur.vk_targets;
   VkOptions vo;
   vo.epochs = cfg.vk_update_epochs;
-  vo.minibatch = std::min(cfg.decisions_per_minibatch(), d.n_decisions);
+  vo.minibatch = std::min(std::max(1, pair_cols / K), d.n_decisions);  // the PPO minibatch's decisions' worth
   vo.authors = false;
   // Every decision, in the order the PPO update's last shuffle left them (v2's sequence of
   // draws); a fresh order when that update shuffled pairs.

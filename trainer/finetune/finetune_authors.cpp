@@ -3,6 +3,7 @@
 // targets on this iteration's transitions and its target heads are copied; V_k regresses
 // the new target Q at every chain position k = 0..K_ft (the executed chunk included); the
 // inner GAE runs on V_k alone; A = A_out + alpha c A_in with numpy's population sd in c.
+#include "trainer/config/network_config.h"
 #include "trainer/finetune/finetuner_impl.h"
 
 namespace dia::finetune {
@@ -50,6 +51,7 @@ void Finetuner::Impl::update_q_authors(IterationMetrics& m) {
   o.epochs = cfg.q_update_epochs;
   o.minibatch = cfg.q_minibatch_size;
   o.tau = cfg.q_tau;
+  if (!dump_dir.empty()) cur.q_targets_before = critics->to_weights().q_target_heads;
   m.q_loss = update_q_td(*critics, d, o, sample, q_rng, itr, ws.td, dump_dir.empty() ? nullptr : &cur.td_trace);
   next_action_counter = sess.counter();
   ro.next_sess.reset();
@@ -132,6 +134,7 @@ void Finetuner::Impl::dump_iteration() const {
   const fs::path dir = fs::path(dump_dir) / ("itr_" + std::to_string(itr));
   fs::create_directories(dir);
   std::ostringstream manifest;
+  manifest.precision(17);
   auto put = [&](const std::string& name, const std::vector<float>& v) {
     std::ofstream f(dir / (name + ".f32"), std::ios::binary);
     f.write(reinterpret_cast<const char*>(v.data()), static_cast<std::streamsize>(v.size() * sizeof(float)));
@@ -139,6 +142,24 @@ void Finetuner::Impl::dump_iteration() const {
     manifest << "array " << name << " " << v.size() << "\n";
   };
   auto bytes = [](const std::vector<uint8_t>& v) { return std::vector<float>(v.begin(), v.end()); };
+  // A network's parameters as arrays <name>.layers.<i>.{weight,bias}, <name>.norms.<j>.{weight,
+  // bias} and scalars <name>.{residual,activation,n_layers,n_norms,norm_eps} (activation by
+  // its config name, e.g. Tanh).
+  auto put_mlp = [&](const std::string& name, const MlpWeights& w) {
+    for (size_t i = 0; i < w.layers.size(); ++i) {
+      put(name + ".layers." + std::to_string(i) + ".weight", w.layers[i].weight);
+      put(name + ".layers." + std::to_string(i) + ".bias", w.layers[i].bias);
+      manifest << "scalar " << name << ".layers." << i << ".in " << w.layers[i].in << "\n";
+    }
+    for (size_t j = 0; j < w.layer_norms.size(); ++j) {
+      put(name + ".norms." + std::to_string(j) + ".weight", w.layer_norms[j].weight);
+      put(name + ".norms." + std::to_string(j) + ".bias", w.layer_norms[j].bias);
+      manifest << "scalar " << name << ".norms." << j << ".eps " << w.layer_norms[j].eps << "\n";
+    }
+    manifest << "scalar " << name << ".residual " << (w.residual_style ? 1 : 0) << "\nscalar " << name
+             << ".n_layers " << w.layers.size() << "\nscalar " << name << ".n_norms " << w.layer_norms.size()
+             << "\nname " << name << ".activation " << config::activation_name(w.activation) << "\n";
+  };
   const RolloutBuffer& buf = cur.buf;
   put("rewards", buf.rewards);
   put("terminated", bytes(buf.terminated));
@@ -154,7 +175,28 @@ void Finetuner::Impl::dump_iteration() const {
   put("a_in", cur.a_in);
   if (cfg.inner_deltas == InnerDeltas::kNoise) put("noise", cur.noise);
   put("advantages", cur.adv);
-  manifest.precision(17);
+  // What the oracle evaluates the networks on: the inputs, a' of every epoch, and the
+  // critics' weights (the target heads before the Q update, which its targets read; after
+  // it, the copied heads of qhat and V_k's targets; V_k after its fit).
+  put("obs", buf.obs);
+  put("next_obs", buf.final_obs);
+  put("actions", cur.actions_norm);
+  put("chains", buf.chains);
+  for (size_t e = 0; e < cur.td_trace.next_actions.size(); ++e)
+    put("next_actions_" + std::to_string(e), cur.td_trace.next_actions[e]);
+  const CriticWeights after = critics->to_weights();
+  for (size_t h = 0; h < cur.q_targets_before.size(); ++h) {
+    put_mlp("q_target_before_" + std::to_string(h), cur.q_targets_before[h]);
+    put_mlp("q_target_after_" + std::to_string(h), after.q_target_heads[h]);
+  }
+  const DiffusionMlpWeights& vk = *after.inner_value;
+  put_mlp("vk", vk.mlp);
+  put("vk.time_fc1.weight", vk.time_fc1.weight);
+  put("vk.time_fc1.bias", vk.time_fc1.bias);
+  put("vk.time_fc2.weight", vk.time_fc2.weight);
+  put("vk.time_fc2.bias", vk.time_fc2.bias);
+  manifest << "scalar vk.time_dim " << vk.time_dim << "\nscalar heads " << cur.q_targets_before.size()
+           << "\nscalar aggregation_min " << (critics->aggregation == QAggregation::kMin ? 1 : 0) << "\n";
   manifest << "scalar B " << buf.B() << "\nscalar K " << K << "\nscalar positions " << vk_positions
            << "\nscalar epochs " << cur.td_trace.targets.size() << "\nscalar gamma " << cfg.gamma
            << "\nscalar reward_factor " << cfg.q_scale_reward_factor << "\nscalar alpha " << cfg.alpha

@@ -159,6 +159,7 @@ struct Finetuner::Impl {
     std::vector<std::vector<float>> replay_last, replay_returns;
     std::vector<float> noise;         // [B x K] the noise control's draws
     TdTrace td_trace;                 // Q's targets, kept for the dump
+    std::vector<MlpWeights> q_targets_before;  // the dump: the target heads Q's targets read
   } cur;
   std::string dump_dir;  // FinetuneOptions::dump_dir: the authors' update's inputs and outputs
 
