@@ -17,6 +17,8 @@
 #   METHODS="dppo dia gauss" (gauss, and noise = the authors' control dia.inner_deltas=noise,
 #   run on M1 only)
 #   STAGE=all|report (report = only regenerate RESULTS.md from finished runs)
+#   FT_OVERRIDES="key=value ..." added to every fine-tuning run (e.g. the probe's
+#   train.save_model_itrs=[5,6,7,8,9])
 # DPPO's runs do not depend on DIA's Q defaults, so METHODS=dppo may run beside the tuning sweep.
 # Each run uses one trainer and one env thread, and JOBS runs go side by side: results do not
 # depend on the thread counts (FinetuneLoop.ThreadCountDoesNotChangeResults), and two
@@ -67,7 +69,7 @@ ft_one() {  # variant method seed [overrides...]
       rm -rf "$run"; provenance "$run"
       # shellcheck disable=SC2068
       "$DIA" finetune --config "configs/avoid_$v/ft_$cfg.yaml" -q logdir="$run" seed="$s" \
-        base_policy_path="$d/bc/checkpoint/final.dia" $one_thread $@ > "$run.log" 2>&1
+        base_policy_path="$d/bc/checkpoint/final.dia" $one_thread ${FT_OVERRIDES:-} $@ > "$run.log" 2>&1
     fi
     log "$run done"
   fi
