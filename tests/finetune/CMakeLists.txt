@@ -11,7 +11,7 @@ gtest_discover_tests(test_finetune_math TEST_PREFIX "finetune." DISCOVERY_TIMEOU
 if(TARGET dia_finetune)
   add_executable(test_finetune_loop test_finetune_loop.cpp test_metrics.cpp test_ppo_update.cpp test_q_update.cpp
                                     test_chunked_actor.cpp
-                                    test_trainer_state.cpp test_evaluate.cpp test_run_state.cpp)
+                                    test_trainer_state.cpp test_evaluate.cpp test_run_state.cpp test_probe.cpp)
   target_link_libraries(test_finetune_loop PRIVATE dia_finetune dia_random_model GTest::gtest_main dia_warnings)
   # The BC fixture cache (ft_test_util.h) lives in the build tree, never in the source tree.
   target_compile_definitions(test_finetune_loop PRIVATE DIA_SOURCE_DIR="${PROJECT_SOURCE_DIR}"

@@ -3,7 +3,8 @@
 # reproducible from a saved checkpoint). Checks: two invocations print the same figures;
 # the per-chain CSV has every chain and every V_k; with --shared-latent the V_0 gap is
 # exactly zero (all chains share the position-0 latent) while the chains diverge after it;
-# a checkpoint without DIA critics is refused. Usage: probe_cli.sh DIA_BINARY SOURCE_DIR
+# --within-state prints reproducible shares in [0, 1]; a checkpoint without DIA critics is
+# refused. Usage: probe_cli.sh DIA_BINARY SOURCE_DIR
 set -euo pipefail
 dia=$1; src=$2
 work=$(mktemp -d)
@@ -24,6 +25,15 @@ cmp a.txt b.txt || { echo "probe output is not reproducible"; exit 1; }
 [ "$(head -1 chains.csv)" = "t,chain,V_0,V_1,V_2,V_3,V_4,V_5" ] || { echo "bad CSV header"; exit 1; }
 grep -Eq '^V_0 +[-+][0-9.]+ +[-+][0-9.]+ +[-+]0\.0000$' a.txt || { echo "V_0 differs across a shared latent"; exit 1; }
 grep -Eq '^V_4 +[-+][0-9.]+ +[-+][0-9.]+ +[-+]0\.0000$' a.txt && { echo "chains did not diverge after the shared latent"; exit 1; }
+# The within-state variance shares (D1): reproducible, every row a share in [0, 1], and this
+# run (the authors' recipe) reads V_K from the V_k network.
+"$dia" probe --checkpoint "$ck" --task avoid --within-state 12 --chains 8 > w1.txt
+"$dia" probe --checkpoint "$ck" --task avoid --within-state 12 --chains 8 > w2.txt
+cat w1.txt
+cmp w1.txt w2.txt || { echo "--within-state is not reproducible"; exit 1; }
+grep -q "12 states x 8 chains" w1.txt && grep -q "V_k network (authors' recipe)" w1.txt || { echo "bad header"; exit 1; }
+[ "$(grep -cE '^(Qhat|delta|A_in)' w1.txt)" -eq 8 ] || { echo "expected Qhat, delta, A_in pooled and 5 A_in rows"; exit 1; }
+awk '/^(Qhat|delta|A_in)/ { s = $NF; if (s < 0 || s > 1) bad = 1 } END { exit bad }' w1.txt || { echo "a share outside [0, 1]"; exit 1; }
 if "$dia" probe --checkpoint run/bootstrap/pretrain/checkpoint/final.dia > c.txt 2>&1; then
   echo "a BC checkpoint was accepted"; exit 1
 fi

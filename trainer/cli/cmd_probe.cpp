@@ -8,6 +8,10 @@
 //   latent at fine-tuned position 0, splits them at the median of the executed chunk's mean
 //   action along --commit-dim (Avoid: 0 = lateral x, raw units), and prints Qhat and every
 //   V_k per group and the gap (right minus left), as the appendix's table does.
+// - With --within-state N, instead: N rollout states (8 envs stepped with the exploring
+//   sampler), --chains fresh chains at each, and the share of the variance of Qhat,
+//   delta_{K-1} = V_K - V_{K-1} and A_in that lies between chains at one state (the part a
+//   per-step credit can use; A_out is constant there). docs/FINETUNE.md, "The inner-value probe".
 #include <algorithm>
 #include <cstdio>
 #include <memory>
@@ -31,7 +35,8 @@ namespace {
 struct Args {
   std::string checkpoint, task = "avoid", csv;
   std::vector<int> states{0, 3, 6, 9, 12, 15, 18, 21, 24};
-  int chains = 16, shared_latent = -1, shared_chains = 400, commit_dim = 0;
+  int chains = 16, shared_latent = -1, shared_chains = 400, commit_dim = 0, within_state = 0;
+  double lambda_in = 0.95;
   unsigned long long seed = 0;
 };
 
@@ -77,6 +82,68 @@ void print_shared_latent(const Args& a, const Policy& policy, Session& sess, fin
   for (int k = 0; k < K; ++k) row("V_" + std::to_string(k), k);
 }
 
+// D1: the within-state share of Qhat's, delta_{K-1}'s and A_in's variance.
+void print_within_state(const Args& a, const Policy& policy, finetune::ProbeCritics& critics) {
+  const int K = policy.ft_denoising_steps(), A = policy.action_size(), O = policy.obs_size();
+  const int act = policy.act_steps(), Da = policy.action_dim(), n = a.chains, E = 8;
+  if (n < 2) throw std::invalid_argument("--within-state needs --chains >= 2");
+  models::VecEnv venv(a.task, E, 1);
+  if (venv.obs_dim() != policy.obs_dim() || venv.action_dim() != Da)
+    throw std::runtime_error("probe: the checkpoint's dimensions do not match task '" + a.task + "'");
+  std::vector<float> obs = venv.reset_all(a.seed);
+  SessionOptions so;
+  so.seed = a.seed;
+  so.deterministic = false;
+  so.max_batch = n;
+  Session sess(policy, so);
+  std::vector<double> q, d_last, a_in;
+  std::vector<std::vector<double>> a_in_k(static_cast<size_t>(K));  // per chain position k
+  std::vector<float> obs_rep(static_cast<size_t>(n) * O), acts(static_cast<size_t>(n) * A),
+      chain(static_cast<size_t>(n) * (K + 1) * A), on(O), exec(static_cast<size_t>(E) * act * Da);
+  models::ChunkResults cr;
+  int states = 0;
+  while (states < a.within_state) {
+    for (int e = 0; e < E; ++e) {
+      for (int i = 0; i < n; ++i)
+        std::copy_n(obs.begin() + static_cast<size_t>(e) * O, O, obs_rep.begin() + static_cast<size_t>(i) * O);
+      if (sess.act_batch(n, obs_rep.data(), acts.data(), chain.data()) != Status::kOk)
+        throw std::runtime_error("probe: act_batch failed");
+      std::copy_n(acts.begin(), act * Da, exec.begin() + static_cast<size_t>(e) * act * Da);
+      if (states >= a.within_state) continue;  // the other envs still need a chunk
+      ++states;
+      policy.normalize_obs(1, obs.data() + static_cast<size_t>(e) * O, on.data());
+      const auto v = critics.read_chains(on.data(), chain.data(), n);
+      const auto qh = critics.qhat(on.data(), chain.data(), n);
+      for (int i = 0; i < n; ++i) {
+        const double* vi = v.data() + static_cast<size_t>(i) * (K + 1);
+        q.push_back(qh[i]);
+        d_last.push_back(vi[K] - vi[K - 1]);
+        double run = 0;  // A_in_k = delta_k + lambda_in A_in_{k+1} (SPEC 6.3), no discount
+        std::vector<double> ai(K);
+        for (int k = K - 1; k >= 0; --k) ai[k] = run = (vi[k + 1] - vi[k]) + a.lambda_in * run;
+        for (int k = 0; k < K; ++k) a_in_k[k].push_back(ai[k]);
+      }
+    }
+    venv.step_chunks(exec.data(), exec.size(), act, cr);
+    obs = cr.obs;
+  }
+  // A_in pooled over k: state s's n x K values, kept state-major.
+  for (int s = 0; s < states; ++s)
+    for (int i = 0; i < n; ++i)
+      for (int k = 0; k < K; ++k) a_in.push_back(a_in_k[k][static_cast<size_t>(s) * n + i]);
+  std::printf("within-state share of the variance: %d states x %d chains (seed %llu), V_K from %s\n", states, n,
+              a.seed, critics.vk_at_chain_end() ? "the V_k network (authors' recipe)" : "Qhat (recipe v2)");
+  std::printf("%-14s %10s %10s %8s\n", "quantity", "sd", "sd within", "share");
+  auto row = [&](const char* name, const std::vector<double>& x, int per_state) {
+    const auto r = finetune::within_state_share(x, states, per_state);
+    std::printf("%-14s %10.4g %10.4g %8.3f\n", name, r.total_sd, r.within_sd, r.share);
+  };
+  row("Qhat(s,a)", q, n);
+  row("delta_K-1", d_last, n);
+  row("A_in (all k)", a_in, n * K);
+  for (int k = 0; k < K; ++k) row(("A_in k=" + std::to_string(k)).c_str(), a_in_k[k], n);
+}
+
 void run_probe(const Args& a) {
   if (!a.csv.empty()) prepare_output_file("--csv", a.csv);  // before the rollout (output_path.h)
   PolicyModel m;
@@ -91,6 +158,7 @@ void run_probe(const Args& a) {
   if (a.commit_dim < 0 || a.commit_dim >= Da)
     throw std::invalid_argument("--commit-dim must be in [0, " + std::to_string(Da) + ")");
   if (policy->cond_steps() != 1) throw std::runtime_error("probe: cond_steps != 1 is not supported");
+  if (a.within_state > 0) return print_within_state(a, *policy, critics);
   const auto& states = a.states;
   int last = a.shared_latent;
   for (int t : states) last = std::max(last, t);
@@ -176,6 +244,12 @@ void add_probe_command(CLI::App& app) {
       ->check(int_from_to(2, 100000));
   cmd->add_option("--commit-dim", a->commit_dim, "action dimension whose chunk mean splits the groups (default 0, Avoid's x)")
       ->check(non_negative_int());
+  cmd->add_option("--within-state", a->within_state,
+                  "instead: the share of Qhat's, delta_{K-1}'s and A_in's variance within a state, over this many "
+                  "rollout states x --chains chains")
+      ->check(positive_int());
+  cmd->add_option("--lambda-in", a->lambda_in, "the inner GAE's lambda for --within-state (default 0.95)")
+      ->check(CLI::Range(0.0, 1.0));
   cmd->callback([a] { run_probe(*a); });
 }
 
