@@ -3,7 +3,8 @@
 # reproducible from a saved checkpoint). Checks: two invocations print the same figures;
 # the per-chain CSV has every chain and every V_k; with --shared-latent the V_0 gap is
 # exactly zero (all chains share the position-0 latent) while the chains diverge after it;
-# --within-state prints reproducible shares in [0, 1]; a checkpoint without DIA critics is
+# --within-state prints reproducible shares in [0, 1]; `dia gradients` reproducible cosines
+# without writing the run; a checkpoint without DIA critics is
 # refused. Usage: probe_cli.sh DIA_BINARY SOURCE_DIR
 set -euo pipefail
 dia=$1; src=$2
@@ -34,6 +35,19 @@ cmp w1.txt w2.txt || { echo "--within-state is not reproducible"; exit 1; }
 grep -q "12 states x 8 chains" w1.txt && grep -q "V_k network (authors' recipe)" w1.txt || { echo "bad header"; exit 1; }
 [ "$(grep -cE '^(Qhat|delta|A_in)' w1.txt)" -eq 8 ] || { echo "expected Qhat, delta, A_in pooled and 5 A_in rows"; exit 1; }
 awk '/^(Qhat|delta|A_in)/ { s = $NF; if (s < 0 || s > 1) bad = 1 } END { exit bad }' w1.txt || { echo "a share outside [0, 1]"; exit 1; }
+# The gradient directions (D2): reproducible, cosines in [-1, 1], the run directory untouched,
+# an iteration without a checkpoint refused.
+before=$(find run -type f ! -name .lock -newer "$ck" | sort; md5sum run/metrics.csv run/checkpoint/latest)
+"$dia" gradients --run run > g1.txt
+"$dia" gradients --run run > g2.txt
+cat g1.txt
+cmp g1.txt g2.txt || { echo "dia gradients is not reproducible"; exit 1; }
+[ "$before" = "$(find run -type f ! -name .lock -newer "$ck" | sort; md5sum run/metrics.csv run/checkpoint/latest)" ] \
+  || { echo "dia gradients changed the run directory"; exit 1; }
+awk '{ for (i = 4; i <= 12; i += 2) if ($i < -1 || $i > 1) bad = 1 } END { exit bad }' g1.txt \
+  || { echo "a cosine outside [-1, 1]"; exit 1; }
+if "$dia" gradients --run run --iteration 1 > g3.txt 2>&1; then echo "iteration 1 has no checkpoint"; exit 1; fi
+grep -q "no checkpoint of iteration 1" g3.txt || { cat g3.txt; exit 1; }
 if "$dia" probe --checkpoint run/bootstrap/pretrain/checkpoint/final.dia > c.txt 2>&1; then
   echo "a BC checkpoint was accepted"; exit 1
 fi

@@ -13,6 +13,7 @@ add_executable(dia
   cmd_eval.cpp
   cmd_convert.cpp
   cmd_probe.cpp
+  cmd_gradients.cpp
   cmd_import_d3il.cpp
   cmd_import_dppo.cpp
   python_tool.cpp

@@ -17,6 +17,7 @@ void add_finetune_command(CLI::App& app);   // cmd_finetune.cpp  — DPPO / DIA
 void add_eval_command(CLI::App& app);       // cmd_eval.cpp
 void add_convert_command(CLI::App& app);    // cmd_convert.cpp — actor weights bf16 / fp32
 void add_probe_command(CLI::App& app);      // cmd_probe.cpp
+void add_gradients_command(CLI::App& app);  // cmd_gradients.cpp
 void add_import_d3il_command(CLI::App& app); // cmd_import_d3il.cpp — D3IL pickles -> HDF5
 void add_import_dppo_command(CLI::App& app);  // cmd_import_dppo.cpp — DPPO checkpoint -> .dia
 

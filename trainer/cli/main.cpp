@@ -35,6 +35,7 @@ int main(int argc, char** argv) {
   dia::cli::add_eval_command(app);
   dia::cli::add_convert_command(app);
   dia::cli::add_probe_command(app);
+  dia::cli::add_gradients_command(app);
   dia::cli::add_import_d3il_command(app);
   dia::cli::add_import_dppo_command(app);
   // CLI11 would say "A subcommand is required" for an unknown first word: name it instead.

@@ -22,6 +22,7 @@ if(TARGET dia_trainer AND TARGET dia_models)
     q_update.cpp
     q_update_td.cpp
     finetune_authors.cpp
+    gradient_diagnostics.cpp
     vk_update.cpp
     probe.cpp
     metrics.cpp

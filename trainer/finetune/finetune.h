@@ -78,6 +78,19 @@ struct TrainerFailedError : std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+// Cosines between actor gradients -d/dtheta mean(A * logprob) over the iteration's (decision,
+// step) pairs, for A = A_out (repeated over the chain), alpha c A_in, and the noise control
+// (independent Gaussian noise of alpha c A_in's sd). The decisions are split in two halves
+// by environment (independent episodes): a self-cosine is between the two halves' gradients
+// of one advantage, the reliability of its direction; the others use all decisions.
+struct GradientDiagnostics {
+  int itr = 0;
+  double cos_in_out = 0, cos_noise_out = 0;           // the control is the zero line
+  double self_cos_out = 0, self_cos_in = 0, self_cos_noise = 0;
+  double norm_in_over_out = 0;                        // |g(alpha c A_in)| / |g(A_out)|
+  double c = 0, sd_a_in = 0, sd_a_out = 0;            // scale factor, population sds
+};
+
 class Finetuner {
  public:
   // A fresh run from a pre-trained model. config_text is the effective YAML (stored in the
@@ -87,7 +100,16 @@ class Finetuner {
   ~Finetuner();
   // Continues the run in run_dir from its last saved iteration. With kExternal the saved
   // built-in env state (if any) is ignored: the caller's environments take over.
-  static std::unique_ptr<Finetuner> resume(const std::string& run_dir, EnvSource env = EnvSource::kBuiltin);
+  // at_iteration >= 0: from that iteration's checkpoint instead (checkpoint/state_<i>.bin
+  // must exist: save_model_freq or train.save_model_itrs wrote it).
+  static std::unique_ptr<Finetuner> resume(const std::string& run_dir, EnvSource env = EnvSource::kBuiltin,
+                                           int at_iteration = -1);
+
+  // The reviewer's D2 diagnostic (docs/FINETUNE.md, "Gradient directions"), DIA's authors'
+  // recipe on the built-in envs: runs the next iteration's rollout, critic fits and
+  // advantages, then, instead of the PPO update, the actor's policy gradient at ratio 1
+  // from each advantage alone. Nothing is written; the trainer is consumed (failed after).
+  GradientDiagnostics diagnose_gradients();
 
   // kBuiltin: runs the remaining iterations on the built-in envs, each through act() /
   // observe() / update() below, then the final evaluation and plots.

@@ -61,11 +61,16 @@ void Finetuner::Impl::write_metrics() const {
   write_text_atomic((fs::path(cfg.logdir) / "metrics.jsonl").string(), jsonl);
 }
 
-std::unique_ptr<Finetuner> Finetuner::resume(const std::string& run_dir, EnvSource env) {
+std::unique_ptr<Finetuner> Finetuner::resume(const std::string& run_dir, EnvSource env, int at_iteration) {
   const fs::path dir(run_dir);
   std::ifstream lf(dir / "checkpoint" / "latest");
   std::string tag;
   if (!(lf >> tag)) throw std::runtime_error(run_dir + ": no checkpoint/latest (nothing to resume)");
+  if (at_iteration >= 0) {
+    tag = std::to_string(at_iteration);
+    if (!fs::exists(dir / "checkpoint" / ("state_" + tag + ".bin")))
+      throw std::runtime_error(run_dir + ": no checkpoint of iteration " + tag);
+  }
   const auto bytes = read_file_bytes((dir / "config.yaml").string());
   const std::string text(bytes.begin(), bytes.end());
   // A run from before dia.recipe existed ran what is now recipe v2 (docs/FINETUNE.md, "DIA:

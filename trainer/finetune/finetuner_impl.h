@@ -210,6 +210,10 @@ struct Finetuner::Impl {
   void update_q_authors(IterationMetrics& m);
   void update_vk_authors(IterationMetrics& m);
   void dump_iteration() const;
+  // gradient_diagnostics.cpp: the actor gradient of -mean(adv * logprob) over the pairs whose
+  // decision is in the half `half` (0, 1; -1 all), in double, flattened.
+  std::vector<double> policy_gradient(const std::vector<float>& adv, int half);
+  GradientDiagnostics gradient_cosines();
   void ppo_update(IterationMetrics& m);
   // The minibatch's pairs (ws.pair_mb, ws.dec_mb, ws.step_mb), advantages and old log-probs.
   void gather_minibatch(const int* idx, int n);
