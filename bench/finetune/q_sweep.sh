@@ -1,4 +1,6 @@
 #!/usr/bin/env bash
+# Recipe v2 (the study ran before dia.recipe existed): rerun it with dia.recipe=v2 and the configs
+# of commit b936444 (git show b936444:configs/demo/ft_dia.yaml).
 # The Q-default sweep of issue 9 (docs/FINETUNE.md, "Choosing the Q defaults"): DIA with
 # several Q-training settings (dia.q_target, q_batch_size, q_update_epochs,
 # q_replay_iterations, q_target_update), plus DPPO and the first SPEC 6.1 schedule as

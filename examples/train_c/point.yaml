@@ -16,7 +16,7 @@ train:
   n_steps: 10
   n_threads: 1
   save_model_freq: 1
-  batch_size: 40
+  batch_size: 200
   update_epochs: 2
   actor_lr: 1e-4
   actor_lr_scheduler: {first_cycle_steps: 100, warmup_steps: 1, min_lr: 1e-5}
@@ -24,8 +24,9 @@ train:
 model:
   critic: {mlp_dims: [32, 32, 32]}
 dia:
-  q_batch_size: 40
+  q_minibatch_size: 40
   q_update_epochs: 2
-  vk_update_epochs: 2
-  q_network: {mlp_dims: [32, 32, 32]}
-  vk_network: {mlp_dims: [32, 32, 32], time_dim: 16}
+  v_inner_update_epochs: 2
+  v_inner_minibatch_size: 40
+  critic_q: {mlp_dims: [32, 32, 32]}
+  critic_v_inner: {mlp_dims: [32, 32, 32], time_dim: 16}

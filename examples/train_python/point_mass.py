@@ -56,7 +56,7 @@ train:
   actor_lr_scheduler: {first_cycle_steps: 100, warmup_steps: 1, min_lr: 1e-5}
   critic_lr_scheduler: {first_cycle_steps: 100, warmup_steps: 1, min_lr: 1e-3}
   save_model_freq: 1
-  batch_size: 32
+  batch_size: 160
   update_epochs: 10
 model:
   # Wider exploration and clipping than the paper's robot tasks (and 8 Q and V_k epochs per
@@ -67,11 +67,12 @@ model:
   critic: {mlp_dims: [32, 32, 32]}
 dia:
   alpha: 0.5
-  q_batch_size: 32
+  q_minibatch_size: 32
   q_update_epochs: 8
-  vk_update_epochs: 8
-  q_network: {mlp_dims: [32, 32, 32]}
-  vk_network: {mlp_dims: [32, 32, 32], time_dim: 16}
+  v_inner_update_epochs: 8
+  v_inner_minibatch_size: 32
+  critic_q: {mlp_dims: [32, 32, 32]}
+  critic_v_inner: {mlp_dims: [32, 32, 32], time_dim: 16}
 """
 
 

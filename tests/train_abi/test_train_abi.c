@@ -45,13 +45,12 @@ static const char* kConfig =
     "denoising_steps: 10\nft_denoising_steps: 5\nhorizon_steps: 4\nact_steps: 4\n"
     "env: {n_envs: 99, reset_at_iteration: false, best_reward_threshold_for_success: -0.2}\n"
     "train:\n  n_train_itr: 3\n  n_steps: 6\n  n_threads: 1\n  save_model_freq: 1\n  val_freq: 0\n"
-    "  batch_size: 9\n  update_epochs: 2\n  actor_lr: 1e-4\n  n_critic_warmup_itr: 1\n"
+    "  batch_size: 45\n  update_epochs: 2\n  actor_lr: 1e-4\n  n_critic_warmup_itr: 1\n"
     "  actor_lr_scheduler: {first_cycle_steps: 10, warmup_steps: 1, min_lr: 1e-5}\n"
     "  critic_lr_scheduler: {first_cycle_steps: 10, warmup_steps: 1, min_lr: 1e-3}\n"
     "model:\n  critic: {mlp_dims: [16, 16, 16]}\n"
-    "dia: {q_batch_size: 9, q_update_epochs: 2, vk_update_epochs: 2, q_network: {mlp_dims: [16, "
-    "16, 16]},"
-    " vk_network: {mlp_dims: [16, 16, 16], time_dim: 8}}\n";
+    "dia: {q_minibatch_size: 9, q_update_epochs: 2, v_inner_update_epochs: 2, v_inner_minibatch_size: 9,"
+    " critic_q: {mlp_dims: [16, 16, 16]}, critic_v_inner: {mlp_dims: [16, 16, 16], time_dim: 8}}\n";
 
 static const char* g_policy;
 

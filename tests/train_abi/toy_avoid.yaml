@@ -27,16 +27,16 @@ train:
   critic_lr_scheduler: {first_cycle_steps: 100, warmup_steps: 2, min_lr: 1e-3}
   save_model_freq: 1
   val_freq: 0
-  batch_size: 20
+  batch_size: 100
   update_epochs: 2
   target_kl: 1
 model:
   critic: {mlp_dims: [32, 32, 32], activation_type: Mish, residual_style: true}
 dia:
   alpha: 0.5
-  q_heads: 2
-  q_batch_size: 16
+  q_minibatch_size: 16
   q_update_epochs: 2
-  vk_update_epochs: 2
-  q_network: {mlp_dims: [32, 32, 32]}
-  vk_network: {mlp_dims: [32, 32, 32], time_dim: 16}
+  v_inner_update_epochs: 2
+  v_inner_minibatch_size: 20
+  critic_q: {mlp_dims: [32, 32, 32], n_heads: 2}
+  critic_v_inner: {mlp_dims: [32, 32, 32], time_dim: 16}
