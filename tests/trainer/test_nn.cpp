@@ -17,6 +17,20 @@ namespace {
 using nn::Mat;
 using nn::Vec;
 
+namespace {
+// Parameter and input gradients of a one-input, one-output network (forward, backward,
+// params, in_dim) against finite differences, on 5 random columns.
+template <class Net>
+void check_network_grads(Net& m, PhiloxStream& rng) {
+  MatD x = random_mat(m.in_dim(), 5, rng), R = random_mat(1, 5, rng);
+  auto fwd = [&] { return MatD(m.forward(x)); };
+  check_param_grads(m.params(), fwd, [&](const MatD& r) { m.backward(r); }, R);
+  fwd();
+  const MatD dx = m.backward(R);
+  check_input_grad(x, fwd, dx, R);
+}
+}  // namespace
+
 TEST(NnLinear, GradientsMatchFiniteDifferences) {
   PhiloxStream rng(1);
   nn::Linear<double> l(5, 3);
@@ -263,12 +277,7 @@ TEST(NnNetworks, ValueAndQGradients) {
     EXPECT_EQ(m.out_dim(), 1);
     PhiloxStream rng(13 + which);
     m.init_pytorch(rng);
-    MatD x = random_mat(m.in_dim(), 5, rng), R = random_mat(1, 5, rng);
-    auto fwd = [&] { return MatD(m.forward(x)); };
-    check_param_grads(m.params(), fwd, [&](const MatD& r) { m.backward(r); }, R);
-    fwd();
-    const MatD dx = m.backward(R);
-    check_input_grad(x, fwd, dx, R);
+    check_network_grads(m, rng);
   }
 }
 
@@ -335,12 +344,7 @@ TEST(NnNetworks, LayerNormAndEncoderNetworksGradients) {
       n->weight = Vec<double>::Random(n->width()).array() * 0.5 + 1.0;
       n->bias = Vec<double>::Random(n->width()) * 0.3;
     }
-    MatD x = random_mat(m.in_dim(), 5, rng), R = random_mat(1, 5, rng);
-    auto fwd = [&] { return MatD(m.forward(x)); };
-    check_param_grads(m.params(), fwd, [&](const MatD& r) { m.backward(r); }, R);
-    fwd();
-    const MatD dx = m.backward(R);
-    check_input_grad(x, fwd, dx, R);
+    check_network_grads(m, rng);
   }
   nn::NetworkConfig vk{{8, 8, 8}, 32, Activation::kMish, true, true};
   auto inner = nn::make_inner_value<double>(small_dims(), vk);

@@ -160,11 +160,7 @@ void Critics::q_of(const float* obs, const float* chunks, int n, bool target, st
       dst.resize(static_cast<size_t>(m));
       for (int j = 0; j < m; ++j) dst[j] = y(0, j);
     };
-    if (pool) {
-      pool->run(H, head);
-    } else {
-      for (int h = 0; h < H; ++h) head(h);
-    }
+    for_each_q_head(head);  // H = the heads' count either way (target copies match)
     for (int j = 0; j < m; ++j) {
       if (aggregation == QAggregation::kMin) {
         float lo = head_out_[0][j];

@@ -61,6 +61,17 @@ struct Critics {
   // V_k and its copies for the fixed column chunks (trainer/nn/replicas.h), made on first use.
   nn::Replicas<nn::DiffusionMlp<float>>& vk_replicas();
   ChunkPool* pool = nullptr;  // the trainer's threads (not owned); nullptr = this thread
+  // head(h) for every Q head h, on `pool` when it is set (each head is its own network and
+  // optimiser: the same bits either way).
+  template <class F>
+  void for_each_q_head(F& head) {
+    const int H = static_cast<int>(q.size());
+    if (pool) {
+      pool->run(H, head);
+    } else {
+      for (int h = 0; h < H; ++h) head(h);
+    }
+  }
   QAggregation aggregation = QAggregation::kMean;  // dia.q_aggregation
   // q_target := tau q + (1 - tau) q_target, parameter by parameter: every head, or head h.
   // update_q_target may run for distinct heads on different threads once

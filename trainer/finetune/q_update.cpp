@@ -130,11 +130,7 @@ double update_q_ensemble(Critics& critics, const std::vector<TdData>& blocks, co
         critics.q_opt[h].step();
         if (step_targets && !copy_once) critics.update_q_target(h, opt.tau);
       };
-      if (critics.pool) {
-        critics.pool->run(H, head);
-      } else {
-        for (int h = 0; h < H; ++h) head(h);
-      }
+      critics.for_each_q_head(head);
       for (int h = 0; h < H; ++h) {
         const double l = w.loss[static_cast<size_t>(h)];
         if (!std::isfinite(l)) throw NonFiniteError("non-finite Q loss at iteration " + std::to_string(itr));

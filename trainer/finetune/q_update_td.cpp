@@ -72,11 +72,7 @@ double update_q_td(Critics& critics, const TdBatch& d, const TdOptions& opt, con
         critics.q[h].backward(dq);
         critics.q_opt[h].step();
       };
-      if (critics.pool) {
-        critics.pool->run(H, head);
-      } else {
-        for (int h = 0; h < H; ++h) head(h);
-      }
+      critics.for_each_q_head(head);
       for (int h = 0; h < H; ++h) {
         const double l = ws.loss[static_cast<size_t>(h)];
         if (!std::isfinite(l)) throw NonFiniteError("non-finite Q loss at iteration " + std::to_string(itr));
