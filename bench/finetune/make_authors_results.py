@@ -97,7 +97,48 @@ def main(argv):
         P(f"| {v.upper()} | {fmt(dt)} | {fmt(de)} | {sum(x > 0 for x in dt)}/{len(dt)} / {sum(x > 0 for x in de)}/{len(de)} |")
     if missing:
         P(f"\n**Not finished ({len(missing)}), left out:** {', '.join(missing)}.")
+    diagnostics(out, P)
     return 0
+
+
+def diagnostics(out, P):
+    """The D1 / D2 files of bench/finetune/diagnostics_authors.sh, one row per run and iteration."""
+    d = os.path.join(out, "diag")
+    if not os.path.isdir(d):
+        return
+    rows = {}
+    for f in sorted(os.listdir(d)):
+        if not f.endswith((".d1.txt", ".d2.txt")):
+            continue
+        key = f[: -len(".d1.txt")]
+        with open(os.path.join(d, f)) as fh:
+            text = fh.read()
+        r = rows.setdefault(key, {})
+        if f.endswith(".d1.txt"):
+            for line in text.splitlines():
+                parts = line.split()
+                if parts[:1] == ["Qhat(s,a)"]:
+                    r["q_share"] = float(parts[-1])
+                elif parts[:1] == ["delta_K-1"]:
+                    r["d_share"] = float(parts[-1])
+                elif parts[:3] == ["A_in", "(all", "k)"]:
+                    r["ain_share"], r["ain_sd"] = float(parts[-1]), float(parts[3])
+        else:
+            kv = text.split()
+            r.update({kv[i]: float(kv[i + 1]) for i in range(0, len(kv) - 1, 2)})
+    if not rows:
+        return
+    P("\n## Diagnostics (bench/finetune/diagnostics_authors.sh)\n")
+    P("D1: `dia probe --within-state 200 --chains 64 --seed 0`, the share of each quantity's variance")
+    P("within a state (A_out has none). D2: `dia gradients --iteration i`: cosines between the actor")
+    P("gradients of A_out, alpha c A_in and same-sd noise over one further iteration's pairs; self = the")
+    P("two env halves' gradients of one advantage.\n")
+    P("| run, iteration | D1 share: Qhat | delta_K-1 | A_in | D2 cos(A_in, A_out) | cos(noise, A_out) | self A_out | self A_in | self noise | c |")
+    P("|---|---|---|---|---|---|---|---|---|---|")
+    g = lambda r, k: f"{r[k]:.3f}" if k in r else "–"
+    for key, r in rows.items():
+        P(f"| {key} | {g(r, 'q_share')} | {g(r, 'd_share')} | {g(r, 'ain_share')} | {g(r, 'cos_in_out')} | "
+          f"{g(r, 'cos_noise_out')} | {g(r, 'self_cos_out')} | {g(r, 'self_cos_in')} | {g(r, 'self_cos_noise')} | {g(r, 'c')} |")
 
 
 if __name__ == "__main__":
