@@ -34,22 +34,21 @@ nn::NetworkConfig read_network(Config& c, const std::string& prefix, const nn::N
     if (act == activation_name(a)) n.activation_type = a;
   n.residual_style = c.get_bool(prefix + ".residual_style", def.residual_style);
   n.use_layernorm = c.get_bool(prefix + ".use_layernorm", def.use_layernorm);
-  const std::string at = c.source() + ": key '" + prefix;
   if (n.residual_style) {
     for (int w : n.mlp_dims)
-      if (w != n.mlp_dims[0]) throw ConfigError(at + ".mlp_dims': residual_style needs equal widths");
+      if (w != n.mlp_dims[0]) c.fail(prefix + ".mlp_dims", "residual_style needs equal widths");
     if (n.mlp_dims.size() % 2 != 1)
-      throw ConfigError(at + ".mlp_dims': residual_style needs an odd count (1 + 2 per block)");
+      c.fail(prefix + ".mlp_dims", "residual_style needs an odd count (1 + 2 per block)");
   }
   if (keys.time_dim) {
     n.time_dim = static_cast<int>(c.get_int(prefix + ".time_dim", def.time_dim, Range::closed(4, 4096)));
     if (n.time_dim % 2 != 0)
-      throw ConfigError(at + ".time_dim': must be even, got " + std::to_string(n.time_dim));
+      c.fail(prefix + ".time_dim", "must be even, got " + std::to_string(n.time_dim));
   }
   if (keys.cond_mlp && c.has(prefix + ".cond_mlp_dims")) {
     const auto cd = c.get_int_list(prefix + ".cond_mlp_dims", std::nullopt, Range::closed(1, 16384));
     if (cd.size() < 2)
-      throw ConfigError(at + ".cond_mlp_dims': needs at least two widths (a hidden layer and the output)");
+      c.fail(prefix + ".cond_mlp_dims", "needs at least two widths (a hidden layer and the output)");
     n.cond_mlp_dims.assign(cd.begin(), cd.end());
   }
   c.ignore(prefix + "._target_");

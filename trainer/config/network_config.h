@@ -23,7 +23,7 @@ struct NetworkKeys {
 // Reads the keys under `prefix` with `def` as every default, checks DPPO's shape rules
 // (residual_style: equal widths, an odd count; time_dim even; cond_mlp_dims at least two
 // widths) and ignores `_target_` and the `cond_dim` DPPO repeats there. Throws ConfigError
-// naming the key.
+// naming the key and where its value came from (the file or a command-line override).
 nn::NetworkConfig read_network(Config& c, const std::string& prefix, const nn::NetworkConfig& def,
                                NetworkKeys keys);
 
