@@ -136,7 +136,11 @@ def diagnostics(out, P):
     P("| run, iteration | D1 share: Qhat | delta_K-1 | A_in | D2 cos(A_in, A_out) | cos(noise, A_out) | self A_out | self A_in | self noise | c |")
     P("|---|---|---|---|---|---|---|---|---|---|")
     g = lambda r, k: f"{r[k]:.3f}" if k in r else "–"
-    for key, r in rows.items():
+    def order(key):  # run, then iteration as a number
+        run, _, itr = key.rpartition("_itr")
+        return run, int(itr) if itr.isdigit() else 0
+    for key in sorted(rows, key=order):
+        r = rows[key]
         P(f"| {key} | {g(r, 'q_share')} | {g(r, 'd_share')} | {g(r, 'ain_share')} | {g(r, 'cos_in_out')} | "
           f"{g(r, 'cos_noise_out')} | {g(r, 'self_cos_out')} | {g(r, 'self_cos_in')} | {g(r, 'self_cos_noise')} | {g(r, 'c')} |")
 
