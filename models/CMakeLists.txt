@@ -36,6 +36,7 @@ endfunction()
 dia_embed_scene(avoid_xml avoid kAvoidSceneXml)
 dia_embed_scene(lift_xml lift kLiftSceneXml)
 dia_embed_scene(kitchen_xml kitchen kKitchenSceneXml)
+dia_embed_xml(kitchen_arm_xml kitchen/arm_scene.xml kKitchenArmSceneXml)
 dia_embed_xml(panda_xml arms/panda.xml kPandaXml)
 dia_embed_xml(panda_bare_xml arms/bare_scene.xml kPandaBareSceneXml)
 
@@ -51,12 +52,14 @@ add_library(dia_models STATIC
   lift/lift_demos.h lift/lift_demos.cpp
   kitchen/kitchen_env.h kitchen/kitchen_env.cpp
   kitchen/kitchen_demos.h kitchen/kitchen_demos.cpp
+  kitchen/kitchen_arm_env.h kitchen/kitchen_arm_env.cpp
   arms/panda_spec.h arms/panda_spec.cpp
   arms/panda_arm.h arms/panda_arm.cpp
   arms/dense.h arms/dense.cpp
   arms/joint_velocity_control.h arms/joint_velocity_control.cpp
   arms/osc_control.h arms/osc_control.cpp
-  ${avoid_xml} ${lift_xml} ${kitchen_xml} ${panda_xml} ${panda_bare_xml}
+  arms/dls_ik.h arms/dls_ik.cpp
+  ${avoid_xml} ${lift_xml} ${kitchen_xml} ${kitchen_arm_xml} ${panda_xml} ${panda_bare_xml}
 )
 target_include_directories(dia_models PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(dia_models PUBLIC mujoco::mujoco Threads::Threads PRIVATE dia_warnings)

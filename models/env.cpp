@@ -4,6 +4,7 @@
 #include <stdexcept>
 
 #include "models/avoid/avoid_env.h"
+#include "models/kitchen/kitchen_arm_env.h"
 #include "models/kitchen/kitchen_env.h"
 #include "models/lift/lift_env.h"
 #include "models/state_io.h"
@@ -13,7 +14,13 @@ namespace dia::models {
 std::unique_ptr<Env> make_env(const std::string& task, const EnvOptions& options) {
   if (task == "avoid") return std::make_unique<AvoidEnv>(options);
   if (task == "lift") return std::make_unique<LiftEnv>(options);
-  if (task == "kitchen" || task == "kitchen_mixed") return std::make_unique<KitchenEnv>(task, options);
+  if (task == "kitchen" || task == "kitchen_mixed") {
+    // models/README.md "Kitchen on the arm": the Panda by default, the floating gripper on
+    // request (the gripper study's task).
+    if (options.robot == "panda") return std::make_unique<KitchenArmEnv>(task, options);
+    if (options.robot == "gripper") return std::make_unique<KitchenEnv>(task, options);
+    throw std::invalid_argument("kitchen: unknown robot '" + options.robot + "' (panda or gripper)");
+  }
   throw std::invalid_argument("unknown task '" + task + "' (known: avoid, lift, kitchen, kitchen_mixed)");
 }
 

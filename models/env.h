@@ -67,6 +67,10 @@ struct EnvOptions {
   std::string plant = "tracking";
   std::string timing = "d3il";
   std::string collision_check = "step";
+  // Kitchen only (models/README.md "Kitchen on the arm"): "panda" (D4RL's Franka with its
+  // 9-D joint-velocity action, 60-D observation) or "gripper" (the floating-gripper
+  // Kitchen of the earlier study, 4-D action, 29-D observation).
+  std::string robot = "panda";
 };
 
 class Env {

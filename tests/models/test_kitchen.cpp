@@ -30,7 +30,9 @@ std::vector<double> goal_of(int e) {
 }  // namespace
 
 TEST(Kitchen, SceneAndLayout) {
-  auto env = make_env("kitchen");
+  EnvOptions gripper;
+  gripper.robot = "gripper";  // this file tests the floating-gripper Kitchen
+  auto env = make_env("kitchen", gripper);
   EXPECT_EQ(env->obs_dim(), 29);
   EXPECT_EQ(env->action_dim(), 4);
   EXPECT_EQ(env->max_episode_steps(), 280);
@@ -308,6 +310,7 @@ TEST(Kitchen, RestoreRejectsBadBuffers) {
 TEST(Kitchen, VecEnvRoundTripThroughAutoResets) {
   EnvOptions o;
   o.max_episode_steps = 6;  // auto-resets within the trace
+  o.robot = "gripper";
   VecEnv a("kitchen_mixed", 3, 2, o);
   a.reset_all(11);
   Rng rng(4);
