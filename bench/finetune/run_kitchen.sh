@@ -87,13 +87,14 @@ resume_args() {  # pretrain|finetune run: a stopped run continues from its lates
 }
 finetune_args() {  # variant method seed run bc_checkpoint
   ARGS=(finetune --config "configs/kitchen_$1/ft_$2.yaml" -q --no-plot logdir="$4" seed="$3"
-        base_policy_path="$5" train.save_model_freq=5 $one_thread)
+        base_policy_path="$5" train.save_model_freq=5 env.robot=gripper $one_thread)
 }
 # Exploring sampler (the fine-tuning's, min std 0.1), 100 episodes, seed 0 for every policy:
 # return = subtasks completed, success_rate = full-task success (models/README.md "Kitchen");
-# plus the completion-flow plot of the same 100 episodes.
+# plus the completion-flow plot of the same 100 episodes. This study drives the floating
+# gripper (env.robot / --robot gripper; models/README.md "Kitchen on the arm").
 eval_args() {  # task checkpoint dir tag
-  ARGS=(eval --checkpoint "$2" --task "$1" --episodes 100 --seed 0 --threads 1
+  ARGS=(eval --checkpoint "$2" --task "$1" --robot gripper --episodes 100 --seed 0 --threads 1
         --json "$3/eval_$4.json.tmp" --flow-png "$3/flow_$4.png")
 }
 if [ "$STAGE" = commands ]; then  # <V> variant, <M> method, <S> seed, <K> iteration, <TASK> eval task

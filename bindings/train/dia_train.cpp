@@ -446,6 +446,7 @@ dia_status dia_task_env_create(const dia_trainer* trainer, dia_task_env** out_en
     eo.plant = c.plant;
     eo.timing = c.timing;
     eo.collision_check = c.collision_check;
+    eo.robot = c.robot;
     auto h = std::make_unique<dia_task_env>();
     h->venv = std::make_unique<dia::models::VecEnv>(c.env_name, c.n_envs,
                                                     std::min(c.n_threads, c.n_envs), eo);

@@ -5,6 +5,8 @@
 # Asserts that the configs parse and run on Kitchen (29-dim obs, 4-dim actions), count the
 # env steps they should, give finite critic losses (DIA: 10 Q heads), and write a final
 # evaluation and a checkpoint `dia eval` loads.
+# The demonstrators and these configs drive the floating gripper, so every run asks for
+# `env.robot: gripper` (models/README.md "Kitchen on the arm").
 # Usage: kitchen_cli.sh DIA_BINARY SOURCE_DIR
 set -euo pipefail
 dia=$1; src=$2
@@ -21,7 +23,7 @@ for variant in complete mixed; do
   for method in dppo dia; do
     run=${variant}_$method
     "$dia" finetune --config "$cfg/ft_$method.yaml" -q --no-plot logdir=$run \
-      base_policy_path=bc_$variant/checkpoint/final.dia env.n_envs=4 train.n_steps=10 train.n_train_itr=2 \
+      base_policy_path=bc_$variant/checkpoint/final.dia env.robot=gripper env.n_envs=4 train.n_steps=10 train.n_train_itr=2 \
       train.val_freq=2 train.n_eval_envs=2 train.save_model_freq=2 dia.q_update_epochs=2 > /dev/null 2> $run.err \
       || { cat $run.err; exit 1; }
     python3 - "$run" "$method" <<'PY'
@@ -37,7 +39,7 @@ ev = json.load(open(f"{run}/final_eval.json"))
 assert ev["episodes"] > 0 and 0 <= ev["mean_return"] <= 4, ev
 print(f"{run}: 2 iterations, final eval return {ev['mean_return']:.2f}")
 PY
-    "$dia" eval --checkpoint "$run/checkpoint/policy_2.dia" --task $task --episodes 2 --deterministic > eval.txt
+    "$dia" eval --checkpoint "$run/checkpoint/policy_2.dia" --task $task --robot gripper --episodes 2 --deterministic > eval.txt
     grep -q "return" eval.txt || { cat eval.txt; echo "dia eval printed no return"; exit 1; }
     # The checkpoint's 29-dim observation does not fit another task.
     if "$dia" eval --checkpoint "$run/checkpoint/policy_2.dia" --task lift --episodes 1 > /dev/null 2>&1; then

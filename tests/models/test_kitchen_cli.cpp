@@ -53,6 +53,7 @@ TEST(KitchenCli, DemosRoundTrip) {
     const auto demos = models::kitchen::make_demos(v, 3, 4);
     EXPECT_EQ(set.action_dim, 4);
     EXPECT_EQ(set.env_name, models::kitchen::variant_by_name(v).task);
+    EXPECT_NE(set.env_args.find("\"robot\": \"gripper\""), std::string::npos) << set.env_args;
     EXPECT_NE(set.env_args.find(std::string("\"variant\": \"") + v + "\""), std::string::npos)
         << set.env_args;
     EXPECT_NE(
@@ -156,7 +157,7 @@ TEST(KitchenCli, EvalDrawsTheFlowOfItsEpisodes) {
   const std::string ckpt = tmp_path("eval_flow.dia"), png = tmp_path("eval_flow.png"),
                     log = tmp_path("eval_flow.txt");
   checkpoint::write_file_atomic(ckpt, checkpoint::make_random_model(spec, 3));
-  ASSERT_EQ(run("eval --checkpoint " + ckpt + " --task kitchen --episodes 3 --flow-png " + png, log), 0);
+  ASSERT_EQ(run("eval --checkpoint " + ckpt + " --task kitchen --robot gripper --episodes 3 --flow-png " + png, log), 0);
   EXPECT_TRUE(is_png(png));
   const std::string text = slurp(log);
   EXPECT_NE(text.find("episodes 3 | return"), std::string::npos) << text;
@@ -166,7 +167,7 @@ TEST(KitchenCli, EvalDrawsTheFlowOfItsEpisodes) {
   // Not Kitchen, or an unwritable path: an error, and no PNG.
   EXPECT_NE(run("eval --checkpoint " + ckpt + " --task lift --episodes 1 --flow-png " + png + " 2>/dev/null"), 0);
   // (Under a regular file: a missing directory is created, docs/RELIABILITY.md "Output paths".)
-  EXPECT_NE(run("eval --checkpoint " + ckpt + " --task kitchen --episodes 1 --flow-png " + ckpt + "/f.png 2>/dev/null"), 0);
+  EXPECT_NE(run("eval --checkpoint " + ckpt + " --task kitchen --robot gripper --episodes 1 --flow-png " + ckpt + "/f.png 2>/dev/null"), 0);
   EXPECT_NE(access(png.c_str(), F_OK), 0);
   for (const auto& f : {ckpt, log}) std::remove(f.c_str());
 }

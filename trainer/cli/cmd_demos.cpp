@@ -124,7 +124,10 @@ void run_demos(const DemosArgs& a) {
       targets += std::string(targets.empty() ? "" : ", ") + "\"" +
                  models::kitchen::element_names()[static_cast<std::size_t>(e)] + "\"";
     // The set is recorded in (and fine-tunes on) the env of its targets: kitchen_mixed for Mixed.
-    env_args = "{\"env_name\": \"" + v.task + "\", \"variant\": \"" + v.name + "\", \"targets\": [" + targets +
+    // The demonstrators drive the floating gripper: "robot": "gripper" (models/README.md
+    // "Kitchen on the arm").
+    env_args = "{\"env_name\": \"" + v.task + "\", \"robot\": \"gripper\", \"variant\": \"" + v.name +
+               "\", \"targets\": [" + targets +
                "], \"obs_dim\": " + std::to_string(models::kitchen::kObsDim) + ", \"action_dim\": " +
                std::to_string(models::kitchen::kActionDim) + ", \"max_episode_steps\": " +
                std::to_string(models::kitchen::kMaxEpisodeSteps) + ", \"control_freq\": 12.5, "

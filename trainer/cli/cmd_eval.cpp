@@ -24,6 +24,7 @@ void add_eval_command(CLI::App& app) {
     std::string checkpoint, task = "avoid", paths_png, flow_png, json;
     std::string color_by = "mode";
     std::string plant = "tracking", timing = "d3il", collision_check = "step";
+    std::string robot = "panda";
     int episodes = 50, threads = 2;
     unsigned long long seed = 0;
     bool deterministic = false;
@@ -52,6 +53,8 @@ void add_eval_command(CLI::App& app) {
       ->check(CLI::IsMember({"d3il", "post"}));
   cmd->add_option("--collision-check", a->collision_check, "Avoid: step (default) or substep")
       ->check(CLI::IsMember({"step", "substep"}));
+  cmd->add_option("--robot", a->robot, "Kitchen: panda (D4RL's arm, default) or gripper")
+      ->check(CLI::IsMember({"panda", "gripper"}));
   cmd->callback([a] {
     const bool kitchen = a->task == "kitchen" || a->task == "kitchen_mixed";
     if (!a->flow_png.empty() && !kitchen)
@@ -78,6 +81,7 @@ void add_eval_command(CLI::App& app) {
     o.plant = a->plant;
     o.timing = a->timing;
     o.collision_check = a->collision_check;
+    o.robot = a->robot;
     const auto r = finetune::evaluate_policy(m, o);
     std::printf("episodes %d | return %.3f +- %.3f | success rate %.3f | time to first success %s\n", r.episodes,
                 r.mean_return, r.sd_return, r.success_rate,

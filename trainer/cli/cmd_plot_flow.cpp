@@ -70,6 +70,7 @@ std::vector<FlowEpisode> from_checkpoint(const FlowArgs& a) {
   o.seed = a.seed;
   o.deterministic = a.deterministic;
   o.record_completions = true;
+  o.robot = "gripper";  // the 29/4 Kitchen checked above (models/README.md "Kitchen on the arm")
   return flow_episodes(finetune::evaluate_policy(m, o));
 }
 

@@ -29,6 +29,7 @@ EvalResult evaluate_policy(const PolicyModel& model, const EvalOptions& opt) {
   eo.plant = opt.plant;
   eo.timing = opt.timing;
   eo.collision_check = opt.collision_check;
+  eo.robot = opt.robot;
   models::VecEnv venv(opt.task, n_envs, std::min(opt.n_threads, n_envs), eo);
   if (venv.obs_dim() != policy->obs_dim() || venv.action_dim() != policy->action_dim())
     throw std::runtime_error("evaluate: the checkpoint's obs/action sizes do not match task " + opt.task);

@@ -21,6 +21,7 @@ struct EvalOptions {
   int n_threads = 2;
   int max_episode_steps = 0;  // 0 = the task's own
   std::string plant = "tracking", timing = "d3il", collision_check = "step";  // Avoid (models/env.h)
+  std::string robot = "panda";  // Kitchen (models/env.h)
   // >= 0: DPPO's chunk criterion with this threshold. < 0: the task's own criterion
   // (Env::success_criterion: Avoid and Lift DPPO's with their threshold, Kitchen full-task).
   double success_threshold = -1;

@@ -92,6 +92,7 @@ void Finetuner::Impl::init(FinetuneConfig c, PolicyModel base, std::string text,
   eo.plant = cfg.plant;
   eo.timing = cfg.timing;
   eo.collision_check = cfg.collision_check;
+  eo.robot = cfg.robot;
   venv = std::make_unique<models::VecEnv>(cfg.env_name, cfg.n_envs, std::min(cfg.n_threads, cfg.n_envs), eo);
   if (venv->obs_dim() != d.obs_dim || venv->action_dim() != d.action_dim)
     throw std::runtime_error("task " + cfg.env_name + " has obs/action sizes " +
@@ -220,6 +221,7 @@ EvalResult Finetuner::Impl::evaluate_now() const {
   eo.plant = cfg.plant;
   eo.timing = cfg.timing;
   eo.collision_check = cfg.collision_check;
+  eo.robot = cfg.robot;
   if (cfg.best_reward_threshold_for_success) eo.success_threshold = *cfg.best_reward_threshold_for_success;
   return evaluate_policy(snapshot(), eo);
 }

@@ -144,6 +144,7 @@ FinetuneConfig load_finetune_config(config::Config& c) {
   f.plant = c.get_string("env.plant", f.plant, {"tracking", "stiff"});
   f.timing = c.get_string("env.timing", f.timing, {"d3il", "post"});
   f.collision_check = c.get_string("env.collision_check", f.collision_check, {"step", "substep"});
+  f.robot = c.get_string("env.robot", f.robot, {"panda", "gripper"});
   f.reset_at_iteration = c.get_bool("env.reset_at_iteration", true);
   f.best_reward_threshold_for_success = c.get_optional_double("env.best_reward_threshold_for_success");
 

@@ -63,6 +63,8 @@ struct FinetuneConfig {
   // D3IL's tracking plant and step timing by default, the session-1 Avoid with
   // stiff / post / substep.
   std::string plant = "tracking", timing = "d3il", collision_check = "step";
+  // env.robot (ours; Kitchen only, models/README.md "Kitchen on the arm"): panda or gripper.
+  std::string robot = "panda";
   bool reset_at_iteration = true;
   std::optional<double> best_reward_threshold_for_success;  // default: the task's
 
