@@ -1,4 +1,8 @@
-// Env throughput of the MuJoCo tasks (Avoid, Lift, Kitchen). Per core: one env stepped on the calling thread.
+// Env throughput of the MuJoCo tasks (Avoid, Lift, Kitchen on the arm and with the floating
+// gripper). Per core: one env stepped on the calling thread; Kitchen-on-arm is printed
+// against the gripper Kitchen of the same run and against the target of a paper iteration
+// (40 envs x 280 steps = 11,200 env steps in <= 3 s on one core; models/README.md "Tests and
+// benchmark").
 // VecEnv: 50 envs (DPPO's Avoid n_envs) in chunks of 4 (act_steps), 1 vs 2 threads; the
 // speed-up is the ratio of the two, printed after the table. Items = env steps.
 //
@@ -20,20 +24,25 @@ using namespace dia::models;
 namespace {
 
 // Actions like a policy's: small random Avoid deltas, moderate Lift and Kitchen commands.
-std::vector<float> random_actions(const std::string& task, int n, uint64_t seed) {
+std::vector<float> random_actions(const std::string& task, int da, int n, uint64_t seed) {
   Rng rng(seed);
   const bool avoid = task == "avoid";
-  const int da = avoid ? 2 : task.rfind("kitchen", 0) == 0 ? 4 : 7;
   std::vector<float> a(static_cast<std::size_t>(n) * da);
   for (auto& v : a) v = static_cast<float>(avoid ? rng.uniform(-0.01, 0.014) : rng.uniform(-0.5, 0.5));
   return a;
 }
 
-void BM_EnvStep(benchmark::State& state, const std::string& task) {
-  auto env = make_env(task);
+EnvOptions with_robot(const std::string& robot) {
+  EnvOptions o;
+  o.robot = robot;
+  return o;
+}
+
+void BM_EnvStep(benchmark::State& state, const std::string& task, const std::string& robot) {
+  auto env = make_env(task, with_robot(robot));
   env->reset(0);
   const int da = env->action_dim();
-  const auto actions = random_actions(task, 1000, 1);
+  const auto actions = random_actions(task, da, 1000, 1);
   std::size_t k = 0;
   uint64_t episode = 0;
   for (auto _ : state) {
@@ -48,7 +57,7 @@ void BM_VecEnvChunks(benchmark::State& state, const std::string& task) {
   const int n_envs = 50, act_steps = 4;
   VecEnv venv(task, n_envs, static_cast<int>(state.range(0)));
   venv.reset_all(0);
-  const auto actions = random_actions(task, n_envs * act_steps, 2);
+  const auto actions = random_actions(task, venv.action_dim(), n_envs * act_steps, 2);
   ChunkResults r;
   for (auto _ : state) {
     venv.step_chunks(actions.data(), actions.size(), act_steps, r);
@@ -63,7 +72,7 @@ void BM_KitchenDemoReplay(benchmark::State& state) {
   const Demo d = kitchen::make_demo("kitchen", {kitchen::kMicrowave, kitchen::kKettle, kitchen::kLightSwitch,
                                                 kitchen::kSlideCabinet},
                                     kitchen::Style{}, 0);
-  KitchenEnv env;
+  KitchenEnv env;  // the floating gripper (its demonstrators)
   env.reset(0);
   int t = 0;
   for (auto _ : state) {
@@ -93,9 +102,10 @@ class RatioReporter : public benchmark::ConsoleReporter {
 
 }  // namespace
 
-BENCHMARK_CAPTURE(BM_EnvStep, avoid, std::string("avoid"));
-BENCHMARK_CAPTURE(BM_EnvStep, lift, std::string("lift"));
-BENCHMARK_CAPTURE(BM_EnvStep, kitchen, std::string("kitchen"));
+BENCHMARK_CAPTURE(BM_EnvStep, avoid, std::string("avoid"), std::string());
+BENCHMARK_CAPTURE(BM_EnvStep, lift, std::string("lift"), std::string());
+BENCHMARK_CAPTURE(BM_EnvStep, kitchen_gripper, std::string("kitchen"), std::string("gripper"));
+BENCHMARK_CAPTURE(BM_EnvStep, kitchen_panda, std::string("kitchen"), std::string("panda"));
 BENCHMARK(BM_KitchenDemoReplay);
 BENCHMARK_CAPTURE(BM_VecEnvChunks, avoid, std::string("avoid"))->Arg(1)->Arg(2)->UseRealTime();
 BENCHMARK_CAPTURE(BM_VecEnvChunks, lift, std::string("lift"))->Arg(1)->Arg(2)->UseRealTime();
@@ -105,6 +115,13 @@ int main(int argc, char** argv) {
   benchmark::Initialize(&argc, argv);
   RatioReporter rep;
   benchmark::RunSpecifiedBenchmarks(&rep);
+  const auto arm = rep.rate.find("BM_EnvStep/kitchen_panda"), grip = rep.rate.find("BM_EnvStep/kitchen_gripper");
+  if (arm != rep.rate.end() && grip != rep.rate.end()) {
+    std::printf("Kitchen on the arm, one env: %.0f env steps/s per core = %.2fx the gripper Kitchen's %.0f; "
+                "a paper iteration (11,200 env steps) takes %.2f s of one core (target <= 3 s: %s)\n",
+                arm->second, arm->second / grip->second, grip->second, 11200.0 / arm->second,
+                11200.0 / arm->second <= 3.0 ? "met" : "not met");
+  }
   for (const char* task : {"avoid", "lift", "kitchen"}) {
     const std::string base = std::string("BM_VecEnvChunks/") + task;
     const auto one = rep.rate.find(base + "/1/real_time"), two = rep.rate.find(base + "/2/real_time");

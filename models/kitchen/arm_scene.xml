@@ -26,9 +26,14 @@
   </default>
   <worldbody>
     <geom name="floor" type="plane" size="3 3 0.01" class="visual" rgba="0.8 0.8 0.8 1"/>
-    <!-- Counter (top z 1.57) from y -0.25 to 0.95, the wall behind it. -->
-    <geom name="counter" type="box" pos="0 0.35 0.785" size="1.0 0.6 0.785" rgba="0.6 0.45 0.3 1"/>
-    <geom name="wall" type="box" pos="0 0.97 2.0" size="1.0 0.02 0.45" rgba="0.9 0.9 0.85 1"/>
+    <!-- Counter (top z 1.57) from y -0.25 to 0.95, the wall behind it. Both collide as
+         planes (the counter's top, the wall's face): a box this large is within the
+         bounding-sphere broadphase of every arm geom, and box-capsule tests on each substep
+         cost more than the rest of the step (models/README.md "Kitchen on the arm", speed). -->
+    <geom name="counter" type="box" pos="0 0.35 0.785" size="1.0 0.6 0.785" class="visual" rgba="0.6 0.45 0.3 1"/>
+    <geom name="counter_top" type="plane" pos="0 0.35 1.57" size="1.0 0.6 0.01" rgba="0.6 0.45 0.3 1"/>
+    <geom name="wall" type="box" pos="0 0.97 2.0" size="1.0 0.02 0.45" class="visual" rgba="0.9 0.9 0.85 1"/>
+    <geom name="wall_face" type="plane" pos="0 0.95 2.0" zaxis="0 -1 0" size="1.0 0.45 0.01" rgba="0.9 0.9 0.85 1"/>
     <!-- Burner plates (visual): left column at D4RL's kettle start and goal. -->
     <geom name="bottom_left_plate" type="cylinder" pos="-0.269 0.35 1.571" size="0.08 0.001" class="visual" rgba="0.2 0.2 0.2 1"/>
     <geom name="top_left_plate" type="cylinder" pos="-0.23 0.75 1.571" size="0.08 0.001" class="visual" rgba="0.2 0.2 0.2 1"/>
@@ -103,4 +108,20 @@
       <geom name="kettle_handle" type="box" pos="0 0 0.098" size="0.045 0.008 0.008" mass="0.03" condim="4" friction="1.5 0.01 0.0001" rgba="0.3 0.3 0.3 1"/>
     </body>
   </worldbody>
+  <!-- An element on its joint never needs contacts with the static scene (its joint range
+       keeps it out of its cabinet, pedestal or wall) nor the two hinge doors with each other;
+       these pairs would otherwise be tested every substep (models/README.md "Kitchen on the
+       arm", speed). The arm, the kettle and the elements still collide with each other. -->
+  <contact>
+    <exclude body1="world" body2="knob_br"/>
+    <exclude body1="world" body2="knob_bl"/>
+    <exclude body1="world" body2="knob_tr"/>
+    <exclude body1="world" body2="knob_tl"/>
+    <exclude body1="world" body2="light_switch"/>
+    <exclude body1="world" body2="slide_cabinet"/>
+    <exclude body1="world" body2="hinge_left_door"/>
+    <exclude body1="world" body2="hinge_right_door"/>
+    <exclude body1="world" body2="microwave_door"/>
+    <exclude body1="hinge_left_door" body2="hinge_right_door"/>
+  </contact>
 </mujoco>
