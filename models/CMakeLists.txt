@@ -53,6 +53,7 @@ add_library(dia_models STATIC
   kitchen/kitchen_env.h kitchen/kitchen_env.cpp
   kitchen/kitchen_demos.h kitchen/kitchen_demos.cpp
   kitchen/kitchen_arm_env.h kitchen/kitchen_arm_env.cpp
+  kitchen/kitchen_arm_demos.h kitchen/kitchen_arm_demos.cpp
   arms/panda_spec.h arms/panda_spec.cpp
   arms/panda_arm.h arms/panda_arm.cpp
   arms/dense.h arms/dense.cpp

@@ -12,6 +12,7 @@ add_executable(test_models
   test_kitchen.cpp
   test_kitchen_demos.cpp
   test_kitchen_arm.cpp
+  test_kitchen_arm_demos.cpp
   test_panda.cpp
   test_arm_control.cpp
 )

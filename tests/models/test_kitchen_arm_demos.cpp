@@ -1,0 +1,46 @@
+// The Kitchen-on-arm demonstrators (models/kitchen/kitchen_arm_demos.h): each implemented
+// subtask (four knobs' two burners, light switch, slide cabinet) completes alone through
+// IK-driven joint-velocity actions, the actions are in [-1, 1] and replaying them in a fresh
+// env reproduces the demonstration bit for bit; the elements without a demonstrator throw.
+#include <gtest/gtest.h>
+
+#include "models/kitchen/kitchen_arm_demos.h"
+
+using namespace dia::models;
+using namespace dia::models::kitchen_arm;
+
+TEST(KitchenArmDemos, EachImplementedSubtaskCompletesAlone) {
+  for (int e : {kBottomBurner, kTopBurner, kLightSwitch, kSlideCabinet})
+    for (uint64_t seed : {0u, 5u}) {
+      const Demo d = make_arm_demo("kitchen_mixed", {e}, seed);
+      EXPECT_EQ(d.subtasks, std::vector<int>{e}) << element_names()[e] << " seed " << seed;
+      EXPECT_LE(d.num_steps, 150) << element_names()[e];
+      ASSERT_EQ(d.actions.size(), static_cast<std::size_t>(d.num_steps) * kActionDim);
+      for (float a : d.actions) {
+        ASSERT_GE(a, -1.f);
+        ASSERT_LE(a, 1.f);
+      }
+    }
+}
+
+TEST(KitchenArmDemos, ReplayReproducesTheDemonstration) {
+  const Demo d = make_arm_demo("kitchen", {kLightSwitch, kSlideCabinet}, 3);
+  EXPECT_EQ(d.subtasks, (std::vector<int>{kLightSwitch, kSlideCabinet}));
+  EXPECT_EQ(d.targets_completed, 2);
+  KitchenArmEnv env("kitchen");
+  auto obs = env.reset(3);
+  float ret = 0;
+  for (int t = 0; t < d.num_steps; ++t) {
+    ASSERT_TRUE(std::equal(obs.begin(), obs.end(), d.obs.begin() + static_cast<std::ptrdiff_t>(t) * kObsDim)) << t;
+    const auto r = env.step(d.actions.data() + static_cast<std::size_t>(t) * kActionDim, kActionDim);
+    ASSERT_EQ(static_cast<float>(r.reward), d.rewards[t]) << t;
+    ret += d.rewards[t];
+    obs = r.obs;
+  }
+  EXPECT_EQ(ret, 2);
+}
+
+TEST(KitchenArmDemos, ElementsWithoutADemonstratorThrow) {
+  for (int e : {kMicrowave, kKettle, kHingeCabinet})
+    EXPECT_THROW(make_arm_demo("kitchen", {e}, 0), std::invalid_argument);
+}
