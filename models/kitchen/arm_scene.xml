@@ -32,8 +32,8 @@
          cost more than the rest of the step (models/README.md "Kitchen on the arm", speed). -->
     <geom name="counter" type="box" pos="0 0.35 0.785" size="1.0 0.6 0.785" class="visual" rgba="0.6 0.45 0.3 1"/>
     <geom name="counter_top" type="plane" pos="0 0.35 1.57" size="1.0 0.6 0.01" rgba="0.6 0.45 0.3 1"/>
-    <geom name="wall" type="box" pos="0 0.97 2.0" size="1.0 0.02 0.45" class="visual" rgba="0.9 0.9 0.85 1"/>
-    <geom name="wall_face" type="plane" pos="0 0.95 2.0" zaxis="0 -1 0" size="1.0 0.45 0.01" rgba="0.9 0.9 0.85 1"/>
+    <geom name="wall" type="box" pos="0 0.97 2.1" size="1.0 0.02 0.55" class="visual" rgba="0.9 0.9 0.85 1"/>
+    <geom name="wall_face" type="plane" pos="0 0.95 2.1" zaxis="0 -1 0" size="1.0 0.55 0.01" rgba="0.9 0.9 0.85 1"/>
     <!-- Burner plates (visual): left column at D4RL's kettle start and goal. -->
     <geom name="bottom_left_plate" type="cylinder" pos="-0.269 0.35 1.571" size="0.08 0.001" class="visual" rgba="0.2 0.2 0.2 1"/>
     <geom name="top_left_plate" type="cylinder" pos="-0.23 0.75 1.571" size="0.08 0.001" class="visual" rgba="0.2 0.2 0.2 1"/>
@@ -65,10 +65,10 @@
       <geom name="light_switch" class="knob" rgba="0.9 0.5 0.1 1"/>
     </body>
 
-    <!-- Upper cabinets on the wall (bottom z 1.85). Slide cabinet (right): a 0.3 m door on a
+    <!-- Upper cabinets on the wall (bottom z 2.1: the wrist passes under them carrying the kettle). Slide cabinet (right): a 0.3 m door on a
          slide along +x, 0..0.45 m, its handle towards the arm. -->
-    <geom name="slide_cabinet_box" type="box" pos="0.45 0.85 2.05" size="0.35 0.1 0.2" rgba="0.85 0.85 0.8 1"/>
-    <body name="slide_cabinet" pos="0.25 0.735 2.0">
+    <geom name="slide_cabinet_box" type="box" pos="0.45 0.85 2.3" size="0.35 0.1 0.2" rgba="0.85 0.85 0.8 1"/>
+    <body name="slide_cabinet" pos="0.25 0.735 2.25">
       <joint name="slide_cabinet" type="slide" axis="1 0 0" limited="true" range="0 0.45" damping="2" frictionloss="0.5"/>
       <geom name="slide_door" type="box" size="0.15 0.01 0.14" mass="0.5" rgba="0.5 0.7 0.9 1"/>
       <geom name="slide_handle" type="box" pos="-0.12 -0.035 -0.05" size="0.01 0.025 0.07" mass="0.02" rgba="0.2 0.2 0.2 1"/>
@@ -76,13 +76,13 @@
     <!-- Hinge cabinet (left): two doors on vertical hinges at its outer edges; the left door
          opens towards negative angles, the right door towards positive ones (D4RL's goal
          opens the right door to 1.45 rad and keeps the left one shut). -->
-    <geom name="hinge_cabinet_box" type="box" pos="-0.45 0.85 2.05" size="0.35 0.1 0.2" rgba="0.85 0.85 0.8 1"/>
-    <body name="hinge_left_door" pos="-0.8 0.735 2.05">
+    <geom name="hinge_cabinet_box" type="box" pos="-0.45 0.85 2.3" size="0.35 0.1 0.2" rgba="0.85 0.85 0.8 1"/>
+    <body name="hinge_left_door" pos="-0.8 0.735 2.3">
       <joint name="hinge_left" class="door" range="-1.7 0"/>
       <geom name="hinge_left_door" type="box" pos="0.17 0 0" size="0.17 0.01 0.19" mass="0.5" rgba="0.5 0.7 0.9 1"/>
       <geom name="hinge_left_handle" type="box" pos="0.32 -0.035 -0.05" size="0.01 0.025 0.07" mass="0.02" rgba="0.2 0.2 0.2 1"/>
     </body>
-    <body name="hinge_right_door" pos="-0.1 0.735 2.05">
+    <body name="hinge_right_door" pos="-0.1 0.735 2.3">
       <joint name="hinge_right" class="door" range="0 1.7"/>
       <geom name="hinge_right_door" type="box" pos="-0.17 0 0" size="0.17 0.01 0.19" mass="0.5" rgba="0.5 0.7 0.9 1"/>
       <geom name="hinge_right_handle" type="box" pos="-0.32 -0.035 -0.05" size="0.01 0.025 0.07" mass="0.02" rgba="0.2 0.2 0.2 1"/>
@@ -105,7 +105,7 @@
       <geom name="kettle_body" type="box" size="0.06 0.05 0.05" mass="0.4" condim="4" friction="1 0.01 0.0001" rgba="0.8 0.1 0.1 1"/>
       <geom name="kettle_post_l" type="box" pos="-0.035 0 0.07" size="0.006 0.006 0.02" mass="0.01" rgba="0.3 0.3 0.3 1"/>
       <geom name="kettle_post_r" type="box" pos="0.035 0 0.07" size="0.006 0.006 0.02" mass="0.01" rgba="0.3 0.3 0.3 1"/>
-      <geom name="kettle_handle" type="box" pos="0 0 0.098" size="0.045 0.008 0.008" mass="0.03" condim="4" friction="1.5 0.01 0.0001" rgba="0.3 0.3 0.3 1"/>
+      <geom name="kettle_handle" type="box" pos="0 0 0.098" size="0.045 0.008 0.008" mass="0.03" condim="4" friction="1.5 0.05 0.0001" rgba="0.3 0.3 0.3 1"/>
     </body>
   </worldbody>
   <!-- An element on its joint never needs contacts with the static scene (its joint range

@@ -44,6 +44,19 @@ std::vector<Waypoint> subtask_waypoints(const KitchenArmEnv& env, int e) {
       const double x = door[0] - 0.12 - 0.03, y = door[1] - 0.045, z = door[2] - 0.05;
       return {{{x, y - 0.15, z}, 0}, {{x, y, z}, 1}, {{x + 0.40, y, z}, 2}, {{x + 0.40, y - 0.15, z}, 0}};
     }
+    case kKettle: {
+      // Open above the handle bar, down around it, close, lift 8 cm, carry over the goal
+      // (D4RL's top left burner), put it down, open, up.
+      const auto k = body_pos(env, "kettle");
+      const auto& g = goal_values();
+      const double hx = k[0], hy = k[1], hz = k[2] + 0.098;
+      const double gx = g[kSliceOffset[kKettle]], gy = g[kSliceOffset[kKettle] + 1];
+      const double gz = g[kSliceOffset[kKettle] + 2] + 0.098 + 0.005;
+      return {{{hx, hy, hz + 0.10}, 0, true},  {{hx, hy, hz}, 1, true},
+              {{hx, hy, hz}, 6, false},        {{hx, hy, hz + 0.08}, 0, false},
+              {{gx, gy, gz + 0.08}, 0, false}, {{gx, gy, gz}, 1, false},
+              {{gx, gy, gz}, 5, true},         {{gx, gy, gz + 0.10}, 0, true}};
+    }
     default:
       throw std::invalid_argument("kitchen arm demos: no demonstrator for '" + element_names()[e] +
                                   "' yet (models/README.md \"Kitchen on the arm\")");
@@ -60,7 +73,8 @@ double ArmDriver::distance(const KitchenArmEnv& env, const std::array<double, 3>
 }
 
 std::vector<float> ArmDriver::action_towards(const KitchenArmEnv& env, const std::vector<float>& obs,
-                                             const std::array<double, 3>& target, double max_step) {
+                                             const std::array<double, 3>& target, double max_step,
+                                             bool open) {
   const auto tcp = arm_.tcp_pose(env.data());
   std::array<double, 3> d{}, setpoint{};
   double n = 0;
@@ -78,7 +92,7 @@ std::vector<float> ArmDriver::action_towards(const KitchenArmEnv& env, const std
   std::vector<float> a(kActionDim);
   for (int j = 0; j < panda::kArmJoints; ++j)
     a[j] = static_cast<float>(std::clamp((q[j] - obs[j]) / (kActionScale * kStepTime), -1.0, 1.0));
-  a[7] = a[8] = -1.f;  // fingers closed: the hand pushes with them
+  a[7] = a[8] = open ? 1.f : -1.f;
   return a;
 }
 
@@ -99,19 +113,19 @@ Demo make_arm_demo(const std::string& task, const std::vector<int>& plan, uint64
     wps.insert(wps.end(), w.begin(), w.end());
   }
   bool ended = false;
-  auto step = [&](const std::array<double, 3>& target) {
-    const auto a = driver.action_towards(env, obs, target, max_step);
+  auto step = [&](const Waypoint& target) {
+    const auto a = driver.action_towards(env, obs, target.p, max_step, target.open);
     const auto r = demo.step_and_record(env, obs.data(), a.data());
     obs = r.obs;
     demo.success = demo.success || r.info.success;
     ended = r.terminated || r.truncated;
   };
   for (const auto& w : wps) {
-    for (int t = 0; t < 40 && !ended && driver.distance(env, w.p) > 0.01; ++t) step(w.p);
-    for (int t = 0; t < w.hold && !ended; ++t) step(w.p);
+    for (int t = 0; t < 40 && !ended && driver.distance(env, w.p) > 0.01; ++t) step(w);
+    for (int t = 0; t < w.hold && !ended; ++t) step(w);
     if (ended) break;
   }
-  const auto rest = wps.empty() ? std::array<double, 3>{} : wps.back().p;
+  const Waypoint rest = wps.empty() ? Waypoint{} : wps.back();
   for (int t = 0; t < 3 && !ended && !wps.empty(); ++t) step(rest);
   demo.subtasks = env.completion_order();
   demo.targets_completed = env.targets_completed();

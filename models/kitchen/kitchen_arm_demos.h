@@ -4,8 +4,8 @@
 // at most a step length, solves damped-least-squares IK (models/arms/dls_ik.h) for it from
 // the arm's actual joints, and emits the D4RL joint-velocity action that takes the observed
 // joints there in one 80 ms step, clipped to [-1, 1]: the action recorded is the action
-// applied. Implemented so far: the four burner knobs, the light switch and the slide
-// cabinet; the microwave, kettle and hinge cabinet throw std::invalid_argument.
+// applied. Implemented so far: the two burners' knobs, the light switch, the slide
+// cabinet and the kettle; the microwave and the hinge cabinet throw std::invalid_argument.
 #pragma once
 
 #include <array>
@@ -19,19 +19,20 @@ namespace dia::models::kitchen_arm {
 struct Waypoint {
   std::array<double, 3> p;  // TCP position (world, m)
   int hold = 0;             // steps to stay once reached
+  bool open = false;        // fingers open (grasping) or closed (pushing)
 };
 
 // The waypoints of element e's subtask (kBottomBurner, kTopBurner, kLightSwitch,
-// kSlideCabinet), from the scene's geometry in `env`.
+// kSlideCabinet, kKettle), from the scene's state in `env`.
 std::vector<Waypoint> subtask_waypoints(const KitchenArmEnv& env, int e);
 
 class ArmDriver {
  public:
   explicit ArmDriver(const KitchenArmEnv& env);
   // The action towards `target` (TCP set-point moved by at most `max_step` m), hand down,
-  // fingers closed, from the observation `obs` the env will step from.
+  // fingers open (+1) or closed (-1), from the observation `obs` the env will step from.
   std::vector<float> action_towards(const KitchenArmEnv& env, const std::vector<float>& obs,
-                                    const std::array<double, 3>& target, double max_step);
+                                    const std::array<double, 3>& target, double max_step, bool open);
   // The TCP's distance to `target` (m).
   double distance(const KitchenArmEnv& env, const std::array<double, 3>& target) const;
 

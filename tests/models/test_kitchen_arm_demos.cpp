@@ -1,5 +1,5 @@
 // The Kitchen-on-arm demonstrators (models/kitchen/kitchen_arm_demos.h): each implemented
-// subtask (four knobs' two burners, light switch, slide cabinet) completes alone through
+// subtask (the two burners' knobs, light switch, slide cabinet, kettle) completes alone through
 // IK-driven joint-velocity actions, the actions are in [-1, 1] and replaying them in a fresh
 // env reproduces the demonstration bit for bit; the elements without a demonstrator throw.
 #include <gtest/gtest.h>
@@ -10,11 +10,11 @@ using namespace dia::models;
 using namespace dia::models::kitchen_arm;
 
 TEST(KitchenArmDemos, EachImplementedSubtaskCompletesAlone) {
-  for (int e : {kBottomBurner, kTopBurner, kLightSwitch, kSlideCabinet})
+  for (int e : {kBottomBurner, kTopBurner, kLightSwitch, kSlideCabinet, kKettle})
     for (uint64_t seed : {0u, 5u}) {
       const Demo d = make_arm_demo("kitchen_mixed", {e}, seed);
       EXPECT_EQ(d.subtasks, std::vector<int>{e}) << element_names()[e] << " seed " << seed;
-      EXPECT_LE(d.num_steps, 150) << element_names()[e];
+      EXPECT_LE(d.num_steps, 200) << element_names()[e];
       ASSERT_EQ(d.actions.size(), static_cast<std::size_t>(d.num_steps) * kActionDim);
       for (float a : d.actions) {
         ASSERT_GE(a, -1.f);
@@ -24,9 +24,9 @@ TEST(KitchenArmDemos, EachImplementedSubtaskCompletesAlone) {
 }
 
 TEST(KitchenArmDemos, ReplayReproducesTheDemonstration) {
-  const Demo d = make_arm_demo("kitchen", {kLightSwitch, kSlideCabinet}, 3);
-  EXPECT_EQ(d.subtasks, (std::vector<int>{kLightSwitch, kSlideCabinet}));
-  EXPECT_EQ(d.targets_completed, 2);
+  const Demo d = make_arm_demo("kitchen", {kKettle, kLightSwitch, kSlideCabinet}, 3);
+  EXPECT_EQ(d.subtasks, (std::vector<int>{kKettle, kLightSwitch, kSlideCabinet}));
+  EXPECT_EQ(d.targets_completed, 3);
   KitchenArmEnv env("kitchen");
   auto obs = env.reset(3);
   float ret = 0;
@@ -37,10 +37,15 @@ TEST(KitchenArmDemos, ReplayReproducesTheDemonstration) {
     ret += d.rewards[t];
     obs = r.obs;
   }
-  EXPECT_EQ(ret, 2);
+  EXPECT_EQ(ret, 3);
+  // The kettle was carried and put down upright near its goal, not dropped on the way.
+  const auto o = env.objects();
+  EXPECT_LT(distance_to_goal(kKettle, o.data()), 0.1);
+  EXPECT_NEAR(o[16], 1.62, 0.01);
+  EXPECT_GT(o[17], 0.99);
 }
 
 TEST(KitchenArmDemos, ElementsWithoutADemonstratorThrow) {
-  for (int e : {kMicrowave, kKettle, kHingeCabinet})
+  for (int e : {kMicrowave, kHingeCabinet})
     EXPECT_THROW(make_arm_demo("kitchen", {e}, 0), std::invalid_argument);
 }
