@@ -57,6 +57,21 @@ std::vector<Waypoint> subtask_waypoints(const KitchenArmEnv& env, int e) {
               {{gx, gy, gz + 0.08}, 0, false}, {{gx, gy, gz}, 1, false},
               {{gx, gy, gz}, 5, true},         {{gx, gy, gz + 0.10}, 0, true}};
     }
+    case kMicrowave: {
+      // Closed fingers down into the gap between the door and the T handle's bar, above the
+      // standoff (the hand's box clears the door's top); along the arc about the hinge in
+      // steps of 0.1 rad to -0.9 rad (D4RL completes at -0.45; further is out of reach),
+      // pulling the bar; up out of the gap.
+      const auto h = body_pos(env, "microwave_door");
+      const double r = std::hypot(0.27, 0.04), phi = std::atan2(-0.04, 0.27), z = h[2] + 0.06;
+      auto at = [&](double theta, double dz) {
+        return std::array<double, 3>{h[0] + r * std::cos(theta + phi), h[1] + r * std::sin(theta + phi), z + dz};
+      };
+      std::vector<Waypoint> w = {{at(0, 0.10), 0}, {at(0, 0), 1}};
+      for (int k = 1; k <= 9; ++k) w.push_back({at(-0.1 * k, 0), 0});
+      w.push_back({at(-0.9, 0.12), 0});
+      return w;
+    }
     default:
       throw std::invalid_argument("kitchen arm demos: no demonstrator for '" + element_names()[e] +
                                   "' yet (models/README.md \"Kitchen on the arm\")");

@@ -5,7 +5,7 @@
 // the arm's actual joints, and emits the D4RL joint-velocity action that takes the observed
 // joints there in one 80 ms step, clipped to [-1, 1]: the action recorded is the action
 // applied. Implemented so far: the two burners' knobs, the light switch, the slide
-// cabinet and the kettle; the microwave and the hinge cabinet throw std::invalid_argument.
+// cabinet, the kettle and the microwave; the hinge cabinet throws std::invalid_argument.
 #pragma once
 
 #include <array>
@@ -23,7 +23,7 @@ struct Waypoint {
 };
 
 // The waypoints of element e's subtask (kBottomBurner, kTopBurner, kLightSwitch,
-// kSlideCabinet, kKettle), from the scene's state in `env`.
+// kSlideCabinet, kKettle, kMicrowave), from the scene's state in `env`.
 std::vector<Waypoint> subtask_waypoints(const KitchenArmEnv& env, int e);
 
 class ArmDriver {

@@ -1,7 +1,7 @@
 // The Kitchen-on-arm demonstrators (models/kitchen/kitchen_arm_demos.h): each implemented
-// subtask (the two burners' knobs, light switch, slide cabinet, kettle) completes alone through
+// subtask (the two burners' knobs, light switch, slide cabinet, kettle, microwave) completes alone through
 // IK-driven joint-velocity actions, the actions are in [-1, 1] and replaying them in a fresh
-// env reproduces the demonstration bit for bit; the elements without a demonstrator throw.
+// env reproduces the demonstration bit for bit; the hinge cabinet (no demonstrator) throws.
 #include <gtest/gtest.h>
 
 #include "models/kitchen/kitchen_arm_demos.h"
@@ -10,7 +10,7 @@ using namespace dia::models;
 using namespace dia::models::kitchen_arm;
 
 TEST(KitchenArmDemos, EachImplementedSubtaskCompletesAlone) {
-  for (int e : {kBottomBurner, kTopBurner, kLightSwitch, kSlideCabinet, kKettle})
+  for (int e : {kBottomBurner, kTopBurner, kLightSwitch, kSlideCabinet, kKettle, kMicrowave})
     for (uint64_t seed : {0u, 5u}) {
       const Demo d = make_arm_demo("kitchen_mixed", {e}, seed);
       EXPECT_EQ(d.subtasks, std::vector<int>{e}) << element_names()[e] << " seed " << seed;
@@ -45,7 +45,7 @@ TEST(KitchenArmDemos, ReplayReproducesTheDemonstration) {
   EXPECT_GT(o[17], 0.99);
 }
 
-TEST(KitchenArmDemos, ElementsWithoutADemonstratorThrow) {
-  for (int e : {kMicrowave, kHingeCabinet})
+TEST(KitchenArmDemos, TheHingeCabinetHasNoDemonstratorYet) {
+  for (int e : {kHingeCabinet})
     EXPECT_THROW(make_arm_demo("kitchen", {e}, 0), std::invalid_argument);
 }
