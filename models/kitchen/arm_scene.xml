@@ -65,10 +65,11 @@
       <geom name="light_switch" class="knob" rgba="0.9 0.5 0.1 1"/>
     </body>
 
-    <!-- Upper cabinets on the wall (bottom z 2.1: the wrist passes under them carrying the kettle). Slide cabinet (right): a 0.3 m door on a
+    <!-- Upper cabinets on the wall (the hinge cabinet's bottom at z 2.1, so the wrist passes under it carrying the kettle;
+         the slide cabinet's at 1.85, within the turned hand's reach). Slide cabinet (right): a 0.3 m door on a
          slide along +x, 0..0.45 m, its handle towards the arm. -->
-    <geom name="slide_cabinet_box" type="box" pos="0.45 0.85 2.3" size="0.35 0.1 0.2" rgba="0.85 0.85 0.8 1"/>
-    <body name="slide_cabinet" pos="0.25 0.735 2.25">
+    <geom name="slide_cabinet_box" type="box" pos="0.45 0.85 2.05" size="0.35 0.1 0.2" rgba="0.85 0.85 0.8 1"/>
+    <body name="slide_cabinet" pos="0.25 0.735 2.0">
       <joint name="slide_cabinet" type="slide" axis="1 0 0" limited="true" range="0 0.45" damping="2" frictionloss="0.5"/>
       <geom name="slide_door" type="box" size="0.15 0.01 0.14" mass="0.5" rgba="0.5 0.7 0.9 1"/>
       <geom name="slide_handle" type="box" pos="-0.12 -0.035 -0.05" size="0.01 0.025 0.07" mass="0.02" rgba="0.2 0.2 0.2 1"/>

@@ -12,6 +12,9 @@ namespace {
 
 // The hand pointing down, its x axis along world x (the fingers close along world y).
 constexpr double kDown[9] = {1, 0, 0, 0, -1, 0, 0, 0, -1};
+// Down and turned 90 degrees about z: the hand's long side along world x, its 5 cm side facing
+// a cabinet door.
+constexpr double kDownTurned[9] = {0, 1, 0, 1, 0, 0, 0, 0, -1};
 constexpr double kStepTime = kSubsteps * 0.002;  // s per env step
 
 std::array<double, 3> body_pos(const KitchenArmEnv& env, const char* body) {
@@ -38,11 +41,12 @@ std::vector<Waypoint> subtask_waypoints(const KitchenArmEnv& env, int e) {
     case kTopBurner: return lever(body_pos(env, "knob_tl"), 0.07);
     case kLightSwitch: return lever(body_pos(env, "light_switch"), 0.06);
     case kSlideCabinet: {
-      // The handle's left face, 5 cm below the door's centre: in front of it, in to its
-      // left, pushed 0.40 m in +x, back out towards the arm.
+      // The hand turned (its 5 cm side towards the door), the closed fingers' tips level with
+      // the handle's top 5 cm: in front of the handle's left face, in, pushed 0.40 m in +x, out.
       const auto door = body_pos(env, "slide_cabinet");
-      const double x = door[0] - 0.12 - 0.03, y = door[1] - 0.045, z = door[2] - 0.05;
-      return {{{x, y - 0.15, z}, 0}, {{x, y, z}, 1}, {{x + 0.40, y, z}, 2}, {{x + 0.40, y - 0.15, z}, 0}};
+      const double x = door[0] - 0.13 - 0.023, y = door[1] - 0.04, z = door[2] - 0.05 + 0.07 - 0.045;
+      return {{{x, y - 0.15, z}, 0, false, true}, {{x, y, z}, 1, false, true},
+              {{x + 0.40, y, z}, 2, false, true}, {{x + 0.40, y - 0.15, z}, 0, false, true}};
     }
     case kKettle: {
       // Open above the handle bar, down around it, close, lift 8 cm, carry over the goal
@@ -89,7 +93,7 @@ double ArmDriver::distance(const KitchenArmEnv& env, const std::array<double, 3>
 
 std::vector<float> ArmDriver::action_towards(const KitchenArmEnv& env, const std::vector<float>& obs,
                                              const std::array<double, 3>& target, double max_step,
-                                             bool open) {
+                                             bool open, bool turned) {
   const auto tcp = arm_.tcp_pose(env.data());
   std::array<double, 3> d{}, setpoint{};
   double n = 0;
@@ -103,7 +107,7 @@ std::vector<float> ArmDriver::action_towards(const KitchenArmEnv& env, const std
   panda::IkOptions o;
   o.iterations = 30;
   double err = 0;
-  const auto q = panda::solve_ik(env.model(), scratch_.get(), arm_, env.robot(), setpoint, kDown, &err, o);
+  const auto q = panda::solve_ik(env.model(), scratch_.get(), arm_, env.robot(), setpoint, turned ? kDownTurned : kDown, &err, o);
   std::vector<float> a(kActionDim);
   for (int j = 0; j < panda::kArmJoints; ++j)
     a[j] = static_cast<float>(std::clamp((q[j] - obs[j]) / (kActionScale * kStepTime), -1.0, 1.0));
@@ -129,14 +133,21 @@ Demo make_arm_demo(const std::string& task, const std::vector<int>& plan, uint64
   }
   bool ended = false;
   auto step = [&](const Waypoint& target) {
-    const auto a = driver.action_towards(env, obs, target.p, max_step, target.open);
+    const auto a = driver.action_towards(env, obs, target.p, max_step, target.open, target.turned);
     const auto r = demo.step_and_record(env, obs.data(), a.data());
     obs = r.obs;
     demo.success = demo.success || r.info.success;
     ended = r.terminated || r.truncated;
   };
   for (const auto& w : wps) {
-    for (int t = 0; t < 40 && !ended && driver.distance(env, w.p) > 0.01; ++t) step(w);
+    // Reached within 1 cm; given up when the last 3 steps brought the TCP less than 3 mm
+    // closer (blocked: a handle, a stop, the arm's reach) or after 40 steps.
+    std::vector<double> dist = {driver.distance(env, w.p)};
+    for (int t = 0; t < 40 && !ended && dist.back() > 0.01; ++t) {
+      step(w);
+      dist.push_back(driver.distance(env, w.p));
+      if (dist.size() > 3 && dist[dist.size() - 4] - dist.back() < 0.003) break;
+    }
     for (int t = 0; t < w.hold && !ended; ++t) step(w);
     if (ended) break;
   }

@@ -20,6 +20,7 @@ struct Waypoint {
   std::array<double, 3> p;  // TCP position (world, m)
   int hold = 0;             // steps to stay once reached
   bool open = false;        // fingers open (grasping) or closed (pushing)
+  bool turned = false;      // the hand turned 90 degrees about z (fingers close along world x)
 };
 
 // The waypoints of element e's subtask (kBottomBurner, kTopBurner, kLightSwitch,
@@ -32,7 +33,8 @@ class ArmDriver {
   // The action towards `target` (TCP set-point moved by at most `max_step` m), hand down,
   // fingers open (+1) or closed (-1), from the observation `obs` the env will step from.
   std::vector<float> action_towards(const KitchenArmEnv& env, const std::vector<float>& obs,
-                                    const std::array<double, 3>& target, double max_step, bool open);
+                                    const std::array<double, 3>& target, double max_step, bool open,
+                                    bool turned = false);
   // The TCP's distance to `target` (m).
   double distance(const KitchenArmEnv& env, const std::array<double, 3>& target) const;
 
@@ -42,7 +44,8 @@ class ArmDriver {
 };
 
 // One episode of `task` (reset with `seed`) working through `plan` in order at up to
-// `max_step` m per step; a waypoint is reached within 1 cm or skipped after 40 steps. Stops 3
+// `max_step` m per step; a waypoint is reached within 1 cm, or left when 3 steps brought the
+// TCP less than 3 mm closer, or after 40 steps. Stops 3
 // steps after the last subtask's waypoints, when the env ends the episode, or at max_steps.
 Demo make_arm_demo(const std::string& task, const std::vector<int>& plan, uint64_t seed,
                    double max_step = 0.03, int max_steps = 280);
