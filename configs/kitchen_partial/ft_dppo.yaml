@@ -30,6 +30,7 @@ horizon_steps: 4
 act_steps: 4
 
 env:
+  robot: gripper              # ours: the floating gripper these configs were studied with; panda = D4RL's arm (models/README.md)
   n_envs: 40
   name: kitchen
   n_threads: 2

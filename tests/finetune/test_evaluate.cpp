@@ -88,6 +88,7 @@ TEST(EpisodeSuccess, KitchenEvaluationUsesFullTaskSuccess) {
   const PolicyModel model = checkpoint::make_random_model(spec, 7);
   EvalOptions o;
   o.task = "kitchen";
+  o.robot = "gripper";  // the 29/4 floating-gripper Kitchen
   o.episodes = 2;
   o.n_envs = 2;
   o.max_episode_steps = 40;

@@ -75,12 +75,17 @@ std::unique_ptr<Finetuner> Finetuner::resume(const std::string& run_dir, EnvSour
   const std::string text(bytes.begin(), bytes.end());
   // A run from before dia.recipe existed ran what is now recipe v2 (docs/FINETUNE.md, "DIA:
   // the two recipes"): its config.yaml records every value it used, v2's keys among them.
-  std::vector<std::string> pre_recipe;
+  std::vector<std::string> legacy;
   {
-    const auto probe = config::Config::from_string(text, {}, (dir / "config.yaml").string());
-    if (!probe.has("dia.recipe") && names_v2_only_keys(probe)) pre_recipe.push_back("dia.recipe=v2");
+    auto probe = config::Config::from_string(text, {}, (dir / "config.yaml").string());
+    if (!probe.has("dia.recipe") && names_v2_only_keys(probe)) legacy.push_back("dia.recipe=v2");
+    // Kitchen runs from before env.robot existed drove the floating gripper.
+    if (!probe.has("env.robot") && probe.has("env_name")) {
+      const std::string task = probe.get_string("env_name", "");
+      if (task.rfind("kitchen", 0) == 0) legacy.push_back("env.robot=gripper");
+    }
   }
-  auto c = config::Config::from_string(text, pre_recipe, (dir / "config.yaml").string());
+  auto c = config::Config::from_string(text, legacy, (dir / "config.yaml").string());
   FinetuneConfig cfg = load_finetune_config(c);
   cfg.logdir = run_dir;
   PolicyModel saved;
