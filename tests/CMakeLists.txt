@@ -28,9 +28,11 @@ if(DIA_BUILD_TRAINER)
 endif()
 
 # The README's C and Python examples, compiled and run as printed (tests/readme).
-# The system python (Debian's numpy), as the Python binding's tests use.
+# The system python (Debian's numpy), as the Python binding's tests use. Not in the
+# sanitizer tree: a user's uninstrumented program cannot load an ASan libdia (the runtime
+# must come first), and the plain tree runs the examples as a user would.
 find_program(DIA_SYSTEM_PYTHON NAMES python3 PATHS /usr/bin NO_DEFAULT_PATH)
-if(TARGET dia_shared AND DIA_SYSTEM_PYTHON)
+if(TARGET dia_shared AND DIA_SYSTEM_PYTHON AND NOT DIA_SANITIZE)
   add_test(NAME readme.Examples
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/readme/readme_examples.sh ${PROJECT_SOURCE_DIR}
                    $<TARGET_FILE:dia_shared> $<TARGET_FILE:make_random_checkpoint> ${DIA_SYSTEM_PYTHON})
