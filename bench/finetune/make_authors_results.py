@@ -66,8 +66,8 @@ def main(argv):
         P()
     P("Cells: mean ± sd [95% t interval] over finished seeds. Train return: last 5 of 51 iterations,")
     P("exploring sampler; eval: final checkpoint, deterministic, 50 episodes, seed 0.\n")
-    P("| variant | method | train return | eval return | paper |")
-    P("|---|---|---|---|---|")
+    P("| variant | method | train return | eval return | per-seed eval (seeds in order) | paper |")
+    P("|---|---|---|---|---|---|")
     missing = []
     got = {}
     for v in variants:
@@ -84,7 +84,8 @@ def main(argv):
                 tr.append(t)
                 ev.append(e)
             paper = PAPER.get(v, (None, None))[0 if m == "dppo" else 1] if m in ("dppo", "dia") else None
-            P(f"| {v.upper()} | {m} | {fmt(tr)} | {fmt(ev)} | {paper if paper else '–'} |")
+            per_seed = ", ".join(f"{s}: {e:.1f}" for s, e in zip(seeds, ev) if e is not None) or "–"
+            P(f"| {v.upper()} | {m} | {fmt(tr)} | {fmt(ev)} | {per_seed} | {paper if paper else '–'} |")
     P("\n| variant | train: DIA - DPPO | eval: DIA - DPPO | seeds DIA > DPPO (train / eval) |")
     P("|---|---|---|---|")
     for v in variants:
