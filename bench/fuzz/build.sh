@@ -46,7 +46,7 @@ runtime_srcs=("${checkpoint_srcs[@]}" runtime/ddpm.cpp runtime/isa.cpp runtime/k
               runtime/policy.cpp runtime/batch_split.cpp bindings/c/dia_c.cpp)
 pids=()
 declare -A objs
-for s in "${runtime_srcs[@]}" trainer/dataset/robomimic_hdf5.cpp trainer/config/config.cpp \
+for s in "${runtime_srcs[@]}" trainer/dataset/robomimic_hdf5.cpp trainer/config/config.cpp trainer/config/nearest.cpp \
          trainer/finetune/run_state.cpp trainer/finetune/trainer_state.cpp trainer/finetune/metrics.cpp \
          bench/fuzz/fuzz_checkpoint.cpp bench/fuzz/fuzz_hdf5.cpp \
          bench/fuzz/fuzz_config.cpp bench/fuzz/fuzz_state.cpp runtime/checkpoint/random_model.cpp \
@@ -66,7 +66,8 @@ for s in "${checkpoint_srcs[@]}"; do ck+=("${objs[$s]}"); done
 "$CXX" "${link[@]}" "${objs[bench/fuzz/fuzz_hdf5.cpp]}" "${objs[trainer/dataset/robomimic_hdf5.cpp]}" \
   "${objs[runtime/io/file_io.cpp]}" \
   -L/usr/lib/x86_64-linux-gnu/hdf5/serial -lhdf5 -o "$out/fuzz_hdf5"
-"$CXX" "${link[@]}" "${objs[bench/fuzz/fuzz_config.cpp]}" "${objs[trainer/config/config.cpp]}" -lyaml-cpp \
+"$CXX" "${link[@]}" "${objs[bench/fuzz/fuzz_config.cpp]}" "${objs[trainer/config/config.cpp]}" \
+  "${objs[trainer/config/nearest.cpp]}" -lyaml-cpp \
   -o "$out/fuzz_config"
 state=("${objs[trainer/finetune/run_state.cpp]}" "${objs[trainer/finetune/trainer_state.cpp]}"
        "${objs[trainer/finetune/metrics.cpp]}")
